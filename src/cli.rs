@@ -1,0 +1,2 @@
+//! Command-line entry.
+pub fn main() -> i32 { 0 }

@@ -1,0 +1,9 @@
+//! hammerlab: a headless, MuJoCo-backed experiment runner for online RL.
+//!
+//! Layering (one way only): `cli → algos → {nets, buffers, envs, logging} → sim`.
+
+pub mod algos;
+pub mod cli;
+pub mod config;
+pub mod envs;
+pub mod logging;
