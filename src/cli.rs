@@ -1,2 +1,147 @@
-//! Command-line entry.
-pub fn main() -> i32 { 0 }
+//! Command-line entry: parse arguments, compose the config, dispatch the job,
+//! and turn every error into one line on stderr with an exit code
+//! (2: usage or config error, 130: interrupted, 1: anything else).
+
+use crate::config::{self, Composed, ConfigError};
+use crate::logging::{self, Interrupted, RunDir};
+use anyhow::{bail, Result};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
+use std::path::{Path, PathBuf};
+
+#[derive(Parser, Debug)]
+#[command(name = "hammerlab", version, about = "Headless MuJoCo experiment runner for online RL", args_conflicts_with_subcommands = true)]
+pub struct Cli {
+    /// Config to run: a name in cfgs/ (without .yaml) or a path to a YAML file.
+    #[arg(long, short = 'c')]
+    pub config: Option<String>,
+    /// Print the resolved config as YAML and exit.
+    #[arg(long)]
+    pub print_config: bool,
+    /// Overrides: key=value, +key=value (add), ++key=value (force), ~key (delete).
+    /// `run_dir=PATH` chooses the run directory.
+    pub overrides: Vec<String>,
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {}
+
+/// Parse `std::env::args`, run, and return the process exit code.
+pub fn main() -> i32 {
+    let dir = config::cfgs_dir();
+    let configs = config::list_configs(&dir);
+    let help = format!(
+        "Configs in {}: {}\n\nExamples:\n  hammerlab --config gridworld scenario=2\n  hammerlab --config off_policy agent.num_critics=10 utd=5\n  hammerlab --config off_policy --print-config",
+        dir.display(),
+        configs.join(", ")
+    );
+    let matches = match Cli::command().after_help(help).try_get_matches() {
+        Ok(m) => m,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { 2 } else { 0 };
+        }
+    };
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return 2;
+        }
+    };
+    logging::install_interrupt_handler();
+    match run(cli, &dir) {
+        Ok(()) => 0,
+        Err(e) => {
+            let code = exit_code(&e);
+            eprintln!("hammerlab: {}", one_line(&e));
+            code
+        }
+    }
+}
+
+fn exit_code(e: &anyhow::Error) -> i32 {
+    if e.downcast_ref::<ConfigError>().is_some() {
+        2
+    } else if e.downcast_ref::<Interrupted>().is_some() {
+        130
+    } else {
+        1
+    }
+}
+
+/// An error chain on one line: `outer: inner: cause`.
+pub fn one_line(e: &anyhow::Error) -> String {
+    let parts: Vec<String> = e.chain().map(|c| c.to_string().replace('\n', " ")).collect();
+    let mut out: Vec<String> = Vec::new();
+    for p in parts {
+        if out.last().is_none_or(|l| !l.contains(&p)) {
+            out.push(p);
+        }
+    }
+    out.join(": ")
+}
+
+/// Split off `run_dir=...`, which names where results go rather than a config value.
+pub fn split_run_dir(overrides: &[String]) -> (Vec<String>, Option<PathBuf>) {
+    let mut rest = Vec::new();
+    let mut run_dir = None;
+    for o in overrides {
+        match o.strip_prefix("run_dir=") {
+            Some(p) => run_dir = Some(PathBuf::from(p)),
+            None => rest.push(o.clone()),
+        }
+    }
+    (rest, run_dir)
+}
+
+fn job_of(composed: &Composed) -> Result<String, ConfigError> {
+    match config::lookup(&composed.tree, "job") {
+        Some(serde_yaml::Value::String(s)) => Ok(s.clone()),
+        _ => Err(ConfigError(format!("config '{}' has no 'job:' key naming what to run", composed.name))),
+    }
+}
+
+fn run(cli: Cli, dir: &Path) -> Result<()> {
+    if let Some(cmd) = cli.command {
+        match cmd {}
+    }
+    let Some(name) = cli.config else {
+        let configs = config::list_configs(dir);
+        return Err(ConfigError(format!(
+            "no --config given; configs in {}: {} (see --help)",
+            dir.display(),
+            configs.join(", ")
+        ))
+        .into());
+    };
+    let (overrides, run_dir) = split_run_dir(&cli.overrides);
+    let composed = config::compose(dir, &name, &overrides)?;
+    let job = job_of(&composed)?;
+    // Validate into the typed struct before anything is written.
+    match job.as_str() {
+        "gridworld" => {
+            let cfg: crate::algos::q_learning::QLearningConfig = composed.typed()?;
+            if cli.print_config {
+                print!("{}", composed.to_yaml());
+                return Ok(());
+            }
+            let mut run = open_run_dir(&composed, run_dir)?;
+            crate::algos::q_learning::run(&cfg, &mut run)?;
+            run.say(&format!("results in {}", run.path.display()))?;
+            Ok(())
+        }
+        other => bail!(ConfigError(format!("config '{}': unknown job '{other}'", composed.name))),
+    }
+}
+
+/// Create the run directory (default `results/<config>/<time>_<overrides>/`).
+pub fn open_run_dir(composed: &Composed, explicit: Option<PathBuf>) -> Result<RunDir> {
+    let path = explicit
+        .unwrap_or_else(|| RunDir::default_path(Path::new("results"), &composed.name, &composed.overrides));
+    let mut run = RunDir::create(path, &composed.to_yaml())?;
+    run.say(&format!("run directory: {}", run.path.display()))?;
+    run.log(&format!("command: {}", std::env::args().collect::<Vec<_>>().join(" ")))?;
+    Ok(run)
+}

@@ -1,0 +1,294 @@
+//! Tabular Q-learning with ε-greedy exploration on the CS224R gridworld
+//! (HW2 Problem 1), for the three reward scenarios of the handout.
+//!
+//! Update: Q(s,a) ← Q(s,a) + α [r + γ·max_a' Q(s',a')·(1 − terminal) − Q(s,a)].
+//! The horizon ends an episode without being a terminal (it bootstraps).
+
+use crate::envs::gridworld::{Action, Cell, GridConfig, Gridworld, Outcome, Rewards};
+use crate::logging::{check_interrupt, Cell as V, CsvLog, Progress, RunDir};
+use anyhow::{bail, Result};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// `scenario:` accepts a scenario name (`1`, `2`, `3`) or `all`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Selector {
+    Number(u64),
+    Name(String),
+}
+
+impl Selector {
+    fn text(&self) -> String {
+        match self {
+            Selector::Number(n) => n.to_string(),
+            Selector::Name(s) => s.clone(),
+        }
+    }
+}
+
+/// `cfgs/gridworld.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct QLearningConfig {
+    /// Which job runs this config (`gridworld`).
+    pub job: String,
+    /// Seeds every random draw (exploration, tie-breaking).
+    pub seed: u64,
+    /// Scenario to run: a key of `scenarios`, or `all`.
+    pub scenario: Selector,
+    /// Grid geometry.
+    pub grid: GridConfig,
+    /// Reward scenarios by name.
+    pub scenarios: BTreeMap<String, Rewards>,
+    /// Learning rate α.
+    pub alpha: f64,
+    /// Discount γ.
+    pub gamma: f64,
+    /// ε at episode 0.
+    pub epsilon_start: f64,
+    /// ε after `epsilon_decay_episodes` (linear in between, constant after).
+    pub epsilon_end: f64,
+    pub epsilon_decay_episodes: usize,
+    /// Training episodes per scenario.
+    pub num_episodes: usize,
+    /// Steps before an episode times out.
+    pub horizon: usize,
+}
+
+/// What one scenario learned: the greedy rollout from the start.
+#[derive(Debug, Clone)]
+pub struct ScenarioResult {
+    pub name: String,
+    pub outcome: Outcome,
+    pub trajectory: Vec<Cell>,
+    pub actions: Vec<Action>,
+    pub total_reward: f64,
+    pub start_q: [f64; 4],
+    pub q: Vec<[f64; 4]>,
+    pub steps: u64,
+}
+
+/// Per-episode training record.
+#[derive(Debug, Clone)]
+pub struct EpisodeLog {
+    pub episode: usize,
+    pub step: u64,
+    pub ret: f64,
+    pub length: usize,
+    pub outcome: Outcome,
+    pub epsilon: f64,
+}
+
+/// Linear schedule from `start` to `end` over `duration` units, constant after.
+pub fn linear(start: f64, end: f64, duration: usize, t: usize) -> f64 {
+    if duration == 0 {
+        return end;
+    }
+    let mix = (t as f64 / duration as f64).min(1.0);
+    start + (end - start) * mix
+}
+
+/// argmax with ties broken uniformly at random.
+fn argmax_random(q: &[f64; 4], rng: &mut impl Rng) -> usize {
+    let best = q.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let ties: Vec<usize> = (0..4).filter(|&a| q[a] == best).collect();
+    ties[rng.gen_range(0..ties.len())]
+}
+
+/// ε-greedy: a uniformly random action with probability ε, else greedy.
+pub fn choose_action(q: &[f64; 4], epsilon: f64, rng: &mut impl Rng) -> usize {
+    if rng.gen::<f64>() < epsilon {
+        rng.gen_range(0..4)
+    } else {
+        argmax_random(q, rng)
+    }
+}
+
+/// Train one scenario from an empty table; `on_episode` sees every episode.
+pub fn train_scenario(
+    cfg: &QLearningConfig,
+    name: &str,
+    rewards: Rewards,
+    mut on_episode: impl FnMut(&EpisodeLog) -> Result<()>,
+) -> Result<ScenarioResult> {
+    let world = Gridworld::new(cfg.grid.clone(), rewards)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut q = vec![[0.0f64; 4]; world.num_states()];
+    let mut steps = 0u64;
+    for episode in 0..cfg.num_episodes {
+        let epsilon = linear(cfg.epsilon_start, cfg.epsilon_end, cfg.epsilon_decay_episodes, episode);
+        let mut s = world.start();
+        let (mut ret, mut length, mut outcome) = (0.0, 0, Outcome::Timeout);
+        for _ in 0..cfg.horizon {
+            let si = world.index(s);
+            let a = choose_action(&q[si], epsilon, &mut rng);
+            let (next, r, goal) = world.step(s, Action::from_index(a));
+            let bootstrap = if goal.is_some() {
+                0.0
+            } else {
+                q[world.index(next)].iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+            };
+            q[si][a] += cfg.alpha * (r + cfg.gamma * bootstrap - q[si][a]);
+            ret += r;
+            length += 1;
+            steps += 1;
+            s = next;
+            if let Some(g) = goal {
+                outcome = g;
+                break;
+            }
+        }
+        on_episode(&EpisodeLog { episode, step: steps, ret, length, outcome, epsilon })?;
+    }
+
+    // Greedy rollout from the start.
+    let mut s = world.start();
+    let mut trajectory = vec![s];
+    let mut actions = Vec::new();
+    let (mut total_reward, mut outcome) = (0.0, Outcome::Timeout);
+    for _ in 0..cfg.horizon {
+        let a = Action::from_index(argmax_random(&q[world.index(s)], &mut rng));
+        let (next, r, goal) = world.step(s, a);
+        actions.push(a);
+        trajectory.push(next);
+        total_reward += r;
+        s = next;
+        if let Some(g) = goal {
+            outcome = g;
+            break;
+        }
+    }
+    let start_q = q[world.index(world.start())];
+    Ok(ScenarioResult { name: name.to_string(), outcome, trajectory, actions, total_reward, start_q, q, steps })
+}
+
+/// The greedy policy drawn as arrows, top row first; goals as `1` and `2`.
+pub fn policy_grid(grid: &GridConfig, q: &[[f64; 4]]) -> String {
+    let mut out = String::new();
+    let border = format!("+{}+\n", "---".repeat(grid.width as usize));
+    out.push_str(&border);
+    for y in (0..grid.height).rev() {
+        out.push('|');
+        for x in 0..grid.width {
+            let c = [x, y];
+            let cell = if c == grid.goal_1 {
+                " 1 ".to_string()
+            } else if c == grid.goal_2 {
+                " 2 ".to_string()
+            } else {
+                let qs = &q[(y * grid.width + x) as usize];
+                let best = qs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+                let arrows: String =
+                    (0..4).filter(|&a| qs[a] == best).map(|a| Action::from_index(a).arrow()).collect();
+                let mark = if c == grid.start { "S" } else { "" };
+                format!("{:^3}", format!("{mark}{}", if arrows.chars().count() == 4 { "·".into() } else { arrows }))
+            };
+            out.push_str(&cell);
+        }
+        out.push_str("|\n");
+    }
+    out.push_str(&border);
+    out
+}
+
+/// Names of the scenarios the config selects, in order.
+pub fn selected(cfg: &QLearningConfig) -> Result<Vec<String>> {
+    let want = cfg.scenario.text();
+    if want == "all" {
+        return Ok(cfg.scenarios.keys().cloned().collect());
+    }
+    if !cfg.scenarios.contains_key(&want) {
+        let have: Vec<&str> = cfg.scenarios.keys().map(String::as_str).collect();
+        bail!("scenario={want}: no such scenario (have: {}, all)", have.join(", "));
+    }
+    Ok(vec![want])
+}
+
+pub const TRAIN_COLUMNS: &[&str] =
+    &["scenario", "episode", "frame", "step", "episode_reward", "episode_length", "outcome", "epsilon"];
+pub const EVAL_COLUMNS: &[&str] = &[
+    "scenario",
+    "frame",
+    "step",
+    "outcome",
+    "episode_reward",
+    "episode_length",
+    "q_left",
+    "q_right",
+    "q_down",
+    "q_up",
+    "trajectory",
+    "actions",
+];
+
+/// The `gridworld` job: train each selected scenario, print and log results.
+pub fn run(cfg: &QLearningConfig, run: &mut RunDir) -> Result<Vec<ScenarioResult>> {
+    let names = selected(cfg)?;
+    let mut train = CsvLog::create(run.file("train.csv"), TRAIN_COLUMNS)?;
+    let mut eval = CsvLog::create(run.file("eval.csv"), EVAL_COLUMNS)?;
+    let mut results = Vec::new();
+    for name in names {
+        let rewards = cfg.scenarios[&name];
+        let mut bar = Progress::new(&format!("scenario {name}"), cfg.num_episodes as u64, "episodes");
+        let result = train_scenario(cfg, &name, rewards, |e| {
+            check_interrupt()?;
+            train.row(&[
+                name.as_str().into(),
+                e.episode.into(),
+                e.step.into(),
+                e.step.into(),
+                e.ret.into(),
+                e.length.into(),
+                e.outcome.name().into(),
+                e.epsilon.into(),
+            ])?;
+            if e.episode % 100 == 99 || e.episode + 1 == cfg.num_episodes {
+                bar.set(e.episode as u64 + 1);
+                bar.message(format!("last outcome {}", e.outcome.name()));
+            }
+            Ok(())
+        })?;
+        bar.finish();
+        let traj: Vec<String> = result.trajectory.iter().map(|(x, y)| format!("({x},{y})")).collect();
+        let acts: Vec<&str> = result.actions.iter().map(|a| a.name()).collect();
+        eval.row(&[
+            name.as_str().into(),
+            V::from(result.steps),
+            V::from(result.steps),
+            result.outcome.name().into(),
+            result.total_reward.into(),
+            result.actions.len().into(),
+            result.start_q[0].into(),
+            result.start_q[1].into(),
+            result.start_q[2].into(),
+            result.start_q[3].into(),
+            traj.join(" ").into(),
+            acts.join(" ").into(),
+        ])?;
+        let q = result.start_q;
+        let text = format!(
+            "scenario {name} (r_step {}, R1 {}, R2 {}): outcome {} in {} steps, total reward {}\n  trajectory: {}\n  actions:    {}\n  Q(start): left {:.3}  right {:.3}  down {:.3}  up {:.3}\n{}",
+            rewards.r_step,
+            rewards.r_goal_1,
+            rewards.r_goal_2,
+            result.outcome.name(),
+            result.actions.len(),
+            result.total_reward,
+            traj.join(" → "),
+            acts.join(", "),
+            q[0],
+            q[1],
+            q[2],
+            q[3],
+            policy_grid(&cfg.grid, &result.q)
+        );
+        for line in text.lines() {
+            run.say(line)?;
+        }
+        results.push(result);
+    }
+    Ok(results)
+}

@@ -1,1 +1,87 @@
-//! Logging.
+//! Run directories, schema-checked CSV logs, progress display and the
+//! Ctrl-C flag every long loop polls.
+
+pub mod csv;
+pub mod progress;
+pub mod rundir;
+
+pub use self::csv::{Cell, CsvLog};
+pub use progress::Progress;
+pub use rundir::RunDir;
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Install the Ctrl-C handler (once); loops then see `interrupted()`.
+pub fn install_interrupt_handler() {
+    let _ = ctrlc::set_handler(|| {
+        if INTERRUPTED.swap(true, Ordering::SeqCst) {
+            // Second Ctrl-C: the user means it.
+            eprintln!("hammerlab: interrupted twice, exiting now");
+            std::process::exit(130);
+        }
+    });
+}
+
+/// True once the user pressed Ctrl-C (or SIGTERM was delivered).
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::SeqCst)
+}
+
+/// The error a loop returns when it stops on Ctrl-C.
+#[derive(Debug)]
+pub struct Interrupted;
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "interrupted by the user; rows written so far are valid")
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// `Err(Interrupted)` if Ctrl-C was pressed.
+pub fn check_interrupt() -> anyhow::Result<()> {
+    if interrupted() {
+        Err(Interrupted.into())
+    } else {
+        Ok(())
+    }
+}
+
+/// UTC wall-clock time as `YYYYmmdd-HHMMSS`.
+pub fn timestamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    format_timestamp(secs)
+}
+
+/// Format Unix seconds as `YYYYmmdd-HHMMSS` (UTC).
+pub fn format_timestamp(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    // Civil-from-days (proleptic Gregorian), Howard Hinnant's algorithm.
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}{m:02}{d:02}-{:02}{:02}{:02}", rem / 3600, rem / 60 % 60, rem % 60)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn timestamps() {
+        assert_eq!(super::format_timestamp(0), "19700101-000000");
+        assert_eq!(super::format_timestamp(1_797_153_600), "20261213-092000");
+        assert_eq!(super::format_timestamp(951_825_600), "20000229-120000");
+    }
+}

@@ -1,0 +1,43 @@
+# hammerlab — `make off_policy` runs the main job, `make test` runs the tests.
+# Every target installs what it needs first (`deps`: Debian packages, assets).
+
+CARGO ?= cargo
+JOBS ?= 2
+BIN := target/release/hammerlab
+APT_PKGS := libmujoco-dev libmujoco2.2.2 libosmesa6-dev ffmpeg python3-pip
+ARGS ?=
+
+.PHONY: deps apt assets build test gridworld off_policy ppo demos render bench clean-results
+
+deps: apt assets
+
+# Install missing Debian packages (quiet and quick when all are present).
+apt:
+	@missing=""; for p in $(APT_PKGS); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "make deps: installing$$missing"; \
+	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing >/dev/null \
+	    || { echo "make deps: apt-get install$$missing failed" >&2; exit 1; }; \
+	fi
+
+# Meta-World's hammer scene (downloaded from PyPI, checked against a pinned sha256).
+assets:
+	@bash assets/fetch.sh
+
+build: deps
+	$(CARGO) build --release -j$(JOBS)
+
+test: deps
+	$(CARGO) test --release -j$(JOBS)
+
+gridworld: build
+	$(BIN) --config gridworld $(ARGS)
+
+off_policy: build
+	$(BIN) --config off_policy $(ARGS)
+
+ppo: build
+	$(BIN) --config on_policy $(ARGS)

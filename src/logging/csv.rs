@@ -1,0 +1,180 @@
+//! CSV logs with a declared schema: the header is written once, every row has
+//! the schema's columns in its order, and each row is flushed as it is
+//! written, so a killed run leaves a file of complete, valid rows.
+
+use anyhow::{bail, Context, Result};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// One CSV value. Numbers are written as numbers; `Missing` (an absent value)
+/// is an empty field, which pandas and polars read as null.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Cell {
+    Int(i64),
+    Float(f64),
+    Str(String),
+    Missing,
+}
+
+impl From<i64> for Cell {
+    fn from(v: i64) -> Self {
+        Cell::Int(v)
+    }
+}
+impl From<i32> for Cell {
+    fn from(v: i32) -> Self {
+        Cell::Int(v.into())
+    }
+}
+impl From<u64> for Cell {
+    fn from(v: u64) -> Self {
+        Cell::Int(v as i64)
+    }
+}
+impl From<usize> for Cell {
+    fn from(v: usize) -> Self {
+        Cell::Int(v as i64)
+    }
+}
+impl From<bool> for Cell {
+    fn from(v: bool) -> Self {
+        Cell::Int(v.into())
+    }
+}
+impl From<f64> for Cell {
+    fn from(v: f64) -> Self {
+        Cell::Float(v)
+    }
+}
+impl From<f32> for Cell {
+    fn from(v: f32) -> Self {
+        Cell::Float(v.into())
+    }
+}
+impl From<&str> for Cell {
+    fn from(v: &str) -> Self {
+        Cell::Str(v.to_string())
+    }
+}
+impl From<String> for Cell {
+    fn from(v: String) -> Self {
+        Cell::Str(v)
+    }
+}
+
+impl Cell {
+    fn write(&self, out: &mut impl Write) -> std::io::Result<()> {
+        match self {
+            Cell::Int(v) => write!(out, "{v}"),
+            // Shortest text that round-trips; non-finite values have no CSV number.
+            Cell::Float(v) if v.is_finite() => write!(out, "{v:?}"),
+            Cell::Float(_) | Cell::Missing => Ok(()),
+            Cell::Str(s) if s.contains([',', '"', '\n', '\r']) => write!(out, "\"{}\"", s.replace('"', "\"\"")),
+            Cell::Str(s) => write!(out, "{s}"),
+        }
+    }
+}
+
+/// A CSV file with a fixed schema.
+pub struct CsvLog {
+    path: PathBuf,
+    columns: Vec<&'static str>,
+    out: BufWriter<File>,
+    rows: u64,
+}
+
+impl CsvLog {
+    /// Create (truncate) `path` and write the header.
+    pub fn create(path: impl AsRef<Path>, columns: &[&'static str]) -> Result<Self> {
+        let path = path.as_ref().to_path_buf();
+        let file = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+        let mut log = CsvLog { path, columns: columns.to_vec(), out: BufWriter::new(file), rows: 0 };
+        let header = columns.join(",");
+        writeln!(log.out, "{header}").and_then(|_| log.out.flush()).with_context(|| log.io_context())?;
+        Ok(log)
+    }
+
+    /// The schema.
+    pub fn columns(&self) -> &[&'static str] {
+        &self.columns
+    }
+
+    /// Rows written so far (header excluded).
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Path of the file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn io_context(&self) -> String {
+        format!("cannot write {}", self.path.display())
+    }
+
+    /// Write one row: exactly one cell per column, in schema order. The row is
+    /// formatted whole before it is written, then flushed.
+    pub fn row(&mut self, cells: &[Cell]) -> Result<()> {
+        if cells.len() != self.columns.len() {
+            bail!(
+                "{}: row has {} values for {} columns ({})",
+                self.path.display(),
+                cells.len(),
+                self.columns.len(),
+                self.columns.join(",")
+            );
+        }
+        let mut line = Vec::with_capacity(16 * cells.len());
+        for (i, c) in cells.iter().enumerate() {
+            if i > 0 {
+                line.push(b',');
+            }
+            c.write(&mut line).expect("write to Vec");
+        }
+        line.push(b'\n');
+        self.out.write_all(&line).and_then(|_| self.out.flush()).with_context(|| self.io_context())?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// Write a row given as `(column, value)` pairs; every schema column must
+    /// be named exactly once (order free), so a misspelt metric is an error.
+    pub fn record(&mut self, pairs: &[(&str, Cell)]) -> Result<()> {
+        let mut cells = Vec::with_capacity(self.columns.len());
+        for col in &self.columns {
+            let mut found = pairs.iter().filter(|(k, _)| k == col);
+            match (found.next(), found.next()) {
+                (Some((_, v)), None) => cells.push(v.clone()),
+                (None, _) => bail!("{}: no value for column '{col}'", self.path.display()),
+                (Some(_), Some(_)) => bail!("{}: column '{col}' given twice", self.path.display()),
+            }
+        }
+        if let Some((k, _)) = pairs.iter().find(|(k, _)| !self.columns.contains(k)) {
+            bail!("{}: '{k}' is not a column ({})", self.path.display(), self.columns.join(","));
+        }
+        self.row(&cells)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schema_and_quoting() {
+        let dir = std::env::temp_dir().join(format!("hl-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("t.csv");
+        let mut log = CsvLog::create(&p, &["frame", "step", "x", "name"]).unwrap();
+        log.row(&[0usize.into(), 0usize.into(), 0.1f64.into(), "a,b".into()]).unwrap();
+        log.record(&[("step", 2i64.into()), ("frame", 4i64.into()), ("x", f64::NAN.into()), ("name", "c".into())])
+            .unwrap();
+        assert!(log.row(&[1i64.into()]).is_err());
+        assert!(log.record(&[("frame", 1i64.into())]).is_err());
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(text, "frame,step,x,name\n0,0,0.1,\"a,b\"\n4,2,,c\n");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,92 @@
+//! Run directories: `results/<config>/<YYYYmmdd-HHMMSS>_<overrides>/` holding
+//! the resolved `config.yaml`, the CSV logs and a plain-text `log.txt`.
+
+use anyhow::{Context, Result};
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// A run's folder and its text log.
+pub struct RunDir {
+    pub path: PathBuf,
+    log: File,
+}
+
+/// Hydra's `override_dirname`: overrides sorted, joined by commas, with
+/// characters that do not belong in a folder name replaced.
+pub fn override_dirname(overrides: &[String]) -> String {
+    let mut parts: Vec<String> = overrides
+        .iter()
+        .filter(|o| !o.starts_with("run_dir="))
+        .map(|o| o.chars().map(|c| if c == '/' || c == ' ' || c.is_control() { '_' } else { c }).collect())
+        .collect();
+    parts.sort();
+    let joined = parts.join(",");
+    // Keep folder names within common filesystem limits.
+    if joined.len() > 180 {
+        let mut cut = 180;
+        while !joined.is_char_boundary(cut) {
+            cut -= 1;
+        }
+        joined[..cut].to_string()
+    } else {
+        joined
+    }
+}
+
+impl RunDir {
+    /// The default location for a run of `config` with `overrides` under `root`.
+    pub fn default_path(root: &Path, config: &str, overrides: &[String]) -> PathBuf {
+        let name = override_dirname(overrides);
+        let stamp = super::timestamp();
+        let base = if name.is_empty() { stamp } else { format!("{stamp}_{name}") };
+        let mut path = root.join(config).join(&base);
+        let mut k = 1;
+        while path.exists() {
+            path = root.join(config).join(format!("{base}_{k}"));
+            k += 1;
+        }
+        path
+    }
+
+    /// Create the folder (and parents) and write `config.yaml`.
+    pub fn create(path: PathBuf, config_yaml: &str) -> Result<Self> {
+        std::fs::create_dir_all(&path).with_context(|| format!("cannot create run directory {}", path.display()))?;
+        let cfg = path.join("config.yaml");
+        std::fs::write(&cfg, config_yaml).with_context(|| format!("cannot write {}", cfg.display()))?;
+        let log_path = path.join("log.txt");
+        let log = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+            .with_context(|| format!("cannot create {}", log_path.display()))?;
+        Ok(RunDir { path, log })
+    }
+
+    /// A file inside the run directory.
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.path.join(name)
+    }
+
+    /// Append a line to `log.txt` (not printed).
+    pub fn log(&mut self, line: &str) -> Result<()> {
+        writeln!(self.log, "{line}").and_then(|_| self.log.flush()).context("cannot write log.txt")
+    }
+
+    /// Print a line and append it to `log.txt`.
+    pub fn say(&mut self, line: &str) -> Result<()> {
+        println!("{line}");
+        self.log(line)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dirname_sorted_and_clean() {
+        let o = vec!["utd=5".to_string(), "agent.num_critics=10".into(), "run_dir=x".into(), "xml=a/b".into()];
+        assert_eq!(override_dirname(&o), "agent.num_critics=10,utd=5,xml=a_b");
+    }
+}

@@ -1,0 +1,120 @@
+//! The binary end to end: bad input gives exit 2 and one line naming the
+//! cause; the gridworld job writes its run directory and valid CSVs.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hammerlab"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR")).env("HAMMERLAB_PLAIN", "1");
+    c
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let p = std::env::temp_dir().join(format!("hl-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&p);
+    p
+}
+
+fn stderr_of(args: &[&str]) -> (i32, String) {
+    let out = bin().args(args).output().unwrap();
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).to_string())
+}
+
+#[test]
+fn unknown_key_exits_2_naming_it() {
+    let (code, err) = stderr_of(&["--config", "gridworld", "alpah=0.1"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("alpah") && err.contains("alpha"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(!err.contains("panicked"));
+}
+
+#[test]
+fn wrong_type_exits_2_naming_key_and_value() {
+    let (code, err) = stderr_of(&["--config", "gridworld", "num_episodes=many"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("num_episodes") && err.contains("many") && err.contains("integer"), "{err}");
+}
+
+#[test]
+fn bad_scenario_and_missing_config_exit_2() {
+    let (code, err) = stderr_of(&["--config", "nosuchthing"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("nosuchthing") && err.contains("gridworld"), "{err}");
+    let (code, err) = stderr_of(&["--config", "gridworld", "+extra=1"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("extra"), "{err}");
+    let (code, _) = stderr_of(&["--bogus-flag"]);
+    assert_eq!(code, 2);
+}
+
+#[test]
+fn help_lists_configs() {
+    let out = bin().arg("--help").output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("gridworld"), "{text}");
+}
+
+#[test]
+fn print_config_prints_resolved_yaml() {
+    let out = bin().args(["--config", "gridworld", "alpha=0.5", "--print-config"]).output().unwrap();
+    assert!(out.status.success());
+    let v: serde_yaml::Value = serde_yaml::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["alpha"], serde_yaml::Value::from(0.5));
+}
+
+#[test]
+fn gridworld_run_writes_config_and_csvs() {
+    let dir = tmp("grid");
+    let out = bin()
+        .args(["--config", "gridworld", "scenario=2", &format!("run_dir={}", dir.display())])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("outcome goal_2 in 4 steps"), "{stdout}");
+    assert!(stdout.contains(&dir.display().to_string()));
+    let train = std::fs::read_to_string(dir.join("train.csv")).unwrap();
+    let mut lines = train.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert!(header.contains(&"frame") && header.contains(&"step"));
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 5000);
+    for r in &rows {
+        let cells: Vec<&str> = r.split(',').collect();
+        assert_eq!(cells.len(), header.len(), "{r}");
+        for (h, c) in header.iter().zip(&cells) {
+            if !["scenario", "outcome"].contains(h) {
+                c.parse::<f64>().unwrap_or_else(|_| panic!("{h}={c} not a number"));
+            }
+        }
+    }
+    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    assert_eq!(eval.lines().count(), 2);
+    assert!(eval.contains("goal_2"));
+    let cfg: serde_yaml::Value = serde_yaml::from_str(&std::fs::read_to_string(dir.join("config.yaml")).unwrap()).unwrap();
+    assert_eq!(cfg["scenario"], serde_yaml::Value::from("2"));
+    assert!(dir.join("log.txt").is_file());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn default_run_dir_carries_the_overrides() {
+    let root = tmp("cwd");
+    std::fs::create_dir_all(&root).unwrap();
+    let out = bin()
+        .current_dir(&root)
+        .env("HAMMERLAB_CFGS", concat!(env!("CARGO_MANIFEST_DIR"), "/cfgs"))
+        .args(["--config", "gridworld", "scenario=1", "num_episodes=10"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let runs: Vec<_> = std::fs::read_dir(root.join("results/gridworld")).unwrap().flatten().collect();
+    assert_eq!(runs.len(), 1);
+    let name = runs[0].file_name().to_string_lossy().to_string();
+    assert!(name.ends_with("_num_episodes=10,scenario=1"), "{name}");
+    assert_eq!(name.len(), "YYYYmmdd-HHMMSS".len() + "_num_episodes=10,scenario=1".len());
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -1,0 +1,130 @@
+//! The Hydra-like config layer: composition, overrides, type errors, suggestions.
+
+use hammerlab::algos::q_learning::QLearningConfig;
+use hammerlab::config::{compose, lookup, typed};
+use serde_yaml::Value;
+use std::path::{Path, PathBuf};
+
+fn fixture() -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hl-cfg-{}-{:?}", std::process::id(), std::thread::current().id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("env")).unwrap();
+    std::fs::write(dir.join("env/hammer.yaml"), "action_repeat: 2\nepisode_length: 50\nhand_init: [0.1, 0.5, 0.3]\n").unwrap();
+    std::fs::write(dir.join("env/metaworld.yaml"), "action_repeat: 1\nepisode_length: 500\nhand_init: [0.0, 0.4, 0.2]\n").unwrap();
+    std::fs::write(dir.join("common.yaml"), "seed: 1\nagent: {lr: 0.001, hidden_dim: 256}\n").unwrap();
+    std::fs::write(
+        dir.join("job.yaml"),
+        "defaults:\n  - common\n  - env: hammer\n  - _self_\njob: test\nagent:\n  lr: 0.0001\n  num_critics: 2\nutd: 1\nname: base\n",
+    )
+    .unwrap();
+    dir
+}
+
+fn ov(list: &[&str]) -> Vec<String> {
+    list.iter().map(|s| s.to_string()).collect()
+}
+
+#[test]
+fn defaults_compose_in_order_self_last() {
+    let dir = fixture();
+    let c = compose(&dir, "job", &[]).unwrap();
+    // _self_ after common: the file's own lr wins, common's hidden_dim stays.
+    assert_eq!(lookup(&c.tree, "agent.lr"), Some(&Value::from(0.0001)));
+    assert_eq!(lookup(&c.tree, "agent.hidden_dim"), Some(&Value::from(256)));
+    assert_eq!(lookup(&c.tree, "env.action_repeat"), Some(&Value::from(2)));
+    assert_eq!(lookup(&c.tree, "seed"), Some(&Value::from(1)));
+    assert!(lookup(&c.tree, "defaults").is_none());
+}
+
+#[test]
+fn group_choice_override_swaps_the_file() {
+    let dir = fixture();
+    let c = compose(&dir, "job", &ov(&["env=metaworld"])).unwrap();
+    assert_eq!(lookup(&c.tree, "env.episode_length"), Some(&Value::from(500)));
+    let e = compose(&dir, "job", &ov(&["env=nope"])).unwrap_err();
+    assert!(e.0.contains("nope") && e.0.contains("metaworld"), "{e}");
+}
+
+#[test]
+fn nested_override_and_yaml_values() {
+    let dir = fixture();
+    let c = compose(&dir, "job", &ov(&["agent.num_critics=10", "utd=5", "env.hand_init=[0, 0.4, 0.2]", "name=7"])).unwrap();
+    assert_eq!(lookup(&c.tree, "agent.num_critics"), Some(&Value::from(10)));
+    assert_eq!(lookup(&c.tree, "utd"), Some(&Value::from(5)));
+    assert_eq!(lookup(&c.tree, "env.hand_init.1"), Some(&Value::from(0.4)));
+    // A number given for a string key is that text.
+    assert_eq!(lookup(&c.tree, "name"), Some(&Value::from("7")));
+}
+
+#[test]
+fn plus_adds_and_tilde_deletes() {
+    let dir = fixture();
+    let c = compose(&dir, "job", &ov(&["+agent.dropout=0.1", "~utd"])).unwrap();
+    assert_eq!(lookup(&c.tree, "agent.dropout"), Some(&Value::from(0.1)));
+    assert!(lookup(&c.tree, "utd").is_none());
+    let e = compose(&dir, "job", &ov(&["+utd=3"])).unwrap_err();
+    assert!(e.0.contains("already exists"), "{e}");
+    let e = compose(&dir, "job", &ov(&["~agent.nothing"])).unwrap_err();
+    assert!(e.0.contains("agent.nothing"), "{e}");
+    let c = compose(&dir, "job", &ov(&["++utd=3", "++fresh=1"])).unwrap();
+    assert_eq!(lookup(&c.tree, "utd"), Some(&Value::from(3)));
+    assert_eq!(lookup(&c.tree, "fresh"), Some(&Value::from(1)));
+}
+
+#[test]
+fn unknown_key_suggests_the_closest() {
+    let dir = fixture();
+    let e = compose(&dir, "job", &ov(&["agent.num_critic=10"])).unwrap_err();
+    assert!(e.0.contains("unknown key 'agent.num_critic'"), "{e}");
+    assert!(e.0.contains("agent.num_critics"), "{e}");
+    assert!(!e.to_string().contains('\n'));
+}
+
+#[test]
+fn wrong_type_names_key_expected_and_value() {
+    let dir = fixture();
+    let e = compose(&dir, "job", &ov(&["agent.lr=fast"])).unwrap_err();
+    assert!(e.0.contains("agent.lr") && e.0.contains("number") && e.0.contains("fast"), "{e}");
+    let e = compose(&dir, "job", &ov(&["utd=2.5"])).unwrap_err();
+    assert!(e.0.contains("utd") && e.0.contains("integer"), "{e}");
+    let e = compose(&dir, "job", &ov(&["agent=3"])).unwrap_err();
+    assert!(e.0.contains("mapping"), "{e}");
+}
+
+#[test]
+fn missing_config_lists_the_available_ones() {
+    let dir = fixture();
+    let e = compose(&dir, "nosuch", &[]).unwrap_err();
+    assert!(e.0.contains("nosuch") && e.0.contains("job"), "{e}");
+    let e = compose(&dir, "job", &ov(&["noequals"])).unwrap_err();
+    assert!(e.0.contains("noequals"), "{e}");
+}
+
+fn repo_cfgs() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("cfgs")
+}
+
+#[test]
+fn typed_struct_rejects_unknown_fields_and_bad_types() {
+    let dir = repo_cfgs();
+    let c = compose(&dir, "gridworld", &ov(&["+bogus=1"])).unwrap();
+    let e = typed::<QLearningConfig>(&c.tree).unwrap_err();
+    assert!(e.0.contains("bogus"), "{e}");
+    let c = compose(&dir, "gridworld", &ov(&["++alpha=high"])).unwrap();
+    let e = typed::<QLearningConfig>(&c.tree).unwrap_err();
+    assert!(e.0.contains("alpha"), "{e}");
+}
+
+#[test]
+fn print_config_round_trips() {
+    let dir = repo_cfgs();
+    let c = compose(&dir, "gridworld", &ov(&["alpha=0.3", "scenario=2"])).unwrap();
+    let first: QLearningConfig = c.typed().unwrap();
+    let tmp = std::env::temp_dir().join(format!("hl-roundtrip-{}.yaml", std::process::id()));
+    std::fs::write(&tmp, c.to_yaml()).unwrap();
+    let again = compose(&dir, tmp.to_str().unwrap(), &[]).unwrap();
+    let second: QLearningConfig = again.typed().unwrap();
+    assert_eq!(first, second);
+    assert_eq!(second.alpha, 0.3);
+    std::fs::remove_file(tmp).unwrap();
+}
