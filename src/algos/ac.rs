@@ -1,0 +1,484 @@
+//! BC + off-policy actor-critic on the hammer task (CS224R HW2 2026 P3,
+//! SPEC §5), read top to bottom: config, agent (act / bc / update_critic /
+//! update_actor), then the training loop.
+//!
+//! - Actor: obs → 256 → 256 → 4, tanh mean, TruncatedNormal with fixed σ.
+//! - N critics on concat(obs, act) with LayerNorm; EMA targets (τ).
+//! - Target y = r + γⁿ · min(Q̄_i, Q̄_j)(s′, a′), i ≠ j drawn at random,
+//!   a′ ~ π(s′) with noise clip; loss Σ_i mean (Q_i − sg(y))².
+//! - Actor loss −(1/N) Σ_i Q_i(s, a), a ~ π(s); BC loss −log π(a|s) on demos.
+//! - 2000 BC steps first; then per agent step `utd` critic updates on fresh
+//!   batches and, after `warmup` frames, one actor update, plus a BC step every
+//!   `bc_freq` agent steps. The replay buffer starts with the demos.
+
+use crate::buffers::replay::{Batch, ReplayBuffer, ReplayConfig};
+use crate::envs::hammer::{HammerConfig, HammerEnv};
+use crate::evaluate::{evaluate, EvalResult};
+use crate::logging::{check_interrupt, Cell, CsvLog, Progress, RunDir};
+use crate::nets::{load_checkpoint, save_checkpoint, soft_update, Actor, ActorConfig, Adam, AdamConfig, CriticConfig, CriticEnsemble, Grad, Params};
+use crate::seeding::derive;
+use anyhow::{bail, Context, Result};
+use candle_core::{Device, Tensor, D};
+use rand::seq::index::sample as sample_indices;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+const OBS: usize = 39;
+const ACT: usize = 4;
+
+/// `agent.*` of `cfgs/off_policy.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AgentConfig {
+    /// Adam learning rate of actor and critics.
+    pub lr: f64,
+    /// Width of the hidden layers of actor and critics.
+    pub hidden_dim: usize,
+    /// Ensemble size N.
+    pub num_critics: usize,
+    /// EMA rate τ of the target critics.
+    pub critic_target_tau: f64,
+    /// Fixed σ of the actor's TruncatedNormal.
+    pub stddev: f64,
+    /// Noise clip of sampled actions in the critic and actor updates.
+    pub stddev_clip: f64,
+}
+
+/// `cfgs/off_policy.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OffPolicyConfig {
+    pub job: String,
+    /// Seeds networks, replay sampling, exploration and the envs.
+    pub seed: u64,
+    pub env: HammerConfig,
+    pub agent: AgentConfig,
+    /// Critic updates per agent step (update-to-data ratio).
+    pub utd: usize,
+    pub batch_size: usize,
+    /// n of the n-step return.
+    pub nstep: usize,
+    /// γ.
+    pub discount: f64,
+    /// Training length in frames (frames = action_repeat × agent steps).
+    pub num_train_frames: u64,
+    pub eval_every_frames: u64,
+    pub num_eval_episodes: usize,
+    /// One BC step every `bc_freq` agent steps (after `warmup`).
+    pub bc_freq: u64,
+    /// Frames before actor and BC updates start (critic updates start at once).
+    pub warmup: u64,
+    /// BC steps on the demos before RL.
+    pub pretrain_steps: usize,
+    pub replay_buffer_size: usize,
+    /// Folder of `demo_*.npz` files.
+    pub demos: String,
+    /// Write an MP4 of one evaluation episode at each evaluation.
+    pub save_video: bool,
+    /// Threads for evaluation episodes (0 = all cores).
+    pub eval_workers: usize,
+    /// Learner metrics are averaged and written every this many frames.
+    pub log_every_frames: u64,
+}
+
+/// Actor, critics, targets and their optimisers.
+pub struct Agent {
+    pub actor: Actor,
+    pub critics: CriticEnsemble,
+    pub targets: CriticEnsemble,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    cfg: AgentConfig,
+    rng: ChaCha8Rng,
+    device: Device,
+}
+
+/// What one critic update measured.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CriticMetrics {
+    pub critic_loss: f64,
+    pub critic_q_mean: f64,
+    pub target_q_mean: f64,
+    /// The two target critics drawn for the min.
+    pub pair: (usize, usize),
+}
+
+impl Agent {
+    pub fn new(cfg: &AgentConfig, seed: u64) -> Result<Self> {
+        let device = Device::Cpu;
+        let mut init = ChaCha8Rng::seed_from_u64(derive(seed, "init", 0));
+        let actor_cfg = ActorConfig { hidden: cfg.hidden_dim, ..ActorConfig::off_policy(OBS, ACT) };
+        let actor = Actor::new(&actor_cfg, &device, &mut init)?;
+        let critic_cfg = CriticConfig { obs_dim: OBS, act_dim: ACT, hidden: cfg.hidden_dim, num_critics: cfg.num_critics };
+        let critics = CriticEnsemble::new(&critic_cfg, &device, &mut init)?;
+        let targets = critics.deep_clone()?;
+        let actor_opt = Adam::new(actor.vars(), AdamConfig::new(cfg.lr));
+        let critic_opt = Adam::new(critics.vars(), AdamConfig::new(cfg.lr));
+        let rng = ChaCha8Rng::seed_from_u64(derive(seed, "agent", 0));
+        Ok(Agent { actor, critics, targets, actor_opt, critic_opt, cfg: cfg.clone(), rng, device })
+    }
+
+    /// An action for one observation: the mean (eval) or a sample (no clip).
+    pub fn act(&mut self, obs: &[f32; OBS], eval: bool) -> Result<[f32; ACT]> {
+        let a = self.actor.act(obs, Some(self.cfg.stddev), eval, &mut self.rng)?;
+        let mut out = [0f32; ACT];
+        out.copy_from_slice(&a);
+        Ok(out)
+    }
+
+    /// One BC step: −log π(a|s) summed over action dims, mean over the batch.
+    pub fn bc(&mut self, batch: &Batch) -> Result<f64> {
+        let dist = self.actor.dist(&batch.obs, Some(self.cfg.stddev))?;
+        let loss = dist.log_prob(&batch.act)?.sum(D::Minus1)?.mean_all()?.neg()?;
+        let value = finite(&loss, "bc_loss")?;
+        self.actor_opt.step(&loss.backward()?)?;
+        Ok(value)
+    }
+
+    /// One critic update on `batch`, then the EMA of the targets.
+    pub fn update_critic(&mut self, batch: &Batch) -> Result<CriticMetrics> {
+        let (n, std, clip) = (self.critics.len(), self.cfg.stddev, self.cfg.stddev_clip);
+        let next_dist = self.actor.dist_with(&batch.next_obs, Some(std), Grad::Frozen)?;
+        let next_act = next_dist.sample(Some(clip), &mut self.rng)?.detach();
+        let pair = sample_indices(&mut self.rng, n, 2);
+        let (i, j) = (pair.index(0), pair.index(1));
+        let target_q = self.targets.forward_members(&batch.next_obs, &next_act, &[i, j], Grad::Frozen)?.min(0)?;
+        let y = (&batch.rew + (&batch.discount * &target_q)?)?.detach();
+        let q = self.critics.forward(&batch.obs, &batch.act)?; // [N, B, 1]
+        let loss = q.broadcast_sub(&y)?.sqr()?.mean(D::Minus1)?.mean(D::Minus1)?.sum_all()?;
+        let critic_loss = finite(&loss, "critic_loss")?;
+        self.critic_opt.step(&loss.backward()?)?;
+        soft_update(&self.critics.vars(), &self.targets.vars(), self.cfg.critic_target_tau)?;
+        Ok(CriticMetrics {
+            critic_loss,
+            critic_q_mean: q.mean_all()?.to_scalar::<f32>()? as f64,
+            target_q_mean: target_q.mean_all()?.to_scalar::<f32>()? as f64,
+            pair: (i, j),
+        })
+    }
+
+    /// One actor update: maximise the ensemble's mean Q of a ~ π(s).
+    pub fn update_actor(&mut self, obs: &Tensor) -> Result<f64> {
+        let dist = self.actor.dist(obs, Some(self.cfg.stddev))?;
+        let a = dist.sample(Some(self.cfg.stddev_clip), &mut self.rng)?;
+        let all: Vec<usize> = (0..self.critics.len()).collect();
+        let q = self.critics.forward_members(obs, &a, &all, Grad::Frozen)?;
+        let loss = q.mean_all()?.neg()?;
+        let value = finite(&loss, "actor_loss")?;
+        self.actor_opt.step(&loss.backward()?)?;
+        Ok(value)
+    }
+
+    fn nets(&self) -> [(&'static str, &dyn Params); 3] {
+        [("actor", &self.actor), ("critic", &self.critics), ("critic_target", &self.targets)]
+    }
+
+    /// Save actor, critics and targets (written to a temporary file, then renamed).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let tmp = path.with_extension("tmp");
+        save_checkpoint(&tmp, &self.nets()).with_context(|| format!("cannot write checkpoint {}", tmp.display()))?;
+        std::fs::rename(&tmp, path).with_context(|| format!("cannot write checkpoint {}", path.display()))
+    }
+
+    /// Load networks saved by [`Agent::save`].
+    pub fn load(&mut self, path: &Path) -> Result<()> {
+        load_checkpoint(path, &self.nets()).with_context(|| format!("cannot load checkpoint {}", path.display()))
+    }
+
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+}
+
+fn finite(t: &Tensor, name: &str) -> Result<f64> {
+    let v = t.to_scalar::<f32>()? as f64;
+    if !v.is_finite() {
+        bail!("{name} is {v}: training diverged (NaN/inf in a loss)");
+    }
+    Ok(v)
+}
+
+/// Seeds of the evaluation episodes: the same start states at every evaluation.
+pub fn eval_seeds(seed: u64, n: usize) -> Vec<u64> {
+    (0..n as u64).map(|k| derive(seed, "eval", k)).collect()
+}
+
+pub fn workers(n: usize) -> usize {
+    if n > 0 {
+        n
+    } else {
+        std::thread::available_parallelism().map(|p| p.get()).unwrap_or(1)
+    }
+}
+
+/// Evaluate the agent's mean action.
+pub fn evaluate_agent(agent: &Agent, model: &Arc<crate::sim::Model>, cfg: &OffPolicyConfig, seeds: &[u64]) -> Result<EvalResult> {
+    let actor = &agent.actor;
+    let std = cfg.agent.stddev;
+    let policy = |obs: &[f32; OBS]| -> Result<[f32; ACT]> {
+        // The mean action needs no randomness; a throwaway RNG satisfies the API.
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let a = actor.act(obs, Some(std), true, &mut rng)?;
+        let mut out = [0f32; ACT];
+        out.copy_from_slice(&a);
+        Ok(out)
+    };
+    evaluate(model, &cfg.env, seeds, workers(cfg.eval_workers), &policy)
+}
+
+pub const TRAIN_COLUMNS: &[&str] =
+    &["frame", "step", "episode", "episode_reward", "episode_length", "fps", "total_time", "buffer_size"];
+pub const EVAL_COLUMNS: &[&str] =
+    &["frame", "step", "episode", "episode_reward", "episode_success", "episode_length", "eval_total_time"];
+pub const LEARNER_COLUMNS: &[&str] =
+    &["frame", "step", "critic_loss", "critic_q_mean", "target_q_mean", "actor_loss", "bc_loss"];
+pub const PRETRAIN_COLUMNS: &[&str] = &["frame", "step", "bc_loss"];
+
+/// Running means of learner metrics between two log rows.
+#[derive(Default)]
+struct Means {
+    sums: [f64; 5],
+    counts: [u64; 5],
+}
+
+impl Means {
+    fn add(&mut self, k: usize, v: f64) {
+        self.sums[k] += v;
+        self.counts[k] += 1;
+    }
+    fn take(&mut self) -> [Cell; 5] {
+        let out = std::array::from_fn(|k| {
+            if self.counts[k] == 0 {
+                Cell::Missing
+            } else {
+                Cell::Float(self.sums[k] / self.counts[k] as f64)
+            }
+        });
+        *self = Means::default();
+        out
+    }
+}
+
+/// Load the demos into a fresh replay buffer (SPEC §4).
+fn demo_buffer(dir: &Path, cfg: &ReplayConfig) -> Result<ReplayBuffer> {
+    let demos = crate::npz::load_demos(dir)?;
+    if demos.is_empty() {
+        bail!("no demo_*.npz files in {} (run `hammerlab demos`)", dir.display());
+    }
+    let mut buf = ReplayBuffer::new(cfg.clone());
+    for d in &demos {
+        add_demo(&mut buf, d)?;
+    }
+    Ok(buf)
+}
+
+/// A demo episode of L rows (obs_t, a_t, r_t) becomes L−1 transitions: the
+/// course's files store the observation *before* each action.
+fn add_demo(buf: &mut ReplayBuffer, d: &crate::npz::Demo) -> Result<()> {
+    let l = d.obs.len();
+    if l < 2 {
+        return Ok(());
+    }
+    buf.add_episode(&d.obs, &d.act[..l - 1], &d.rew[1..], &d.discount[1..])?;
+    Ok(())
+}
+
+fn resolve(path: &str) -> PathBuf {
+    let p = PathBuf::from(path);
+    if p.is_relative() && !p.exists() {
+        let alt = Path::new(env!("CARGO_MANIFEST_DIR")).join(&p);
+        if alt.exists() {
+            return alt;
+        }
+    }
+    p
+}
+
+/// The `off_policy` job.
+pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
+    let start = Instant::now();
+    anyhow::ensure!(cfg.agent.num_critics >= 2, "agent.num_critics must be ≥ 2 (the target takes a min over two)");
+    anyhow::ensure!(cfg.utd >= 1 && cfg.batch_size >= 1 && cfg.nstep >= 1, "utd, batch_size and nstep must be ≥ 1");
+    let mut env_cfg = cfg.env.clone();
+    env_cfg.xml = resolve(&env_cfg.xml).to_string_lossy().to_string();
+    let model = Arc::new(crate::sim::Model::from_xml(&env_cfg.xml)?);
+    let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
+    let demos_dir = resolve(&cfg.demos);
+    let replay_cfg = |stream: &str| ReplayConfig {
+        obs_dim: OBS,
+        act_dim: ACT,
+        capacity: cfg.replay_buffer_size,
+        nstep: cfg.nstep,
+        gamma: cfg.discount,
+        seed: derive(cfg.seed, stream, 0),
+    };
+    let mut replay = demo_buffer(&demos_dir, &replay_cfg("replay"))?;
+    // BC batches come from the demos only (one-step windows: only (s, a) is used).
+    let mut demo_buf = demo_buffer(&demos_dir, &ReplayConfig { nstep: 1, ..replay_cfg("demos") })?;
+    let device = agent.device().clone();
+
+    let mut train_csv = CsvLog::create(run.file("train.csv"), TRAIN_COLUMNS)?;
+    let mut eval_csv = CsvLog::create(run.file("eval.csv"), EVAL_COLUMNS)?;
+    let mut learner_csv = CsvLog::create(run.file("learner.csv"), LEARNER_COLUMNS)?;
+    let mut pretrain_csv = CsvLog::create(run.file("pretrain.csv"), PRETRAIN_COLUMNS)?;
+    run.say(&format!(
+        "off_policy: {} demos ({} transitions), N={} critics, utd={}, {} frames",
+        demo_buf.num_episodes(),
+        demo_buf.len(),
+        cfg.agent.num_critics,
+        cfg.utd,
+        cfg.num_train_frames
+    ))?;
+
+    // 1. Behaviour cloning on the demos.
+    let mut bar = Progress::new("bc pretrain", cfg.pretrain_steps as u64, "steps");
+    for i in 0..cfg.pretrain_steps {
+        check_interrupt()?;
+        let loss = agent.bc(&demo_buf.sample(cfg.batch_size, &device)?)?;
+        if i % 100 == 0 || i + 1 == cfg.pretrain_steps {
+            pretrain_csv.row(&[0i64.into(), (i as i64).into(), loss.into()])?;
+            bar.set(i as u64 + 1);
+            bar.message(format!("bc_loss {loss:.3}"));
+        }
+    }
+    bar.finish();
+
+    // 2. RL with the replay buffer.
+    let repeat = cfg.env.action_repeat.max(1) as u64;
+    let total_steps = cfg.num_train_frames / repeat;
+    let seeds = eval_seeds(cfg.seed, cfg.num_eval_episodes);
+    let mut env = HammerEnv::with_model(model.clone(), &env_cfg, derive(cfg.seed, "train_env", 0))?;
+    let mut obs = env.reset()?;
+    replay.start_episode(&obs)?;
+    let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
+    let mut means = Means::default();
+    let mut last_success = f64::NAN;
+    let mut bar = Progress::new("off_policy", cfg.num_train_frames, "frames");
+    let mut fps_clock = (Instant::now(), 0u64);
+    for step in 0..=total_steps {
+        check_interrupt()?;
+        let frame = step * repeat;
+        if frame % cfg.eval_every_frames.max(1) == 0 || step == total_steps {
+            let t0 = Instant::now();
+            let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
+            eval_csv.record(&[
+                ("frame", frame.into()),
+                ("step", step.into()),
+                ("episode", episode.into()),
+                ("episode_reward", r.mean_reward.into()),
+                ("episode_success", r.success_rate.into()),
+                ("episode_length", r.mean_length.into()),
+                ("eval_total_time", start.elapsed().as_secs_f64().into()),
+            ])?;
+            last_success = r.success_rate;
+            bar.message(format!("eval success {:.2}", r.success_rate));
+            run.log(&format!("eval frame {frame}: success {:.3} reward {:.3} ({:.1}s)", r.success_rate, r.mean_reward, t0.elapsed().as_secs_f64()))?;
+            agent.save(&run.file("checkpoint.safetensors"))?;
+            if cfg.save_video {
+                let video = run.file(&format!("videos/eval_{frame}.mp4"));
+                record_video(&agent, &model, &env_cfg, cfg.agent.stddev, seeds.first().copied().unwrap_or(0), &video)?;
+            }
+        }
+        if step == total_steps {
+            break;
+        }
+
+        // Act and store.
+        let a = agent.act(&obs, false)?;
+        let out = env.step(&a)?;
+        replay.push(&a, out.reward, 1.0, &out.obs, out.done)?;
+        ep_reward += f64::from(out.reward);
+        ep_len += 1;
+        obs = out.obs;
+        if out.done {
+            episode += 1;
+            let (t, f0) = fps_clock;
+            let fps = (frame + repeat - f0) as f64 / t.elapsed().as_secs_f64().max(1e-9);
+            fps_clock = (Instant::now(), frame + repeat);
+            train_csv.record(&[
+                ("frame", (frame + repeat).into()),
+                ("step", (step + 1).into()),
+                ("episode", episode.into()),
+                ("episode_reward", ep_reward.into()),
+                ("episode_length", (ep_len * repeat).into()),
+                ("fps", fps.into()),
+                ("total_time", start.elapsed().as_secs_f64().into()),
+                ("buffer_size", replay.len().into()),
+            ])?;
+            obs = env.reset()?;
+            replay.start_episode(&obs)?;
+            ep_reward = 0.0;
+            ep_len = 0;
+        }
+
+        // Learn.
+        let mut last_batch = None;
+        for _ in 0..cfg.utd {
+            let batch = replay.sample(cfg.batch_size, &device)?;
+            let m = agent.update_critic(&batch)?;
+            means.add(0, m.critic_loss);
+            means.add(1, m.critic_q_mean);
+            means.add(2, m.target_q_mean);
+            last_batch = Some(batch);
+        }
+        if frame >= cfg.warmup {
+            let batch = last_batch.expect("utd ≥ 1");
+            means.add(3, agent.update_actor(&batch.obs)?);
+            if step % cfg.bc_freq.max(1) == 0 {
+                means.add(4, agent.bc(&demo_buf.sample(cfg.batch_size, &device)?)?);
+            }
+        }
+        let next = frame + repeat;
+        if next % cfg.log_every_frames.max(1) < repeat {
+            let [a, b, c, d, e] = means.take();
+            learner_csv.row(&[next.into(), (step + 1).into(), a, b, c, d, e])?;
+        }
+        bar.set(next);
+    }
+    bar.finish();
+    let wall = start.elapsed().as_secs_f64();
+    run.say(&format!(
+        "off_policy done: {} frames in {:.1} s ({:.0} frames/s), final eval success {:.2}",
+        cfg.num_train_frames,
+        wall,
+        cfg.num_train_frames as f64 / wall.max(1e-9),
+        last_success
+    ))?;
+    Ok(())
+}
+
+/// Render one evaluation episode (mean action) to an MP4.
+pub fn record_video(agent: &Agent, model: &Arc<crate::sim::Model>, env_cfg: &HammerConfig, std: f64, seed: u64, path: &Path) -> Result<()> {
+    let actor = &agent.actor;
+    let policy = |obs: &[f32; OBS]| -> Result<[f32; ACT]> {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let a = actor.act(obs, Some(std), true, &mut rng)?;
+        let mut out = [0f32; ACT];
+        out.copy_from_slice(&a);
+        Ok(out)
+    };
+    crate::envs::hammer::record_episode(model, env_cfg, &crate::sim::render::RenderConfig::default(), seed, &policy, path)
+}
+
+/// `hammerlab eval RUN_DIR`: re-evaluate a run's checkpoint.
+pub fn eval_checkpoint(cfg: &OffPolicyConfig, run_dir: &Path) -> Result<EvalResult> {
+    let mut env_cfg = cfg.env.clone();
+    env_cfg.xml = resolve(&env_cfg.xml).to_string_lossy().to_string();
+    let model = Arc::new(crate::sim::Model::from_xml(&env_cfg.xml)?);
+    let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
+    agent.load(&run_dir.join("checkpoint.safetensors"))?;
+    let seeds = eval_seeds(cfg.seed, cfg.num_eval_episodes);
+    let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
+    if cfg.save_video {
+        for (k, s) in seeds.iter().enumerate().take(3) {
+            let path = run_dir.join(format!("videos/reeval_{k}.mp4"));
+            record_video(&agent, &model, &env_cfg, cfg.agent.stddev, *s, &path)?;
+            println!("video: {}", path.display());
+        }
+    }
+    Ok(r)
+}

@@ -1,0 +1,83 @@
+//! Evaluation episodes of a deterministic policy on the hammer task, run in
+//! parallel over worker threads. Episode k always uses env seed `seeds[k]`
+//! and the policy is deterministic, so results do not depend on the number
+//! of workers.
+
+use crate::envs::hammer::{HammerConfig, HammerEnv};
+use crate::sim::Model;
+use anyhow::Result;
+use std::sync::Arc;
+
+/// One evaluation episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeStats {
+    pub reward: f64,
+    /// Success at the final step (the course's eval metric).
+    pub success: bool,
+    pub length: usize,
+}
+
+/// Mean over the evaluation episodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalResult {
+    pub episodes: Vec<EpisodeStats>,
+    pub mean_reward: f64,
+    pub success_rate: f64,
+    pub mean_length: f64,
+}
+
+impl EvalResult {
+    fn from(episodes: Vec<EpisodeStats>) -> Self {
+        let n = episodes.len().max(1) as f64;
+        EvalResult {
+            mean_reward: episodes.iter().map(|e| e.reward).sum::<f64>() / n,
+            success_rate: episodes.iter().filter(|e| e.success).count() as f64 / n,
+            mean_length: episodes.iter().map(|e| e.length as f64).sum::<f64>() / n,
+            episodes,
+        }
+    }
+}
+
+/// Run one episode with `policy` from a fresh reset of an env seeded `seed`.
+pub fn run_episode<P>(model: &Arc<Model>, cfg: &HammerConfig, seed: u64, policy: &P) -> Result<EpisodeStats>
+where
+    P: Fn(&[f32; 39]) -> Result<[f32; 4]>,
+{
+    let mut env = HammerEnv::with_model(model.clone(), cfg, seed)?;
+    let mut obs = env.reset()?;
+    let (mut reward, mut length) = (0.0f64, 0usize);
+    loop {
+        let a = policy(&obs)?;
+        let out = env.step(&a)?;
+        reward += f64::from(out.reward);
+        length += 1;
+        obs = out.obs;
+        if out.done {
+            return Ok(EpisodeStats { reward, success: out.success, length });
+        }
+    }
+}
+
+/// Evaluate `policy` on one episode per seed, over `workers` threads.
+pub fn evaluate<P>(model: &Arc<Model>, cfg: &HammerConfig, seeds: &[u64], workers: usize, policy: &P) -> Result<EvalResult>
+where
+    P: Fn(&[f32; 39]) -> Result<[f32; 4]> + Sync,
+{
+    let workers = workers.clamp(1, seeds.len().max(1));
+    let mut slots: Vec<Option<Result<EpisodeStats>>> = (0..seeds.len()).map(|_| None).collect();
+    std::thread::scope(|s| {
+        let chunks: Vec<_> = slots.chunks_mut(seeds.len().div_ceil(workers).max(1)).collect();
+        let mut start = 0;
+        for chunk in chunks {
+            let first = start;
+            start += chunk.len();
+            s.spawn(move || {
+                for (i, slot) in chunk.iter_mut().enumerate() {
+                    *slot = Some(run_episode(model, cfg, seeds[first + i], policy));
+                }
+            });
+        }
+    });
+    let episodes = slots.into_iter().map(|s| s.expect("every slot filled")).collect::<Result<Vec<_>>>()?;
+    Ok(EvalResult::from(episodes))
+}
