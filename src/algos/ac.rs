@@ -303,9 +303,8 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     let start = Instant::now();
     anyhow::ensure!(cfg.agent.num_critics >= 2, "agent.num_critics must be ≥ 2 (the target takes a min over two)");
     anyhow::ensure!(cfg.utd >= 1 && cfg.batch_size >= 1 && cfg.nstep >= 1, "utd, batch_size and nstep must be ≥ 1");
-    let mut env_cfg = cfg.env.clone();
-    env_cfg.xml = resolve(&env_cfg.xml).to_string_lossy().to_string();
-    let model = Arc::new(crate::sim::Model::from_xml(&env_cfg.xml)?);
+    let env_cfg = cfg.env.clone();
+    let model = HammerEnv::load_model(&env_cfg)?;
     let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
     let demos_dir = resolve(&cfg.demos);
     let replay_cfg = |stream: &str| ReplayConfig {
@@ -466,9 +465,8 @@ pub fn record_video(agent: &Agent, model: &Arc<crate::sim::Model>, env_cfg: &Ham
 
 /// `hammerlab eval RUN_DIR`: re-evaluate a run's checkpoint.
 pub fn eval_checkpoint(cfg: &OffPolicyConfig, run_dir: &Path) -> Result<EvalResult> {
-    let mut env_cfg = cfg.env.clone();
-    env_cfg.xml = resolve(&env_cfg.xml).to_string_lossy().to_string();
-    let model = Arc::new(crate::sim::Model::from_xml(&env_cfg.xml)?);
+    let env_cfg = cfg.env.clone();
+    let model = HammerEnv::load_model(&env_cfg)?;
     let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
     agent.load(&run_dir.join("checkpoint.safetensors"))?;
     let seeds = eval_seeds(cfg.seed, cfg.num_eval_episodes);
