@@ -81,3 +81,43 @@ where
     let episodes = slots.into_iter().map(|s| s.expect("every slot filled")).collect::<Result<Vec<_>>>()?;
     Ok(EvalResult::from(episodes))
 }
+
+/// Render one episode of `policy` (env seed `seed`) to an H.264 MP4 at `path`:
+/// a frame after reset and one after every agent step.
+pub fn record_episode<P>(
+    model: &Arc<Model>,
+    cfg: &HammerConfig,
+    rcfg: &crate::sim::render::RenderConfig,
+    seed: u64,
+    policy: &P,
+    path: &std::path::Path,
+) -> Result<EpisodeStats>
+where
+    P: Fn(&[f32; 39]) -> Result<[f32; 4]>,
+{
+    use crate::sim::render::Renderer;
+    use crate::sim::video::VideoWriter;
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let mut env = HammerEnv::with_model(model.clone(), cfg, seed)?;
+    let mut renderer = Renderer::new(model, rcfg)?;
+    // Real time: one agent step lasts action_repeat × frame_skip × timestep seconds.
+    let dt = cfg.action_repeat as f64 * cfg.frame_skip as f64 * model.timestep();
+    let fps = (1.0 / dt).round().max(1.0) as u32;
+    let mut video = VideoWriter::new(path, renderer.width(), renderer.height(), fps)?;
+    let mut obs = env.reset()?;
+    video.push(&renderer.render(env.data_mut())?.rgb)?;
+    let (mut reward, mut length) = (0.0f64, 0usize);
+    loop {
+        let out = env.step(&policy(&obs)?)?;
+        video.push(&renderer.render(env.data_mut())?.rgb)?;
+        reward += f64::from(out.reward);
+        length += 1;
+        obs = out.obs;
+        if out.done {
+            video.finish()?;
+            return Ok(EpisodeStats { reward, success: out.success, length });
+        }
+    }
+}

@@ -460,7 +460,7 @@ pub fn record_video(agent: &Agent, model: &Arc<crate::sim::Model>, env_cfg: &Ham
         out.copy_from_slice(&a);
         Ok(out)
     };
-    crate::envs::hammer::record_episode(model, env_cfg, &crate::sim::render::RenderConfig::default(), seed, &policy, path)
+    crate::evaluate::record_episode(model, env_cfg, &crate::sim::render::RenderConfig::default(), seed, &policy, path).map(|_| ())
 }
 
 /// `hammerlab eval RUN_DIR`: re-evaluate a run's checkpoint.

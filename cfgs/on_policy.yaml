@@ -1,0 +1,34 @@
+# CS224R HW2 2026 Problem 2: PPO with a reverse-KL penalty to a BC reference.
+#   hammerlab --config on_policy [agent.reverse_kl_coef=0.0] [ppo.step_per_minibatch=true]
+defaults:
+  - env: hammer
+  - _self_
+job: on_policy
+seed: 1
+agent:
+  lr: 3.0e-4
+  hidden_dim: 64
+  clip_eps: 0.1
+  ppo_epochs: 3
+  value_coef: 0.5
+  entropy_coef: 0.01
+  reverse_kl_coef: 0.01
+  gae_lambda: 0.99
+  gamma: 0.99
+  max_grad_norm: 1.0
+ppo:
+  # false: sum the gradients of an epoch's minibatches, one step per epoch (the course code);
+  # true: one Adam step per minibatch (standard PPO).
+  step_per_minibatch: false
+  # false: an episode end (time limit) masks the bootstrap, as the course does.
+  bootstrap_time_limit: false
+rollout_length: 4096      # agent steps per rollout, spanning episodes
+batch_size: 64            # PPO minibatch
+pretrain_steps: 10000     # BC steps before PPO; the reference policy is frozen after them
+pretrain_batch_size: 64
+num_train_frames: 1000000
+eval_every_frames: 20000
+num_eval_episodes: 50
+demos: demos
+save_video: false
+eval_workers: 0

@@ -1,0 +1,555 @@
+//! PPO on the hammer task with a behaviour-cloned reference policy
+//! (CS224R HW2 2026 P2, SPEC §6), top to bottom:
+//!
+//! 1. `pretrain_steps` BC steps on the demos (−log π(a|s), batch `pretrain_batch_size`);
+//!    a frozen copy of the actor becomes the reference π_ref.
+//! 2. Loop: collect `rollout_length` agent steps with sampled actions (spanning
+//!    episodes), values and GAE under no gradient, normalised advantages, then
+//!    `ppo_epochs` epochs of shuffled minibatches of
+//!    `clip loss + value_coef·MSE − entropy_coef·H + reverse_kl_coef·KL(π‖π_ref)`,
+//!    with reverse_KL = mean(ρ · (log π(a) − log π_ref(a))), grad-norm clip 1.0,
+//!    one Adam over actor and value net.
+//!
+//! `ppo.step_per_minibatch` chooses the optimiser cadence: `false` (default)
+//! reproduces the course code, which accumulates the gradients of every
+//! minibatch and steps once per epoch; `true` is standard PPO, one step per
+//! minibatch. The default is the course's because its success bar (≥ 25 %)
+//! was measured with it.
+
+use crate::buffers::rollout::{ppo_clip_loss, RolloutBuffer, RolloutStep};
+use crate::envs::hammer::{HammerConfig, HammerEnv};
+use crate::evaluate::{evaluate, EvalResult};
+use crate::logging::{check_interrupt, Cell, CsvLog, Progress, RunDir};
+use crate::nets::{clip_grad_norm, load_checkpoint, save_checkpoint, Actor, ActorConfig, Adam, AdamConfig, Grad, Params, Std, ValueNet};
+use crate::seeding::derive;
+use anyhow::{bail, Context, Result};
+use candle_core::{Device, Tensor, Var, D};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+const OBS: usize = 39;
+const ACT: usize = 4;
+
+/// `agent.*` of `cfgs/on_policy.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AgentConfig {
+    pub lr: f64,
+    /// Hidden width of actor and value net.
+    pub hidden_dim: usize,
+    /// PPO ratio clip ε.
+    pub clip_eps: f64,
+    pub ppo_epochs: usize,
+    pub value_coef: f64,
+    pub entropy_coef: f64,
+    pub reverse_kl_coef: f64,
+    pub gae_lambda: f64,
+    pub gamma: f64,
+    pub max_grad_norm: f64,
+}
+
+/// `ppo.*`: implementation choices the course fixes one way.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PpoChoices {
+    /// `false`: accumulate all minibatches' gradients, one step per epoch (course);
+    /// `true`: one step per minibatch (standard PPO).
+    pub step_per_minibatch: bool,
+    /// `false`: a time-limit end masks the bootstrap too (course: done = episode end);
+    /// `true`: bootstrap from V(s_T) at time limits.
+    pub bootstrap_time_limit: bool,
+}
+
+/// `cfgs/on_policy.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OnPolicyConfig {
+    pub job: String,
+    pub seed: u64,
+    pub env: HammerConfig,
+    pub agent: AgentConfig,
+    pub ppo: PpoChoices,
+    /// Agent steps per rollout (spanning episodes).
+    pub rollout_length: usize,
+    /// PPO minibatch size.
+    pub batch_size: usize,
+    pub pretrain_steps: usize,
+    pub pretrain_batch_size: usize,
+    pub num_train_frames: u64,
+    pub eval_every_frames: u64,
+    pub num_eval_episodes: usize,
+    pub demos: String,
+    pub save_video: bool,
+    pub eval_workers: usize,
+}
+
+/// Actor, value net, the frozen reference and one Adam over actor + value.
+pub struct Agent {
+    pub actor: Actor,
+    pub value: ValueNet,
+    pub reference: Actor,
+    opt: Adam,
+    params: Vec<Var>,
+    rng: ChaCha8Rng,
+    device: Device,
+}
+
+/// Metrics of one PPO update (means over minibatches).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct UpdateMetrics {
+    pub policy_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub reverse_kl: f64,
+    pub grad_norm: f64,
+}
+
+fn scalar(t: &Tensor, name: &str) -> Result<f64> {
+    let v = t.to_scalar::<f32>()? as f64;
+    if !v.is_finite() {
+        bail!("{name} is {v}: training diverged (NaN/inf in a loss)");
+    }
+    Ok(v)
+}
+
+impl Agent {
+    pub fn new(cfg: &AgentConfig, seed: u64) -> Result<Self> {
+        let device = Device::Cpu;
+        let mut init = ChaCha8Rng::seed_from_u64(derive(seed, "init", 0));
+        let actor_cfg = ActorConfig { hidden: cfg.hidden_dim, ..ActorConfig::ppo(OBS, ACT) };
+        let actor = Actor::new(&actor_cfg, &device, &mut init)?;
+        let value = ValueNet::new(OBS, cfg.hidden_dim, &device, &mut init)?;
+        let reference = actor.deep_clone()?;
+        let mut params = actor.vars();
+        params.extend(value.vars());
+        let opt = Adam::new(params.clone(), AdamConfig::new(cfg.lr));
+        let rng = ChaCha8Rng::seed_from_u64(derive(seed, "agent", 0));
+        Ok(Agent { actor, value, reference, opt, params, rng, device })
+    }
+
+    /// BC step on (obs, act): −log π(a|s) summed over dims, batch mean.
+    pub fn bc(&mut self, obs: &Tensor, act: &Tensor) -> Result<f64> {
+        let loss = self.actor.dist(obs, None)?.log_prob(act)?.sum(D::Minus1)?.mean_all()?.neg()?;
+        let v = scalar(&loss, "bc_loss")?;
+        self.opt.step(&loss.backward()?)?;
+        Ok(v)
+    }
+
+    /// Freeze the current actor as the reference policy.
+    pub fn freeze_reference(&mut self) -> Result<()> {
+        self.reference = self.actor.deep_clone()?;
+        Ok(())
+    }
+
+    /// Sample an action for one observation: (action, log π(a|s) summed).
+    pub fn sample(&mut self, obs: &[f32; OBS]) -> Result<([f32; ACT], f32)> {
+        let o = Tensor::from_slice(obs, (1, OBS), &self.device)?;
+        let dist = self.actor.dist_with(&o, None, Grad::Frozen)?;
+        let a = dist.sample(None, &mut self.rng)?;
+        let lp = dist.log_prob(&a)?.sum_all()?.to_scalar::<f32>()?;
+        let v = a.squeeze(0)?.to_vec1::<f32>()?;
+        let mut out = [0f32; ACT];
+        out.copy_from_slice(&v);
+        Ok((out, lp))
+    }
+
+    /// V(s) of one observation.
+    pub fn value_of(&self, obs: &[f32; OBS]) -> Result<f32> {
+        let o = Tensor::from_slice(obs, (1, OBS), &self.device)?;
+        Ok(self.value.forward(&o, Grad::Frozen)?.flatten_all()?.to_vec1::<f32>()?[0])
+    }
+
+    /// The loss of one minibatch and its metrics.
+    fn minibatch_loss(&self, b: &crate::buffers::rollout::RolloutBatch, cfg: &AgentConfig) -> Result<(Tensor, UpdateMetrics)> {
+        let dist = self.actor.dist(&b.obs, None)?;
+        let logp = dist.log_prob(&b.act)?.sum_keepdim(D::Minus1)?; // [B,1]
+        let ratio = (&logp - &b.log_prob)?.exp()?;
+        let policy_loss = ppo_clip_loss(&ratio, &b.adv, cfg.clip_eps)?;
+        let v = self.value.forward(&b.obs, Grad::Track)?;
+        let value_loss = (&v - &b.ret)?.sqr()?.mean_all()?;
+        let entropy = dist.entropy()?.sum(D::Minus1)?.mean_all()?;
+        let ref_logp = self.reference.dist_with(&b.obs, None, Grad::Frozen)?.log_prob(&b.act)?.sum_keepdim(D::Minus1)?.detach();
+        let reverse_kl = (&ratio * (&logp - &ref_logp)?)?.mean_all()?;
+        let loss = (((&policy_loss + (&value_loss * cfg.value_coef)?)? - (&entropy * cfg.entropy_coef)?)?
+            + (&reverse_kl * cfg.reverse_kl_coef)?)?;
+        let m = UpdateMetrics {
+            policy_loss: scalar(&policy_loss, "policy_loss")?,
+            value_loss: scalar(&value_loss, "value_loss")?,
+            entropy: scalar(&entropy, "entropy")?,
+            reverse_kl: scalar(&reverse_kl, "reverse_kl")?,
+            grad_norm: 0.0,
+        };
+        Ok((loss, m))
+    }
+
+    /// `ppo_epochs` epochs over shuffled minibatches of the rollout.
+    pub fn update(&mut self, roll: &RolloutBuffer, cfg: &OnPolicyConfig) -> Result<UpdateMetrics> {
+        let mut sum = UpdateMetrics::default();
+        let mut count = 0usize;
+        let mut steps = 0usize;
+        for _ in 0..cfg.agent.ppo_epochs {
+            let batches = roll.minibatches(cfg.batch_size, &mut self.rng, &self.device)?;
+            // Course cadence: gradients summed over the epoch's minibatches.
+            let mut acc: Vec<Option<Tensor>> = vec![None; self.params.len()];
+            for b in &batches {
+                let (loss, m) = self.minibatch_loss(b, &cfg.agent)?;
+                let grads = loss.backward()?;
+                sum.policy_loss += m.policy_loss;
+                sum.value_loss += m.value_loss;
+                sum.entropy += m.entropy;
+                sum.reverse_kl += m.reverse_kl;
+                count += 1;
+                if cfg.ppo.step_per_minibatch {
+                    let (norm, scale) = clip_grad_norm(&grads, &self.params, cfg.agent.max_grad_norm)?;
+                    sum.grad_norm += norm;
+                    steps += 1;
+                    self.opt.step_scaled(&[&grads], scale)?;
+                } else {
+                    for (slot, var) in acc.iter_mut().zip(&self.params) {
+                        if let Some(g) = grads.get(var.as_tensor()) {
+                            *slot = Some(match slot.take() {
+                                Some(s) => (s + g)?,
+                                None => g.clone(),
+                            });
+                        }
+                    }
+                }
+            }
+            if !cfg.ppo.step_per_minibatch {
+                // A surrogate whose gradient is the accumulated one: Σ_v ⟨v, sg(g_v)⟩.
+                let mut total: Option<Tensor> = None;
+                for (g, var) in acc.iter().zip(&self.params) {
+                    if let Some(g) = g {
+                        let term = (var.as_tensor() * g.detach())?.sum_all()?;
+                        total = Some(match total {
+                            Some(t) => (t + term)?,
+                            None => term,
+                        });
+                    }
+                }
+                if let Some(total) = total {
+                    let grads = total.backward()?;
+                    let (norm, scale) = clip_grad_norm(&grads, &self.params, cfg.agent.max_grad_norm)?;
+                    sum.grad_norm += norm;
+                    steps += 1;
+                    self.opt.step_scaled(&[&grads], scale)?;
+                }
+            }
+        }
+        let n = count.max(1) as f64;
+        Ok(UpdateMetrics {
+            policy_loss: sum.policy_loss / n,
+            value_loss: sum.value_loss / n,
+            entropy: sum.entropy / n,
+            reverse_kl: sum.reverse_kl / n,
+            grad_norm: sum.grad_norm / steps.max(1) as f64,
+        })
+    }
+
+    /// Mean σ of the policy on a batch of observations.
+    pub fn actor_std(&self, obs: &Tensor) -> Result<f64> {
+        match self.actor.dist_with(obs, None, Grad::Frozen)?.std() {
+            Std::Tensor(s) => Ok(s.mean_all()?.to_scalar::<f32>()? as f64),
+            Std::Fixed(s) => Ok(*s),
+        }
+    }
+
+    fn nets(&self) -> [(&'static str, &dyn Params); 3] {
+        [("actor", &self.actor), ("value", &self.value), ("reference", &self.reference)]
+    }
+
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let tmp = path.with_extension("tmp");
+        save_checkpoint(&tmp, &self.nets()).with_context(|| format!("cannot write checkpoint {}", tmp.display()))?;
+        std::fs::rename(&tmp, path).with_context(|| format!("cannot write checkpoint {}", path.display()))
+    }
+
+    pub fn load(&mut self, path: &Path) -> Result<()> {
+        load_checkpoint(path, &self.nets()).with_context(|| format!("cannot load checkpoint {}", path.display()))
+    }
+}
+
+pub const TRAIN_COLUMNS: &[&str] =
+    &["frame", "step", "episode", "episode_reward", "episode_length", "fps", "total_time", "buffer_size"];
+pub const EVAL_COLUMNS: &[&str] =
+    &["frame", "step", "episode", "episode_reward", "episode_success", "episode_length", "eval_total_time"];
+pub const UPDATE_COLUMNS: &[&str] = &[
+    "frame",
+    "step",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "reverse_kl",
+    "batch_reward",
+    "advantage_mean",
+    "advantage_std",
+    "raw_advantage_mean",
+    "raw_advantage_std",
+    "returns_mean",
+    "returns_std",
+    "actor_std",
+    "grad_norm",
+];
+pub const PRETRAIN_COLUMNS: &[&str] = &["frame", "step", "bc_loss"];
+
+fn mean_std(x: &[f32]) -> (f64, f64) {
+    let n = x.len().max(1) as f64;
+    let m = x.iter().map(|&v| v as f64).sum::<f64>() / n;
+    let var = x.iter().map(|&v| (v as f64 - m).powi(2)).sum::<f64>() / n;
+    (m, var.sqrt())
+}
+
+/// Demo (s, a) pairs as two tensors (the course's files hold the observation
+/// before each action on the same row).
+fn demo_pairs(dir: &Path) -> Result<(Vec<f32>, Vec<f32>)> {
+    let demos = crate::npz::load_demos(dir)?;
+    if demos.is_empty() {
+        bail!("no demo_*.npz files in {} (run `hammerlab demos`)", dir.display());
+    }
+    let (mut obs, mut act) = (Vec::new(), Vec::new());
+    for d in &demos {
+        let pairs = crate::npz::demo_transitions(d);
+        for (o, a) in pairs {
+            obs.extend_from_slice(&o);
+            act.extend_from_slice(&a);
+        }
+    }
+    Ok((obs, act))
+}
+
+fn resolve(path: &str) -> PathBuf {
+    let p = PathBuf::from(path);
+    if p.is_relative() && !p.exists() {
+        let alt = Path::new(env!("CARGO_MANIFEST_DIR")).join(&p);
+        if alt.exists() {
+            return alt;
+        }
+    }
+    p
+}
+
+/// Evaluate the actor's mean action.
+pub fn evaluate_agent(agent: &Agent, model: &Arc<crate::sim::Model>, cfg: &OnPolicyConfig, seeds: &[u64]) -> Result<EvalResult> {
+    let actor = &agent.actor;
+    let policy = |obs: &[f32; OBS]| -> Result<[f32; ACT]> {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let a = actor.act(obs, None, true, &mut rng)?;
+        let mut out = [0f32; ACT];
+        out.copy_from_slice(&a);
+        Ok(out)
+    };
+    let workers = if cfg.eval_workers > 0 {
+        cfg.eval_workers
+    } else {
+        std::thread::available_parallelism().map(|p| p.get()).unwrap_or(1)
+    };
+    evaluate(model, &cfg.env, seeds, workers, &policy)
+}
+
+/// Seeds of the evaluation episodes: the same start states at every evaluation.
+pub fn eval_seeds(seed: u64, n: usize) -> Vec<u64> {
+    (0..n as u64).map(|k| derive(seed, "eval", k)).collect()
+}
+
+/// The `on_policy` job.
+pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
+    let start = Instant::now();
+    anyhow::ensure!(cfg.rollout_length >= 1 && cfg.batch_size >= 1, "rollout_length and batch_size must be ≥ 1");
+    let model = HammerEnv::load_model(&cfg.env)?;
+    let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
+    let device = Device::Cpu;
+    let (demo_obs, demo_act) = demo_pairs(&resolve(&cfg.demos))?;
+    let n_demo = demo_act.len() / ACT;
+    let mut train_csv = CsvLog::create(run.file("train.csv"), TRAIN_COLUMNS)?;
+    let mut eval_csv = CsvLog::create(run.file("eval.csv"), EVAL_COLUMNS)?;
+    let mut update_csv = CsvLog::create(run.file("ppo.csv"), UPDATE_COLUMNS)?;
+    let mut pretrain_csv = CsvLog::create(run.file("pretrain.csv"), PRETRAIN_COLUMNS)?;
+    run.say(&format!("on_policy: {n_demo} demo pairs, rollout {} steps, {} frames", cfg.rollout_length, cfg.num_train_frames))?;
+
+    // 1. BC pretraining, then freeze the reference.
+    let mut bc_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "bc", 0));
+    let mut bar = Progress::new("bc pretrain", cfg.pretrain_steps as u64, "steps");
+    for i in 0..cfg.pretrain_steps {
+        check_interrupt()?;
+        let idx: Vec<usize> = (0..cfg.pretrain_batch_size).map(|_| rand::Rng::gen_range(&mut bc_rng, 0..n_demo)).collect();
+        let o: Vec<f32> = idx.iter().flat_map(|&k| demo_obs[k * OBS..(k + 1) * OBS].iter().copied()).collect();
+        let a: Vec<f32> = idx.iter().flat_map(|&k| demo_act[k * ACT..(k + 1) * ACT].iter().copied()).collect();
+        let b = idx.len();
+        let loss = agent.bc(&Tensor::from_vec(o, (b, OBS), &device)?, &Tensor::from_vec(a, (b, ACT), &device)?)?;
+        if i % 100 == 0 || i + 1 == cfg.pretrain_steps {
+            pretrain_csv.row(&[0i64.into(), (i as i64).into(), loss.into()])?;
+            bar.set(i as u64 + 1);
+            bar.message(format!("bc_loss {loss:.3}"));
+        }
+    }
+    bar.finish();
+    agent.freeze_reference()?;
+
+    // 2. PPO.
+    let repeat = cfg.env.action_repeat.max(1) as u64;
+    let total_steps = cfg.num_train_frames / repeat;
+    let seeds = eval_seeds(cfg.seed, cfg.num_eval_episodes);
+    let mut env = HammerEnv::with_model(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
+    let mut obs = env.reset()?;
+    let mut roll = RolloutBuffer::new(OBS, ACT, cfg.rollout_length);
+    let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
+    let mut step = 0u64;
+    let mut next_eval = 0u64;
+    let mut last_success = f64::NAN;
+    let mut bar = Progress::new("on_policy", cfg.num_train_frames, "frames");
+    let mut collect_time = 0f64;
+    let mut collected = 0u64;
+    let mut fps_clock = (Instant::now(), 0u64);
+    loop {
+        check_interrupt()?;
+        let frame = step * repeat;
+        if frame >= next_eval || step >= total_steps {
+            let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
+            eval_csv.record(&[
+                ("frame", frame.into()),
+                ("step", step.into()),
+                ("episode", episode.into()),
+                ("episode_reward", r.mean_reward.into()),
+                ("episode_success", r.success_rate.into()),
+                ("episode_length", r.mean_length.into()),
+                ("eval_total_time", start.elapsed().as_secs_f64().into()),
+            ])?;
+            if frame == 0 {
+                run.say(&format!("BC-only policy (frame 0): eval success {:.2}", r.success_rate))?;
+            }
+            last_success = r.success_rate;
+            bar.message(format!("eval success {:.2}", r.success_rate));
+            agent.save(&run.file("checkpoint.safetensors"))?;
+            if cfg.save_video {
+                let actor = &agent.actor;
+                let policy = |o: &[f32; OBS]| -> Result<[f32; ACT]> {
+                    let mut rng = ChaCha8Rng::seed_from_u64(0);
+                    let a = actor.act(o, None, true, &mut rng)?;
+                    Ok([a[0], a[1], a[2], a[3]])
+                };
+                let path = run.file(&format!("videos/eval_{frame}.mp4"));
+                crate::evaluate::record_episode(&model, &cfg.env, &Default::default(), seeds.first().copied().unwrap_or(0), &policy, &path)?;
+            }
+            next_eval = frame + cfg.eval_every_frames.max(1);
+        }
+        if step >= total_steps {
+            break;
+        }
+
+        // Collect a rollout.
+        let t0 = Instant::now();
+        roll.clear();
+        let mut value = agent.value_of(&obs)?;
+        let steps_this = (cfg.rollout_length as u64).min(total_steps - step);
+        for _ in 0..steps_this {
+            let (a, logp) = agent.sample(&obs)?;
+            let out = env.step(&a)?;
+            let next_value = agent.value_of(&out.obs)?;
+            roll.push(RolloutStep {
+                obs: &obs,
+                act: &a,
+                log_prob: logp,
+                rew: out.reward,
+                value,
+                next_value,
+                terminal: out.done && !cfg.ppo.bootstrap_time_limit,
+                episode_end: out.done,
+            })?;
+            ep_reward += f64::from(out.reward);
+            ep_len += 1;
+            step += 1;
+            obs = out.obs;
+            value = next_value;
+            if out.done {
+                episode += 1;
+                let (t, f0) = fps_clock;
+                let fps = (step * repeat - f0) as f64 / t.elapsed().as_secs_f64().max(1e-9);
+                fps_clock = (Instant::now(), step * repeat);
+                train_csv.record(&[
+                    ("frame", (step * repeat).into()),
+                    ("step", step.into()),
+                    ("episode", episode.into()),
+                    ("episode_reward", ep_reward.into()),
+                    ("episode_length", (ep_len * repeat).into()),
+                    ("fps", fps.into()),
+                    ("total_time", start.elapsed().as_secs_f64().into()),
+                    ("buffer_size", roll.len().into()),
+                ])?;
+                obs = env.reset()?;
+                value = agent.value_of(&obs)?;
+                ep_reward = 0.0;
+                ep_len = 0;
+            }
+        }
+        collect_time += t0.elapsed().as_secs_f64();
+        collected += steps_this;
+
+        // GAE and the update.
+        let raw = roll.finish(cfg.agent.gamma as f32, cfg.agent.gae_lambda as f32).to_vec();
+        let (raw_mean, raw_std) = mean_std(&raw);
+        let (ret_mean, ret_std) = mean_std(roll.returns());
+        let batch_reward = roll.rewards().iter().map(|&r| r as f64).sum::<f64>() / roll.len().max(1) as f64;
+        roll.normalize_advantages();
+        let (adv_mean, adv_std) = mean_std(roll.advantages());
+        let m = agent.update(&roll, cfg)?;
+        let probe = Tensor::from_slice(&roll.observations()[..OBS * roll.len().min(256)], (roll.len().min(256), OBS), &device)?;
+        let actor_std = agent.actor_std(&probe)?;
+        let cells: Vec<Cell> = vec![
+            (step * repeat).into(),
+            step.into(),
+            m.policy_loss.into(),
+            m.value_loss.into(),
+            m.entropy.into(),
+            m.reverse_kl.into(),
+            batch_reward.into(),
+            adv_mean.into(),
+            adv_std.into(),
+            raw_mean.into(),
+            raw_std.into(),
+            ret_mean.into(),
+            ret_std.into(),
+            actor_std.into(),
+            m.grad_norm.into(),
+        ];
+        update_csv.row(&cells)?;
+        bar.set(step * repeat);
+    }
+    bar.finish();
+    let wall = start.elapsed().as_secs_f64();
+    run.say(&format!(
+        "on_policy done: {} frames in {:.1} s ({:.0} frames/s overall; rollout collection {:.0} agent steps/s), final eval success {:.2}",
+        cfg.num_train_frames,
+        wall,
+        cfg.num_train_frames as f64 / wall.max(1e-9),
+        collected as f64 / collect_time.max(1e-9),
+        last_success
+    ))?;
+    Ok(())
+}
+
+/// `hammerlab eval RUN_DIR` for PPO runs.
+pub fn eval_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path) -> Result<EvalResult> {
+    let model = HammerEnv::load_model(&cfg.env)?;
+    let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
+    agent.load(&run_dir.join("checkpoint.safetensors"))?;
+    let seeds = eval_seeds(cfg.seed, cfg.num_eval_episodes);
+    let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
+    if cfg.save_video {
+        let actor = &agent.actor;
+        let policy = |o: &[f32; OBS]| -> Result<[f32; ACT]> {
+            let mut rng = ChaCha8Rng::seed_from_u64(0);
+            let a = actor.act(o, None, true, &mut rng)?;
+            Ok([a[0], a[1], a[2], a[3]])
+        };
+        for (k, s) in seeds.iter().enumerate().take(3) {
+            let path = run_dir.join(format!("videos/reeval_{k}.mp4"));
+            crate::evaluate::record_episode(&model, &cfg.env, &Default::default(), *s, &policy, &path)?;
+            println!("video: {}", path.display());
+        }
+    }
+    Ok(r)
+}
