@@ -25,7 +25,35 @@ pub struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
-pub enum Command {}
+pub enum Command {
+    /// Write the scripted expert's successful demos (cfgs/demos.yaml) to `demos/`.
+    Demos {
+        /// Overrides of cfgs/demos.yaml.
+        overrides: Vec<String>,
+    },
+    /// Render episodes of a policy to MP4 (cfgs/render.yaml).
+    Render {
+        /// Which policy: `expert`, or a run directory holding a checkpoint.
+        #[arg(long, default_value = "expert")]
+        policy: String,
+        /// Overrides of cfgs/render.yaml.
+        overrides: Vec<String>,
+    },
+    /// Benchmarks: `env` (hammer env vs raw mj_step, rendering) or `learner`.
+    Bench {
+        #[arg(value_parser = ["env", "learner"])]
+        what: String,
+        /// Seconds per case (env) or rounds (learner).
+        #[arg(long)]
+        amount: Option<f64>,
+    },
+    /// Re-evaluate a run's checkpoint: `hammerlab eval RUN_DIR [num_eval_episodes=..] [save_video=true]`.
+    Eval {
+        run_dir: PathBuf,
+        /// Overrides of the run's config.yaml.
+        overrides: Vec<String>,
+    },
+}
 
 /// Parse `std::env::args`, run, and return the process exit code.
 pub fn main() -> i32 {
@@ -96,7 +124,7 @@ pub fn split_run_dir(overrides: &[String]) -> (Vec<String>, Option<PathBuf>) {
     (rest, run_dir)
 }
 
-fn job_of(composed: &Composed) -> Result<String, ConfigError> {
+pub fn job_of(composed: &Composed) -> Result<String, ConfigError> {
     match config::lookup(&composed.tree, "job") {
         Some(serde_yaml::Value::String(s)) => Ok(s.clone()),
         _ => Err(ConfigError(format!("config '{}' has no 'job:' key naming what to run", composed.name))),
@@ -105,7 +133,7 @@ fn job_of(composed: &Composed) -> Result<String, ConfigError> {
 
 fn run(cli: Cli, dir: &Path) -> Result<()> {
     if let Some(cmd) = cli.command {
-        match cmd {}
+        return crate::commands::run(cmd, dir);
     }
     let Some(name) = cli.config else {
         let configs = config::list_configs(dir);
@@ -120,19 +148,32 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
     let composed = config::compose(dir, &name, &overrides)?;
     let job = job_of(&composed)?;
     // Validate into the typed struct before anything is written.
-    match job.as_str() {
-        "gridworld" => {
-            let cfg: crate::algos::q_learning::QLearningConfig = composed.typed()?;
+    macro_rules! job {
+        ($cfg:ty, $run:path) => {{
+            let cfg: $cfg = composed.typed()?;
             if cli.print_config {
                 print!("{}", composed.to_yaml());
                 return Ok(());
             }
             let mut run = open_run_dir(&composed, run_dir)?;
-            crate::algos::q_learning::run(&cfg, &mut run)?;
-            run.say(&format!("results in {}", run.path.display()))?;
-            Ok(())
-        }
-        other => bail!(ConfigError(format!("config '{}': unknown job '{other}'", composed.name))),
+            let t0 = std::time::Instant::now();
+            let result = $run(&cfg, &mut run);
+            let wall = t0.elapsed().as_secs_f64();
+            match &result {
+                Ok(_) => run.say(&format!("done in {wall:.1} s; results in {}", run.path.display()))?,
+                Err(e) => {
+                    let _ = run.log(&format!("stopped after {wall:.1} s: {}", one_line(e)));
+                    println!("stopped after {wall:.1} s; rows written so far are in {}", run.path.display());
+                }
+            }
+            result.map(|_| ())
+        }};
+    }
+    match job.as_str() {
+        "gridworld" => job!(crate::algos::q_learning::QLearningConfig, crate::algos::q_learning::run),
+        "off_policy" => job!(crate::algos::ac::OffPolicyConfig, crate::algos::ac::run),
+        "on_policy" => job!(crate::algos::ppo::OnPolicyConfig, crate::algos::ppo::run),
+        other => bail!(ConfigError(format!("config '{}': unknown job '{other}' (gridworld, off_policy, on_policy)", composed.name))),
     }
 }
 

@@ -1,0 +1,88 @@
+//! The subcommands besides training: demos, render, bench, eval.
+
+use crate::cli::Command;
+use crate::config::{self, ConfigError};
+use crate::envs::hammer::HammerConfig;
+use crate::sim::render::RenderConfig;
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// `cfgs/demos.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DemosConfig {
+    pub job: String,
+    pub seed: u64,
+    pub env: HammerConfig,
+    pub num_demos: usize,
+    pub out_dir: PathBuf,
+}
+
+/// `cfgs/render.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RenderJobConfig {
+    pub job: String,
+    pub seed: u64,
+    pub env: HammerConfig,
+    pub render: RenderConfig,
+    pub episodes: usize,
+    pub out: PathBuf,
+}
+
+pub fn run(cmd: Command, dir: &Path) -> Result<()> {
+    match cmd {
+        Command::Demos { overrides } => {
+            let cfg: DemosConfig = config::compose(dir, "demos", &overrides)?.typed()?;
+            let files = crate::envs::expert::write_demos(&cfg.env, cfg.num_demos, cfg.seed, &cfg.out_dir)?;
+            let lens: Vec<String> = files
+                .iter()
+                .filter_map(|p| p.file_stem()?.to_str()?.rsplit('_').next().map(String::from))
+                .collect();
+            println!("wrote {} demos to {} (lengths {})", files.len(), cfg.out_dir.display(), lens.join(" "));
+            Ok(())
+        }
+        Command::Render { policy, overrides } => {
+            let cfg: RenderJobConfig = config::compose(dir, "render", &overrides)?.typed()?;
+            if policy != "expert" {
+                return Err(ConfigError(format!("--policy {policy}: only 'expert' renders here; for a trained run use `hammerlab eval RUN_DIR save_video=true`")).into());
+            }
+            crate::envs::expert::render_expert_video(&cfg.env, &cfg.render, cfg.episodes, cfg.seed, &cfg.out)?;
+            println!("video: {}", cfg.out.display());
+            Ok(())
+        }
+        Command::Bench { what, amount } => {
+            let report = match what.as_str() {
+                "env" => crate::bench_env::bench_env(&HammerConfig::default(), amount.unwrap_or(3.0))?,
+                _ => crate::bench_learner::bench_learner(amount.map(|a| a as usize).unwrap_or(20))?,
+            };
+            println!("{report}");
+            Ok(())
+        }
+        Command::Eval { run_dir, overrides } => eval(&run_dir, dir, &overrides),
+    }
+}
+
+fn eval(run_dir: &Path, dir: &Path, overrides: &[String]) -> Result<()> {
+    let cfg_path = run_dir.join("config.yaml");
+    if !cfg_path.is_file() {
+        return Err(ConfigError(format!("{} has no config.yaml: not a run directory", run_dir.display())).into());
+    }
+    let composed = config::compose(dir, cfg_path.to_str().context("non-UTF-8 path")?, overrides)?;
+    let job = crate::cli::job_of(&composed)?;
+    let r = match job.as_str() {
+        "off_policy" => crate::algos::ac::eval_checkpoint(&composed.typed()?, run_dir)?,
+        "on_policy" => crate::algos::ppo::eval_checkpoint(&composed.typed()?, run_dir)?,
+        other => return Err(ConfigError(format!("job '{other}' has no checkpoint to evaluate")).into()),
+    };
+    println!(
+        "{}: {} episodes, success {:.3}, mean reward {:.3}, mean length {:.1}",
+        run_dir.display(),
+        r.episodes.len(),
+        r.success_rate,
+        r.mean_reward,
+        r.mean_length
+    );
+    Ok(())
+}
