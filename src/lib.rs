@@ -7,3 +7,4 @@ pub mod cli;
 pub mod config;
 pub mod envs;
 pub mod logging;
+pub mod sim;

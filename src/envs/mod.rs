@@ -1,1 +1,3 @@
 pub mod gridworld;
+pub mod expert;
+pub mod hammer;
