@@ -7,4 +7,5 @@ pub mod cli;
 pub mod config;
 pub mod envs;
 pub mod logging;
+pub mod npz;
 pub mod sim;

@@ -2,6 +2,11 @@
 //! (SPEC §3), a P-controller on the hand position plus a grip rule.
 //! Actions are not clipped (as in the course demos); the env clips.
 
+use crate::envs::hammer::{HammerConfig, HammerEnv};
+use crate::npz::{save_demo, Demo};
+use anyhow::{ensure, Context, Result};
+use std::path::{Path, PathBuf};
+
 /// Grasp point on the hammer handle relative to the hammer body.
 const PUCK_OFFSET: [f64; 3] = [-0.04, 0.0, -0.01];
 /// Where the hand drives the hammer head into the nail.
@@ -32,4 +37,52 @@ pub fn expert_action(obs: &[f32; 39]) -> [f32; 4] {
         (10.0 * (desired[2] - hand[2])) as f32,
         grip,
     ]
+}
+
+/// Runs the expert in `cfg` (the course setting by default) and writes
+/// `num_demos` successful episodes, each truncated at its first success, as
+/// `out_dir/demo_{k}_{len}.npz` (SPEC §4). One env seeded with `seed` plays
+/// episode after episode (resets continue its random stream); failed
+/// episodes are skipped. Existing `demo_*.npz` in `out_dir` are removed first.
+pub fn write_demos(cfg: &HammerConfig, num_demos: usize, seed: u64, out_dir: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+    for old in crate::npz::demo_files(out_dir)? {
+        if old.file_name().is_some_and(|n| n.to_string_lossy().starts_with("demo_")) {
+            std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
+        }
+    }
+    let mut env = HammerEnv::new(cfg, seed)?;
+    let mut written = Vec::new();
+    let max_episodes = 10 * num_demos + 10;
+    for _ in 0..max_episodes {
+        if written.len() == num_demos {
+            break;
+        }
+        let mut obs = env.reset()?;
+        let mut demo = Demo::default();
+        loop {
+            let act = expert_action(&obs);
+            let out = env.step(&act)?;
+            demo.obs.push(obs);
+            demo.act.push(act);
+            demo.rew.push(out.reward);
+            demo.discount.push(1.0);
+            obs = out.obs;
+            if out.success {
+                let path = out_dir.join(format!("demo_{}_{}.npz", written.len(), demo.len()));
+                save_demo(&path, &demo)?;
+                written.push(path);
+                break;
+            }
+            if out.done {
+                break;
+            }
+        }
+    }
+    ensure!(
+        written.len() == num_demos,
+        "expert succeeded in only {} of {max_episodes} episodes",
+        written.len()
+    );
+    Ok(written)
 }
