@@ -3,6 +3,7 @@
 //! Layering (one way only): `cli → algos → {nets, buffers, envs, logging} → sim`.
 
 pub mod algos;
+pub mod bench_env;
 pub mod cli;
 pub mod config;
 pub mod envs;

@@ -4,6 +4,8 @@
 
 use crate::envs::hammer::{HammerConfig, HammerEnv};
 use crate::npz::{save_demo, Demo};
+use crate::sim::render::{RenderConfig, Renderer};
+use crate::sim::video::VideoWriter;
 use anyhow::{ensure, Context, Result};
 use std::path::{Path, PathBuf};
 
@@ -85,4 +87,38 @@ pub fn write_demos(cfg: &HammerConfig, num_demos: usize, seed: u64, out_dir: &Pa
         written.len()
     );
     Ok(written)
+}
+
+/// Renders `episodes` expert episodes in `cfg` (one frame at reset and one
+/// per agent step, played back in real time) into one MP4 at `out`.
+/// Rendering happens on the calling thread (OSMesa contexts are per thread).
+pub fn render_expert_video(
+    cfg: &HammerConfig,
+    rcfg: &RenderConfig,
+    episodes: usize,
+    seed: u64,
+    out: &Path,
+) -> Result<()> {
+    let mut env = HammerEnv::new(cfg, seed)?;
+    let mut renderer = Renderer::new(env.model(), rcfg)?;
+    let agent_dt = env.model().timestep() * (cfg.frame_skip * cfg.action_repeat) as f64;
+    let fps = (1.0 / agent_dt).round().max(1.0) as u32;
+    let mut video = VideoWriter::new(out, rcfg.width, rcfg.height, fps)?;
+    let mut frame = vec![0u8; rcfg.width * rcfg.height * 3];
+    for _ in 0..episodes {
+        let mut obs = env.reset()?;
+        renderer.render_into(env.data_mut(), &mut frame)?;
+        video.push(&frame)?;
+        loop {
+            let step = env.step(&expert_action(&obs))?;
+            obs = step.obs;
+            renderer.render_into(env.data_mut(), &mut frame)?;
+            video.push(&frame)?;
+            if step.done {
+                break;
+            }
+        }
+    }
+    video.finish()?;
+    Ok(())
 }
