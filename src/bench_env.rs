@@ -49,9 +49,17 @@ pub fn bench_env(cfg: &HammerConfig, seconds_per_case: f64) -> Result<String> {
     writeln!(report, "  raw mj_step:            {:>9.0} steps/s  ({:.1} µs/step)", n as f64 / t, mj_step_s * 1e6)?;
     drop(data);
 
-    let mut env_step_times = Vec::new();
-    for (name, expert) in [("random actions", false), ("expert actions", true)] {
-        let mut env = HammerEnv::with_model(model.clone(), cfg, 0)?;
+    // Env cases. The ratio uses the time spent inside the env's own mj_step
+    // calls (same states, same contacts), so it isolates env overhead from
+    // the state dependence of the physics cost.
+    let mut ratios = Vec::new();
+    for (name, expert, full) in [
+        ("random actions", false, true),
+        ("expert actions", true, true),
+        ("expert, forward_after_step=false", true, false),
+    ] {
+        let case_cfg = HammerConfig { forward_after_step: full && cfg.forward_after_step, ..cfg.clone() };
+        let mut env = HammerEnv::with_model(model.clone(), &case_cfg, 0)?;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let mut obs = env.reset()?;
         let mut resets = 0u64;
@@ -69,27 +77,28 @@ pub fn bench_env(cfg: &HammerConfig, seconds_per_case: f64) -> Result<String> {
             }
             Ok(1)
         })?;
-        let step_t = (t - reset_time) / n as f64 / r;
-        env_step_times.push(step_t);
+        let env_steps = n as f64 * r;
+        let step_t = (t - reset_time) / env_steps;
+        let phys_t = env.physics_time().as_secs_f64() / env_steps;
+        ratios.push((name, step_t / phys_t, step_t / (cfg.frame_skip as f64 * mj_step_s)));
         writeln!(
             report,
-            "  env, {name}: {:>9.0} agent steps/s, {:>9.0} env steps/s incl. resets; {:.1} µs/env step excl. resets; reset {:.2} ms ({} resets)",
+            "  env, {name}: {:.0} agent steps/s, {:.0} env steps/s (resets included); {:.1} µs/env step, of which {:.1} µs in {} mj_step; reset {:.2} ms",
             n as f64 / t,
-            n as f64 * r / t,
+            env_steps / t,
             step_t * 1e6,
+            phys_t * 1e6,
+            cfg.frame_skip,
             if resets > 0 { reset_time / resets as f64 * 1e3 } else { f64::NAN },
-            resets
         )?;
     }
-    let worst = env_step_times.iter().cloned().fold(0.0, f64::max);
-    writeln!(
-        report,
-        "  overhead: env step / ({} × mj_step) = {:.3} (random {:.3}, expert {:.3})",
-        cfg.frame_skip,
-        worst / (cfg.frame_skip as f64 * mj_step_s),
-        env_step_times[0] / (cfg.frame_skip as f64 * mj_step_s),
-        env_step_times[1] / (cfg.frame_skip as f64 * mj_step_s),
-    )?;
+    for (name, in_env, vs_raw) in ratios {
+        writeln!(
+            report,
+            "  ratio env step / ({} × mj_step), {name}: {:.3} against its own mj_steps, {:.3} against the raw mj_step above",
+            cfg.frame_skip, in_env, vs_raw
+        )?;
+    }
 
     let rcfg = RenderConfig::default();
     let mut env = HammerEnv::with_model(model.clone(), cfg, 0)?;

@@ -173,3 +173,30 @@ fn env_is_send_and_model_shares_across_threads() {
         h.join().unwrap();
     }
 }
+
+#[test]
+fn kinematics_only_mode_tracks_full_forward() {
+    // Not bit-identical (the solver's warm start differs at rounding level),
+    // but the trajectories must agree closely and give the same outcomes.
+    for base in [HammerConfig::default(), HammerConfig::metaworld()] {
+        let model = HammerEnv::load_model(&base).unwrap();
+        let fast_cfg = HammerConfig { forward_after_step: false, ..base.clone() };
+        let mut fast = HammerEnv::with_model(model.clone(), &fast_cfg, 11).unwrap();
+        let mut full = HammerEnv::with_model(model, &base, 11).unwrap();
+        let mut worst = 0.0f32;
+        for _ in 0..5 {
+            let (mut a, mut b) = (fast.reset().unwrap(), full.reset().unwrap());
+            let mut outcome = (false, false);
+            for _ in 0..base.episode_length.min(150) {
+                let (x, y) = (fast.step(&expert_action(&a)).unwrap(), full.step(&expert_action(&b)).unwrap());
+                a = x.obs;
+                b = y.obs;
+                worst = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(worst, f32::max);
+                outcome = (x.success, y.success);
+            }
+            assert_eq!(outcome.0, outcome.1);
+        }
+        eprintln!("forward_after_step=false vs true: max |obs diff| {worst:e}");
+        assert!(worst < 1e-3, "max |obs diff| {worst}");
+    }
+}

@@ -33,6 +33,11 @@ pub struct HammerConfig {
     pub zero_steps_after_reset: usize,
     /// `mj_step`s per env step (5 in both, 0.0125 s).
     pub frame_skip: usize,
+    /// End each env step with `mj_rnePostConstraint` + `mj_forward` as
+    /// Meta-World does (true, default). false runs only `mj_kinematics`, which
+    /// is all the observation needs: ~15 % cheaper env steps, trajectories
+    /// equal up to solver rounding (MuJoCo's warm start differs at ~1e-16).
+    pub forward_after_step: bool,
 }
 
 impl Default for HammerConfig {
@@ -45,6 +50,7 @@ impl Default for HammerConfig {
             hand_init_noise: 0.03,
             zero_steps_after_reset: 10,
             frame_skip: 5,
+            forward_after_step: true,
         }
     }
 }
@@ -128,6 +134,7 @@ pub struct HammerEnv {
     prev: [f64; 18],
     t: usize,
     warnings_seen: u64,
+    physics: std::time::Duration,
 }
 
 impl HammerEnv {
@@ -194,6 +201,7 @@ impl HammerEnv {
             prev: [0.0; 18],
             t: 0,
             warnings_seen: 0,
+            physics: std::time::Duration::ZERO,
         })
     }
 
@@ -216,6 +224,11 @@ impl HammerEnv {
     /// MuJoCo warnings seen so far (each is also reported once on stderr).
     pub fn warnings_seen(&self) -> u64 {
         self.warnings_seen
+    }
+
+    /// Wall time spent inside `mj_step` during agent steps (not resets) so far.
+    pub fn physics_time(&self) -> std::time::Duration {
+        self.physics
     }
 
     /// Nail driven in: `NailSlideJoint` qpos > 0.09.
@@ -243,9 +256,11 @@ impl HammerEnv {
         d.qpos_mut()[HAMMER_QPOS..HAMMER_QPOS + 3].copy_from_slice(&hammer);
         d.qvel_mut()[HAMMER_QVEL..HAMMER_QVEL + 6].fill(0.0);
         d.forward()?;
+        let physics = self.physics;
         for _ in 0..self.cfg.zero_steps_after_reset {
             self.env_step(&[0.0; 4])?;
         }
+        self.physics = physics;
         self.check_warnings();
         self.t = 0;
         let cur = self.current18();
@@ -288,9 +303,15 @@ impl HammerEnv {
         d.set_mocap_pos(self.ids.mocap, pos);
         d.set_mocap_quat(self.ids.mocap, MOCAP_QUAT);
         d.ctrl_mut().copy_from_slice(&[a[3], -a[3]]);
+        let start = std::time::Instant::now();
         d.step_n(self.cfg.frame_skip)?;
-        d.rne_post_constraint()?;
-        d.forward()?;
+        self.physics += start.elapsed();
+        if self.cfg.forward_after_step {
+            d.rne_post_constraint()?;
+            d.forward()?;
+        } else {
+            d.kinematics()?;
+        }
         let cur = self.current18();
         let obs = self.compose(&cur);
         self.prev = cur;

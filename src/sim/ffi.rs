@@ -21,6 +21,7 @@ pub const HL_STEP: c_int = 0;
 pub const HL_FORWARD: c_int = 1;
 pub const HL_RNE_POST: c_int = 2;
 pub const HL_RESET: c_int = 3;
+pub const HL_KINEMATICS: c_int = 4;
 
 pub const KIND_BODY: c_int = 0;
 pub const KIND_JOINT: c_int = 1;

@@ -273,6 +273,10 @@ impl Data {
     pub fn rne_post_constraint(&mut self) -> Result<(), SimError> {
         self.call(ffi::HL_RNE_POST, 1)
     }
+    /// `mj_kinematics`: body/geom/site poses (`xpos`, `xquat`, ...) from `qpos` and mocap.
+    pub fn kinematics(&mut self) -> Result<(), SimError> {
+        self.call(ffi::HL_KINEMATICS, 1)
+    }
     /// `mj_resetData`; also clears the poisoned flag and the warning counters.
     pub fn reset(&mut self) -> Result<(), SimError> {
         self.poisoned = false;

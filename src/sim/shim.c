@@ -76,7 +76,7 @@ mjData *hl_make_data(const mjModel *m) {
 void hl_delete_model(mjModel *m) { mj_deleteModel(m); }
 void hl_delete_data(mjData *d) { mj_deleteData(d); }
 
-enum { HL_STEP = 0, HL_FORWARD = 1, HL_RNE_POST = 2, HL_RESET = 3 };
+enum { HL_STEP = 0, HL_FORWARD = 1, HL_RNE_POST = 2, HL_RESET = 3, HL_KINEMATICS = 4 };
 
 /* Runs one MuJoCo entry point (op) n times under the error guard.
  * Returns 0 on success, 1 if MuJoCo raised an error (text: hl_last_error). */
@@ -92,6 +92,7 @@ int hl_call(int op, const mjModel *m, mjData *d, int n) {
         case HL_FORWARD: mj_forward(m, d); break;
         case HL_RNE_POST: mj_rnePostConstraint(m, d); break;
         case HL_RESET: mj_resetData(m, d); break;
+        case HL_KINEMATICS: mj_kinematics(m, d); break;
         default: break;
       }
     }
