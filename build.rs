@@ -7,7 +7,12 @@
 
 use std::path::{Path, PathBuf};
 
-const LIB_DIRS: &[&str] = &["/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib", "/usr/local/lib"];
+const LIB_DIRS: &[&str] = &[
+    "/usr/lib/x86_64-linux-gnu",
+    "/usr/lib/aarch64-linux-gnu",
+    "/usr/lib",
+    "/usr/local/lib",
+];
 
 fn fail(msg: &str) -> ! {
     println!("cargo:warning={msg}");
@@ -30,7 +35,9 @@ fn main() {
     println!("cargo:rerun-if-env-changed=MUJOCO_INCLUDE");
     println!("cargo:rerun-if-env-changed=MUJOCO_LIB");
 
-    let inc = std::env::var_os("MUJOCO_INCLUDE").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/usr/include"));
+    let inc = std::env::var_os("MUJOCO_INCLUDE")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/usr/include"));
     let header = inc.join("mujoco/mujoco.h");
     let text = std::fs::read_to_string(&header).unwrap_or_else(|_| {
         fail(&format!(

@@ -46,10 +46,18 @@ pub fn expert_action(obs: &[f32; 39]) -> [f32; 4] {
 /// `out_dir/demo_{k}_{len}.npz` (SPEC §4). One env seeded with `seed` plays
 /// episode after episode (resets continue its random stream); failed
 /// episodes are skipped. Existing `demo_*.npz` in `out_dir` are removed first.
-pub fn write_demos(cfg: &HammerConfig, num_demos: usize, seed: u64, out_dir: &Path) -> Result<Vec<PathBuf>> {
+pub fn write_demos(
+    cfg: &HammerConfig,
+    num_demos: usize,
+    seed: u64,
+    out_dir: &Path,
+) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
     for old in crate::npz::demo_files(out_dir)? {
-        if old.file_name().is_some_and(|n| n.to_string_lossy().starts_with("demo_")) {
+        if old
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().starts_with("demo_"))
+        {
             std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
         }
     }

@@ -170,7 +170,9 @@ impl HammerEnv {
         }
         for i in 0..model.neq() {
             if model.eq_is_weld(i) && model.eq_data(i) != WELD_EQ_DATA {
-                bail!("shared model's weld {i} is not prepared: load it with HammerEnv::load_model");
+                bail!(
+                    "shared model's weld {i} is not prepared: load it with HammerEnv::load_model"
+                );
             }
         }
         if model.nq() != 17 || model.nv() != 16 || model.nu() != 2 {
@@ -188,7 +190,9 @@ impl HammerEnv {
             leftclaw: model.body_id("leftclaw")?,
             hammer: model.body_id("hammer")?,
             nail: model.body_id("nail_link")?,
-            mocap: model.body_mocapid(mocap_body).context("body \"mocap\" is not a mocap body")?,
+            mocap: model
+                .body_mocapid(mocap_body)
+                .context("body \"mocap\" is not a mocap body")?,
             nail_qpos: model.jnt_qposadr(model.joint_id("NailSlideJoint")?),
         };
         let data = Data::new(&model)?;
@@ -252,7 +256,11 @@ impl HammerEnv {
             d.step_n(self.cfg.frame_skip)?;
             d.rne_post_constraint()?;
         }
-        let hammer = [self.rng.gen_range(-0.1..0.1), self.rng.gen_range(0.4..0.5), 0.0];
+        let hammer = [
+            self.rng.gen_range(-0.1..0.1),
+            self.rng.gen_range(0.4..0.5),
+            0.0,
+        ];
         d.qpos_mut()[HAMMER_QPOS..HAMMER_QPOS + 3].copy_from_slice(&hammer);
         d.qvel_mut()[HAMMER_QVEL..HAMMER_QVEL + 6].fill(0.0);
         d.forward()?;

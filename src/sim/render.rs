@@ -16,14 +16,24 @@ use std::os::raw::c_int;
 #[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub enum Camera {
     /// MuJoCo free camera (`mjCAMERA_FREE`).
-    Free { azimuth: f64, elevation: f64, distance: f64, lookat: [f64; 3] },
+    Free {
+        azimuth: f64,
+        elevation: f64,
+        distance: f64,
+        lookat: [f64; 3],
+    },
     /// A camera defined in the model, by name (e.g. "corner").
     Named(String),
 }
 
 impl Default for Camera {
     fn default() -> Self {
-        Camera::Free { azimuth: 15.0, elevation: -22.5, distance: 0.75, lookat: [-0.15, 0.60, 0.25] }
+        Camera::Free {
+            azimuth: 15.0,
+            elevation: -22.5,
+            distance: 0.75,
+            lookat: [-0.15, 0.60, 0.25],
+        }
     }
 }
 
@@ -47,7 +57,13 @@ pub struct RenderConfig {
 
 impl Default for RenderConfig {
     fn default() -> Self {
-        RenderConfig { width: 480, height: 480, camera: Camera::default(), shadows: false, multisample: false }
+        RenderConfig {
+            width: 480,
+            height: 480,
+            camera: Camera::default(),
+            shadows: false,
+            multisample: false,
+        }
     }
 }
 
@@ -74,7 +90,10 @@ unsafe impl Send for Renderer {}
 impl Renderer {
     pub fn new(model: &Model, cfg: &RenderConfig) -> Result<Renderer, SimError> {
         if cfg.width == 0 || cfg.height == 0 || cfg.width > 8192 || cfg.height > 8192 {
-            return Err(SimError::Other(format!("bad render size {}x{}", cfg.width, cfg.height)));
+            return Err(SimError::Other(format!(
+                "bad render size {}x{}",
+                cfg.width, cfg.height
+            )));
         }
         let camid = match &cfg.camera {
             Camera::Named(name) => Some(model.camera_id(name)?),
@@ -93,17 +112,38 @@ impl Renderer {
             )
         };
         if ptr.is_null() {
-            let msg = CStr::from_bytes_until_nul(&err).map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            return Err(SimError::Other(format!("could not create the OSMesa renderer: {msg}")));
+            let msg = CStr::from_bytes_until_nul(&err)
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            return Err(SimError::Other(format!(
+                "could not create the OSMesa renderer: {msg}"
+            )));
         }
         match (&cfg.camera, camid) {
-            (Camera::Free { azimuth, elevation, distance, lookat }, _) => unsafe {
-                ffi::hl_renderer_free_camera(ptr, *azimuth, *elevation, *distance, lookat[0], lookat[1], lookat[2])
+            (
+                Camera::Free {
+                    azimuth,
+                    elevation,
+                    distance,
+                    lookat,
+                },
+                _,
+            ) => unsafe {
+                ffi::hl_renderer_free_camera(
+                    ptr, *azimuth, *elevation, *distance, lookat[0], lookat[1], lookat[2],
+                )
             },
-            (Camera::Named(_), Some(id)) => unsafe { ffi::hl_renderer_fixed_camera(ptr, id as c_int) },
+            (Camera::Named(_), Some(id)) => unsafe {
+                ffi::hl_renderer_fixed_camera(ptr, id as c_int)
+            },
             (Camera::Named(_), None) => unreachable!(),
         }
-        Ok(Renderer { ptr, width: cfg.width, height: cfg.height, scratch: vec![0; cfg.width * cfg.height * 3] })
+        Ok(Renderer {
+            ptr,
+            width: cfg.width,
+            height: cfg.height,
+            scratch: vec![0; cfg.width * cfg.height * 3],
+        })
     }
 
     pub fn width(&self) -> usize {
@@ -115,7 +155,11 @@ impl Renderer {
 
     /// Renders the current state of `data` (call after `forward`/`step`).
     pub fn render(&mut self, data: &mut Data) -> Result<Frame, SimError> {
-        let mut frame = Frame { width: self.width, height: self.height, rgb: vec![0; self.width * self.height * 3] };
+        let mut frame = Frame {
+            width: self.width,
+            height: self.height,
+            rgb: vec![0; self.width * self.height * 3],
+        };
         self.render_into(data, &mut frame.rgb)?;
         Ok(frame)
     }
@@ -124,13 +168,18 @@ impl Renderer {
     pub fn render_into(&mut self, data: &mut Data, rgb: &mut [u8]) -> Result<(), SimError> {
         assert_eq!(rgb.len(), self.width * self.height * 3);
         let model = data.model().clone();
-        let rc = unsafe { ffi::hl_renderer_render(self.ptr, model.raw(), data.raw(), self.scratch.as_mut_ptr()) };
+        let rc = unsafe {
+            ffi::hl_renderer_render(self.ptr, model.raw(), data.raw(), self.scratch.as_mut_ptr())
+        };
         if rc != 0 {
             return Err(SimError::Mujoco(super::last_error()));
         }
         // OpenGL returns the bottom row first.
         let row = self.width * 3;
-        for (dst, src) in rgb.chunks_exact_mut(row).zip(self.scratch.chunks_exact(row).rev()) {
+        for (dst, src) in rgb
+            .chunks_exact_mut(row)
+            .zip(self.scratch.chunks_exact(row).rev())
+        {
             dst.copy_from_slice(src);
         }
         Ok(())
