@@ -30,10 +30,6 @@ fn find_lib(name: &str, override_dir: Option<&Path>) -> Option<PathBuf> {
 }
 
 fn main() {
-    println!("cargo:rerun-if-changed=src/sim/shim.c");
-    println!("cargo:rerun-if-changed=build.rs");
-    println!("cargo:rerun-if-env-changed=MUJOCO_INCLUDE");
-    println!("cargo:rerun-if-env-changed=MUJOCO_LIB");
 
     let inc = std::env::var_os("MUJOCO_INCLUDE")
         .map(PathBuf::from)
@@ -62,6 +58,12 @@ fn main() {
     let osmesa_dir = find_lib("OSMesa", None).unwrap_or_else(|| {
         fail("hammerlab: libOSMesa.so not found: run 'make deps' (apt-get install libosmesa6-dev)")
     });
+
+    // After the checks, so that a failure prints only the one-line reason.
+    println!("cargo:rerun-if-changed=src/sim/shim.c");
+    println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-env-changed=MUJOCO_INCLUDE");
+    println!("cargo:rerun-if-env-changed=MUJOCO_LIB");
 
     cc::Build::new()
         .file("src/sim/shim.c")
