@@ -121,22 +121,25 @@ pub fn bench_env(cfg: &HammerConfig, seconds_per_case: f64) -> Result<String> {
     let mut renderer = Renderer::new(&model, &rcfg)?;
     let mut frame = vec![0u8; rcfg.width * rcfg.height * 3];
     renderer.render_into(env.data_mut(), &mut frame)?; // warm-up
-    let (n, t) = timed(seconds_per_case, || {
+    let mut render_time = 0.0;
+    let (n, _) = timed(seconds_per_case, || {
         env.step(&[0.1, 0.0, 0.0, 0.0])?;
         if env.t() >= cfg.episode_length {
             env.reset()?;
         }
+        let s = Instant::now();
         renderer.render_into(env.data_mut(), &mut frame)?;
+        render_time += s.elapsed().as_secs_f64();
         Ok(1)
     })?;
     writeln!(
         report,
-        "  render {}x{} (shadows {}, multisample {}): {:.1} ms/frame (incl. one agent step)",
+        "  render {}x{} (shadows {}, multisample {}): {:.1} ms/frame",
         rcfg.width,
         rcfg.height,
         rcfg.shadows,
         rcfg.multisample,
-        t / n as f64 * 1e3
+        render_time / n as f64 * 1e3
     )?;
     Ok(report)
 }

@@ -259,3 +259,28 @@ fn kinematics_only_mode_tracks_full_forward() {
         assert!(worst < 1e-3, "max |obs diff| {worst}");
     }
 }
+
+#[test]
+fn hammer_config_keys_and_presets() {
+    let c: HammerConfig = serde_yaml::from_str("action_repeat: 1\nepisode_length: 500\n").unwrap();
+    assert_eq!(
+        (c.action_repeat, c.episode_length, c.frame_skip),
+        (1, 500, 5)
+    );
+    assert_eq!(c.hand_init, [0.1, 0.5, 0.30]);
+    let e = serde_yaml::from_str::<HammerConfig>("action_reapet: 1\n")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("action_reapet"), "{e}");
+    let mw = HammerConfig::metaworld();
+    assert_eq!(
+        (mw.hand_init, mw.hand_init_noise, mw.zero_steps_after_reset),
+        ([0.0, 0.4, 0.2], 0.0, 0)
+    );
+    let bad = HammerConfig {
+        xml: "/nonexistent/scene.xml".into(),
+        ..Default::default()
+    };
+    let e = HammerEnv::new(&bad, 0).err().unwrap().to_string();
+    assert!(e.contains("make assets"), "{e}");
+}

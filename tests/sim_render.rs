@@ -2,7 +2,7 @@
 
 use hammerlab::envs::expert::render_expert_video;
 use hammerlab::envs::hammer::{HammerConfig, HammerEnv};
-use hammerlab::sim::render::{Camera, RenderConfig, Renderer};
+use hammerlab::sim::render::{RenderConfig, Renderer};
 use hammerlab::sim::video::VideoWriter;
 use std::process::Command;
 
@@ -51,7 +51,7 @@ fn frame_is_not_blank_and_mp4_is_valid() {
 
     // A named model camera renders too, and differs from the free camera.
     let named = RenderConfig {
-        camera: Camera::Named("corner".into()),
+        camera: "corner".into(),
         ..rcfg.clone()
     };
     let mut r2 = Renderer::new(env.model(), &named).unwrap();
@@ -61,7 +61,7 @@ fn frame_is_not_blank_and_mp4_is_valid() {
     assert!(Renderer::new(
         env.model(),
         &RenderConfig {
-            camera: Camera::Named("nope".into()),
+            camera: "nope".into(),
             ..rcfg.clone()
         }
     )
@@ -89,4 +89,13 @@ fn frame_is_not_blank_and_mp4_is_valid() {
     render_expert_video(&cfg, &rcfg, 2, 0, &out).unwrap();
     assert_eq!(ffprobe(&out), "160,120,12");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn render_config_from_yaml() {
+    let c: RenderConfig = serde_yaml::from_str("width: 64\nheight: 48\ncamera: corner\n").unwrap();
+    assert_eq!((c.width, c.height, c.camera.as_str()), (64, 48, "corner"));
+    let c: RenderConfig = serde_yaml::from_str("distance: 1.0\nshadows: true\n").unwrap();
+    assert!(c.shadows && c.distance == 1.0 && c.camera == "free");
+    assert!(serde_yaml::from_str::<RenderConfig>("widht: 3\n").is_err());
 }

@@ -108,8 +108,12 @@ impl Model {
             SimError::Other(format!("path contains a NUL byte: {}", path.display()))
         })?;
         let mut err = vec![0u8; 1024];
-        let ptr =
-            unsafe { ffi::hl_load_xml(c.as_ptr(), err.as_mut_ptr().cast(), err.len() as c_int) };
+        // MuJoCo's XML parser keeps global state; one load at a time.
+        static LOAD: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let ptr = {
+            let _guard = LOAD.lock().unwrap_or_else(|e| e.into_inner());
+            unsafe { ffi::hl_load_xml(c.as_ptr(), err.as_mut_ptr().cast(), err.len() as c_int) }
+        };
         if ptr.is_null() {
             let msg = CStr::from_bytes_until_nul(&err)
                 .map(|s| s.to_string_lossy().into_owned())

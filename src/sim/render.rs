@@ -11,35 +11,10 @@ use serde::{Deserialize, Serialize};
 use std::ffi::CStr;
 use std::os::raw::c_int;
 
-/// Where the camera looks from.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "snake_case")]
-pub enum Camera {
-    /// MuJoCo free camera (`mjCAMERA_FREE`).
-    Free {
-        azimuth: f64,
-        elevation: f64,
-        distance: f64,
-        lookat: [f64; 3],
-    },
-    /// A camera defined in the model, by name (e.g. "corner").
-    Named(String),
-}
-
-impl Default for Camera {
-    fn default() -> Self {
-        Camera::Free {
-            azimuth: 15.0,
-            elevation: -22.5,
-            distance: 0.75,
-            lookat: [-0.15, 0.60, 0.25],
-        }
-    }
-}
-
-/// Rendering settings. Shadows and multisampling are off by default: with the
-/// model's own settings (4096 shadow map, 4× MSAA) a 480×480 frame costs
-/// ~5× more on llvmpipe.
+/// Rendering settings; flat so each is one `key=value` override.
+/// Shadows and multisampling are off by default: with the model's own
+/// settings (4096 shadow map, 4× MSAA) a 480×480 frame costs ~5× more on
+/// llvmpipe.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RenderConfig {
@@ -47,20 +22,37 @@ pub struct RenderConfig {
     pub width: usize,
     /// Frame height in pixels.
     pub height: usize,
-    /// Free camera (default) or a named model camera.
-    pub camera: Camera,
+    /// "free" (MuJoCo free camera set by the four fields below) or the name
+    /// of a camera in the model (hammer scene: corner, corner2, corner3,
+    /// topview, behindGripper, gripperPOV, ...).
+    pub camera: String,
+    /// Free camera azimuth, degrees.
+    pub azimuth: f64,
+    /// Free camera elevation, degrees.
+    pub elevation: f64,
+    /// Free camera distance to `lookat`, metres.
+    pub distance: f64,
+    /// Free camera target point.
+    pub lookat: [f64; 3],
     /// Shadow mapping (`mjRND_SHADOW`).
     pub shadows: bool,
     /// Multisample anti-aliasing (model `vis.quality.offsamples`, 0 when off).
     pub multisample: bool,
 }
 
+/// Value of [`RenderConfig::camera`] selecting the free camera.
+pub const FREE_CAMERA: &str = "free";
+
 impl Default for RenderConfig {
     fn default() -> Self {
         RenderConfig {
             width: 480,
             height: 480,
-            camera: Camera::default(),
+            camera: FREE_CAMERA.to_string(),
+            azimuth: 15.0,
+            elevation: -22.5,
+            distance: 0.75,
+            lookat: [-0.15, 0.60, 0.25],
             shadows: false,
             multisample: false,
         }
@@ -95,9 +87,10 @@ impl Renderer {
                 cfg.width, cfg.height
             )));
         }
-        let camid = match &cfg.camera {
-            Camera::Named(name) => Some(model.camera_id(name)?),
-            Camera::Free { .. } => None,
+        let camid = if cfg.camera == FREE_CAMERA {
+            None
+        } else {
+            Some(model.camera_id(&cfg.camera)?)
         };
         let mut err = vec![0u8; 1024];
         let ptr = unsafe {
@@ -119,24 +112,19 @@ impl Renderer {
                 "could not create the OSMesa renderer: {msg}"
             )));
         }
-        match (&cfg.camera, camid) {
-            (
-                Camera::Free {
-                    azimuth,
-                    elevation,
-                    distance,
-                    lookat,
-                },
-                _,
-            ) => unsafe {
+        match camid {
+            None => unsafe {
                 ffi::hl_renderer_free_camera(
-                    ptr, *azimuth, *elevation, *distance, lookat[0], lookat[1], lookat[2],
+                    ptr,
+                    cfg.azimuth,
+                    cfg.elevation,
+                    cfg.distance,
+                    cfg.lookat[0],
+                    cfg.lookat[1],
+                    cfg.lookat[2],
                 )
             },
-            (Camera::Named(_), Some(id)) => unsafe {
-                ffi::hl_renderer_fixed_camera(ptr, id as c_int)
-            },
-            (Camera::Named(_), None) => unreachable!(),
+            Some(id) => unsafe { ffi::hl_renderer_fixed_camera(ptr, id as c_int) },
         }
         Ok(Renderer {
             ptr,
