@@ -8,5 +8,7 @@ pub mod cli;
 pub mod config;
 pub mod envs;
 pub mod logging;
+pub mod evaluate;
 pub mod npz;
+pub mod seeding;
 pub mod sim;

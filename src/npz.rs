@@ -252,8 +252,11 @@ pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>> {
     Ok(out)
 }
 
-/// One demonstration: per step the observation before acting, the action,
-/// the reward received and the discount (all 1; the episode is not terminal).
+/// One demonstration in the course's (DrQ-v2 replay) layout: row 0 is the
+/// reset observation with a zero action and reward 0; row t > 0 holds the
+/// observation reached by `act[t]` taken at `obs[t − 1]`, the reward of that
+/// step and the discount (all 1; the episode is not terminal). A demo of L rows
+/// is L − 1 transitions (see [`Demo::transitions`]).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Demo {
     pub obs: Vec<[f32; 39]>,
@@ -269,6 +272,16 @@ impl Demo {
     pub fn is_empty(&self) -> bool {
         self.obs.is_empty()
     }
+
+    /// The (s, a) pairs of the demo: `(obs[t − 1], act[t])` for t ≥ 1.
+    pub fn transitions(&self) -> impl Iterator<Item = ([f32; 39], [f32; 4])> + '_ {
+        (1..self.len()).map(|t| (self.obs[t - 1], self.act[t]))
+    }
+}
+
+/// The (s, a) pairs of a demo (see [`Demo::transitions`]).
+pub fn demo_transitions(d: &Demo) -> Vec<([f32; 39], [f32; 4])> {
+    d.transitions().collect()
 }
 
 /// Writes a demo with keys `observation` (L,39), `action` (L,4),

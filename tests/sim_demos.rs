@@ -48,7 +48,8 @@ fn committed_demos_match_generator() {
     for (d, f) in committed.iter().zip(&fresh) {
         assert_eq!(d, f, "committed demos differ from a fresh generation");
         let l = d.len();
-        assert!(l > 0 && l <= cfg.episode_length);
+        assert!(l > 1 && l <= cfg.episode_length + 1);
+        assert_eq!(d.act[0], [0.0; 4], "row 0 is the reset row");
         assert!(d.rew[..l - 1].iter().all(|&r| r == 0.0) && d.rew[l - 1] == 1.0);
         assert!(d.discount.iter().all(|&x| x == 1.0));
     }

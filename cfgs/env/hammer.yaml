@@ -7,3 +7,4 @@ hand_init: [0.1, 0.5, 0.30] # mocap target during the reset settle
 hand_init_noise: 0.03       # std of the Gaussian added to hand_init per reset
 zero_steps_after_reset: 10  # zero-action env steps after reset
 frame_skip: 5               # mj_step calls per env step (0.0125 s)
+forward_after_step: true   # mj_rnePostConstraint + mj_forward after each env step (Meta-World's sequence)

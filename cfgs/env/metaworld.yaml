@@ -7,3 +7,4 @@ hand_init: [0.0, 0.4, 0.2]
 hand_init_noise: 0.0
 zero_steps_after_reset: 0
 frame_skip: 5
+forward_after_step: true   # mj_rnePostConstraint + mj_forward after each env step (Meta-World's sequence)

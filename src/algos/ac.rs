@@ -276,14 +276,14 @@ fn demo_buffer(dir: &Path, cfg: &ReplayConfig) -> Result<ReplayBuffer> {
     Ok(buf)
 }
 
-/// A demo episode of L rows (obs_t, a_t, r_t) becomes L−1 transitions: the
-/// course's files store the observation *before* each action.
+/// A demo of L rows (course layout, see [`crate::npz::Demo`]) is an episode of
+/// L − 1 transitions: observations rows 0..L, actions/rewards rows 1..L.
 fn add_demo(buf: &mut ReplayBuffer, d: &crate::npz::Demo) -> Result<()> {
     let l = d.obs.len();
     if l < 2 {
         return Ok(());
     }
-    buf.add_episode(&d.obs, &d.act[..l - 1], &d.rew[1..], &d.discount[1..])?;
+    buf.add_episode(&d.obs, &d.act[1..], &d.rew[1..], &d.discount[1..])?;
     Ok(())
 }
 

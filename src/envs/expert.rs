@@ -69,11 +69,13 @@ pub fn write_demos(
             break;
         }
         let mut obs = env.reset()?;
-        let mut demo = Demo::default();
+        // DrQ-v2 / course layout: row 0 is the reset (zero action, reward 0);
+        // row t > 0 holds the observation reached by action t from row t − 1.
+        let mut demo = Demo { obs: vec![obs], act: vec![[0.0; 4]], rew: vec![0.0], discount: vec![1.0] };
         loop {
             let act = expert_action(&obs);
             let out = env.step(&act)?;
-            demo.obs.push(obs);
+            demo.obs.push(out.obs);
             demo.act.push(act);
             demo.rew.push(out.reward);
             demo.discount.push(1.0);
