@@ -3,7 +3,10 @@
 //! Layering (one way only): `cli → algos → {nets, buffers, envs, logging} → sim`.
 
 pub mod algos;
+pub mod bench_learner;
+pub mod buffers;
 pub mod cli;
 pub mod config;
 pub mod envs;
 pub mod logging;
+pub mod nets;

@@ -1,0 +1,263 @@
+//! `hammerlab bench-learner`: the off-policy learner's cost per agent step.
+//!
+//! Times, on random data shaped like the hammer task (obs 39, act 4), batch 256,
+//! hidden 256, the update of SPEC §5 exactly as the AC loop runs it:
+//! `utd` critic updates (a′ ~ π(s′) clip 0.3; y = r + γⁿ·min of two distinct
+//! random target critics; loss Σ_i MSE(Q_i, y); Adam; EMA τ 0.005), one actor
+//! update (−mean_i Q_i(s, π(s)); Adam) and half a BC step (bc_freq 2:
+//! −log π(a|s) on a demo batch; Adam). Replay sampling is included.
+//! Also the batch-1 actor forward used for acting.
+//! `bench/torch_learner.py` runs the same networks and update in PyTorch.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use candle_core::{Device, Tensor, D};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::buffers::{Batch, ReplayBuffer, ReplayConfig};
+use crate::nets::{
+    soft_update, Actor, ActorConfig, Adam, AdamConfig, CriticConfig, CriticEnsemble, Grad, Params,
+};
+
+const OBS: usize = 39;
+const ACT: usize = 4;
+const BATCH: usize = 256;
+const STD: f64 = 0.1;
+const CLIP: f64 = 0.3;
+const TAU: f64 = 0.005;
+
+/// The networks and optimisers of one off-policy agent.
+pub struct Learner {
+    pub actor: Actor,
+    pub critic: CriticEnsemble,
+    pub target: CriticEnsemble,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    /// Split the critic ensemble over two threads in the critic update.
+    pub split_threads: bool,
+    rng: ChaCha8Rng,
+}
+
+impl Learner {
+    pub fn new(num_critics: usize, hidden: usize, seed: u64) -> Result<Self> {
+        let dev = Device::Cpu;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut acfg = ActorConfig::off_policy(OBS, ACT);
+        acfg.hidden = hidden;
+        let actor = Actor::new(&acfg, &dev, &mut rng)?;
+        let ccfg = CriticConfig {
+            obs_dim: OBS,
+            act_dim: ACT,
+            hidden,
+            num_critics,
+        };
+        let critic = CriticEnsemble::new(&ccfg, &dev, &mut rng)?;
+        let target = critic.deep_clone()?;
+        let actor_opt = Adam::new(actor.vars(), AdamConfig::new(1e-4));
+        let critic_opt = Adam::new(critic.vars(), AdamConfig::new(1e-4));
+        Ok(Self {
+            actor,
+            critic,
+            target,
+            actor_opt,
+            critic_opt,
+            split_threads: false,
+            rng,
+        })
+    }
+
+    /// One critic update; returns the loss.
+    pub fn update_critic(&mut self, b: &Batch) -> Result<f32> {
+        let n = self.critic.len();
+        let next_a = self
+            .actor
+            .dist_with(&b.next_obs, Some(STD), Grad::Frozen)?
+            .sample(Some(CLIP), &mut self.rng)?;
+        let (q_min, _) = self
+            .target
+            .min_of_random_pair(&b.next_obs, &next_a, &mut self.rng)?;
+        let y = (&b.rew + b.discount.mul(&q_min)?)?.detach();
+        let x = CriticEnsemble::input(&b.obs, &b.act)?;
+        let loss = if self.split_threads && n > 1 {
+            let (critic, y, x) = (&self.critic, &y, &x);
+            let half = n / 2;
+            let run = move |lo: usize, hi: usize| -> candle_core::Result<(f32, candle_core::backprop::GradStore)> {
+                let mut total: Option<Tensor> = None;
+                for m in lo..hi {
+                    let l = (critic.forward_member(m, x, Grad::Track)? - y)?.sqr()?.mean_all()?;
+                    total = Some(match total {
+                        None => l,
+                        Some(t) => (t + l)?,
+                    });
+                }
+                let total = total.expect("non-empty half");
+                Ok((total.to_scalar::<f32>()?, total.backward()?))
+            };
+            let (first, second) = std::thread::scope(|s| {
+                let h = s.spawn(move || run(half, n));
+                let first = run(0, half);
+                (first, h.join().expect("critic thread panicked"))
+            });
+            let ((l1, g1), (l2, g2)) = (first?, second?);
+            self.critic_opt.step_scaled(&[&g1, &g2], 1.0)?;
+            l1 + l2
+        } else {
+            let mut total: Option<Tensor> = None;
+            for m in 0..n {
+                let l = (self.critic.forward_member(m, &x, Grad::Track)? - &y)?
+                    .sqr()?
+                    .mean_all()?;
+                total = Some(match total {
+                    None => l,
+                    Some(t) => (t + l)?,
+                });
+            }
+            let total = total.expect("at least one critic");
+            let grads = total.backward()?;
+            self.critic_opt.step(&grads)?;
+            total.to_scalar::<f32>()?
+        };
+        soft_update(&self.critic.vars(), &self.target.vars(), TAU)?;
+        Ok(loss)
+    }
+
+    /// One actor update: −(1/N) Σ_i Q_i(s, a), a ~ π(s) (clip 0.3); critics frozen.
+    pub fn update_actor(&mut self, obs: &Tensor) -> Result<f32> {
+        let a = self
+            .actor
+            .dist(obs, Some(STD))?
+            .sample(Some(CLIP), &mut self.rng)?;
+        let all: Vec<usize> = (0..self.critic.len()).collect();
+        let q = self.critic.forward_members(obs, &a, &all, Grad::Frozen)?;
+        let loss = q.mean_all()?.neg()?;
+        self.actor_opt.step(&loss.backward()?)?;
+        Ok(loss.to_scalar::<f32>()?)
+    }
+
+    /// One BC step: −mean_b Σ_d log π(a|s).
+    pub fn update_bc(&mut self, b: &Batch) -> Result<f32> {
+        let lp = self
+            .actor
+            .dist(&b.obs, Some(STD))?
+            .log_prob(&b.act)?
+            .sum(D::Minus1)?;
+        let loss = lp.mean_all()?.neg()?;
+        self.actor_opt.step(&loss.backward()?)?;
+        Ok(loss.to_scalar::<f32>()?)
+    }
+}
+
+fn random_replay(seed: u64, episodes: usize) -> Result<ReplayBuffer> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut rb = ReplayBuffer::new(ReplayConfig {
+        obs_dim: OBS,
+        act_dim: ACT,
+        capacity: 1_000_000,
+        nstep: 3,
+        gamma: 0.99,
+        seed,
+    });
+    for _ in 0..episodes {
+        let obs: Vec<Vec<f32>> = (0..51)
+            .map(|_| (0..OBS).map(|_| rng.gen_range(-1.0..1.0)).collect())
+            .collect();
+        let act: Vec<Vec<f32>> = (0..50)
+            .map(|_| (0..ACT).map(|_| rng.gen_range(-1.0..1.0)).collect())
+            .collect();
+        let rew: Vec<f32> = (0..50).map(|_| rng.gen_range(0.0..1.0)).collect();
+        rb.add_episode(&obs, &act, &rew, &[1.0; 50])?;
+    }
+    Ok(rb)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+    v[v.len() / 2]
+}
+
+/// Median seconds of one agent step (utd critic updates, one actor update,
+/// half a BC step), from `rounds` rounds of `steps` pairs of agent steps.
+pub fn time_agent_step(
+    learner: &mut Learner,
+    utd: usize,
+    rounds: usize,
+    steps: usize,
+) -> Result<f64> {
+    let dev = Device::Cpu;
+    let mut replay = random_replay(1, 200)?;
+    let mut demos = random_replay(2, 20)?;
+    let mut one_pair = |l: &mut Learner| -> Result<()> {
+        for s in 0..2 {
+            for _ in 0..utd {
+                let b = replay.sample(BATCH, &dev)?;
+                l.update_critic(&b)?;
+            }
+            let b = replay.sample(BATCH, &dev)?;
+            l.update_actor(&b.obs)?;
+            if s == 0 {
+                let d = demos.sample(BATCH, &dev)?;
+                l.update_bc(&d)?;
+            }
+        }
+        Ok(())
+    };
+    one_pair(learner)?; // warm-up
+    let mut times = Vec::with_capacity(rounds);
+    for _ in 0..rounds {
+        let t0 = Instant::now();
+        for _ in 0..steps {
+            one_pair(learner)?;
+        }
+        times.push(t0.elapsed().as_secs_f64() / (2 * steps) as f64);
+    }
+    Ok(median(times))
+}
+
+/// Median seconds of one batch-1 actor forward + sample (acting).
+pub fn time_act(learner: &Learner, rounds: usize) -> Result<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let obs: Vec<f32> = (0..OBS).map(|_| rng.gen_range(-1.0..1.0)).collect();
+    let reps = 1000;
+    let mut times = Vec::with_capacity(rounds);
+    for _ in 0..rounds {
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            std::hint::black_box(learner.actor.act(&obs, Some(STD), false, &mut rng)?);
+        }
+        times.push(t0.elapsed().as_secs_f64() / reps as f64);
+    }
+    Ok(median(times))
+}
+
+/// The printable report: agent-step time for (N=2, UTD=1) and (N=10, UTD=5),
+/// single-threaded and with the ensemble split over two threads, plus acting.
+pub fn bench_learner(rounds: usize) -> Result<String> {
+    let rounds = rounds.max(1);
+    let env = |k: &str| std::env::var(k).unwrap_or_else(|_| "unset".into());
+    let mut out = format!(
+        "bench-learner: batch {BATCH}, hidden 256, obs {OBS}, act {ACT}; median of {rounds} rounds\n\
+         RAYON_NUM_THREADS={} CANDLE_NUM_THREADS={}\n",
+        env("RAYON_NUM_THREADS"),
+        env("CANDLE_NUM_THREADS")
+    );
+    for (n, utd, steps) in [(2usize, 1usize, 20usize), (10, 5, 4)] {
+        for split in [false, true] {
+            let mut l = Learner::new(n, 256, 1)?;
+            l.split_threads = split;
+            let t = time_agent_step(&mut l, utd, rounds, steps)?;
+            out += &format!(
+                "agent step N={n:<2} UTD={utd} {:<13} {:8.2} ms\n",
+                if split { "(2 threads)" } else { "(1 thread)" },
+                t * 1e3
+            );
+        }
+    }
+    let l = Learner::new(2, 256, 1)?;
+    out += &format!(
+        "actor act batch 1              {:8.2} us\n",
+        time_act(&l, rounds)? * 1e6
+    );
+    Ok(out)
+}

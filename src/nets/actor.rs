@@ -1,0 +1,146 @@
+//! Actor: obs → MLP (ReLU) → tanh mean, with a fixed or a learned σ.
+//!
+//! * Off-policy AC (SPEC §5): `hidden 256 × 2`, `StdMode::Fixed`; σ comes from
+//!   the caller's schedule on every call (`dist(obs, Some(0.1))`).
+//! * PPO (SPEC §6): `hidden 64 × 2`, `StdMode::Learned`; the last Linear has
+//!   `2·act_dim` outputs, the first half the mean head (tanh), the second the
+//!   log-σ head, σ = exp(head).clamp(1e-5, 1) (`dist(obs, None)`).
+//!
+//! Shapes: `obs [B, obs_dim]` → distribution over `[B, act_dim]`.
+
+use candle_core::{bail, Device, Result, Tensor, Var, D};
+use rand::Rng;
+
+use super::dist::{Std, TruncatedNormal};
+use super::linear::Grad;
+use super::mlp::{Mlp, MlpConfig};
+use super::Params;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StdMode {
+    /// σ passed in per call (a schedule).
+    Fixed,
+    /// σ = exp(log-σ head).clamp(1e-5, 1).
+    Learned,
+}
+
+#[derive(Clone, Debug)]
+pub struct ActorConfig {
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    /// Width of each hidden layer.
+    pub hidden: usize,
+    /// Number of hidden layers (2 in both course actors).
+    pub depth: usize,
+    pub std: StdMode,
+}
+
+impl ActorConfig {
+    /// The off-policy actor of SPEC §5: 39 → 256 → 256 → 4, fixed σ.
+    pub fn off_policy(obs_dim: usize, act_dim: usize) -> Self {
+        Self {
+            obs_dim,
+            act_dim,
+            hidden: 256,
+            depth: 2,
+            std: StdMode::Fixed,
+        }
+    }
+
+    /// The PPO actor of SPEC §6: 39 → 64 → 64 → (4 mean, 4 log-σ).
+    pub fn ppo(obs_dim: usize, act_dim: usize) -> Self {
+        Self {
+            obs_dim,
+            act_dim,
+            hidden: 64,
+            depth: 2,
+            std: StdMode::Learned,
+        }
+    }
+}
+
+pub struct Actor {
+    cfg: ActorConfig,
+    mlp: Mlp,
+}
+
+impl Actor {
+    pub fn new(cfg: &ActorConfig, device: &Device, rng: &mut impl Rng) -> Result<Self> {
+        let heads = match cfg.std {
+            StdMode::Fixed => 1,
+            StdMode::Learned => 2,
+        };
+        let mlp = Mlp::new(
+            &MlpConfig {
+                in_dim: cfg.obs_dim,
+                hidden: vec![cfg.hidden; cfg.depth],
+                out_dim: heads * cfg.act_dim,
+                layer_norm: false,
+            },
+            device,
+            rng,
+        )?;
+        Ok(Self {
+            cfg: cfg.clone(),
+            mlp,
+        })
+    }
+
+    pub fn config(&self) -> &ActorConfig {
+        &self.cfg
+    }
+
+    /// π(·|obs). `std` must be `Some(σ)` for a fixed-σ actor and `None` for a learned one.
+    pub fn dist(&self, obs: &Tensor, std: Option<f64>) -> Result<TruncatedNormal> {
+        self.dist_with(obs, std, Grad::Track)
+    }
+
+    /// As [`Actor::dist`], choosing whether the actor's own parameters are tracked
+    /// (`Grad::Frozen` for target actions a′ ~ π(s′) and for acting).
+    pub fn dist_with(&self, obs: &Tensor, std: Option<f64>, grad: Grad) -> Result<TruncatedNormal> {
+        let out = self.mlp.forward(obs, grad)?;
+        match (self.cfg.std, std) {
+            (StdMode::Fixed, Some(s)) => Ok(TruncatedNormal::new(out.tanh()?, Std::Fixed(s))),
+            (StdMode::Learned, None) => {
+                let a = self.cfg.act_dim;
+                let mean = out.narrow(D::Minus1, 0, a)?.tanh()?;
+                let std = out.narrow(D::Minus1, a, a)?.exp()?.clamp(1e-5, 1.0)?;
+                Ok(TruncatedNormal::new(mean, Std::Tensor(std)))
+            }
+            (StdMode::Fixed, None) => bail!("fixed-σ actor needs a σ"),
+            (StdMode::Learned, Some(_)) => bail!("learned-σ actor takes no σ"),
+        }
+    }
+
+    /// One action for one observation, no graph: the mean if `eval`, else a
+    /// sample with no noise clip (DrQ-v2 `act`).
+    pub fn act(
+        &self,
+        obs: &[f32],
+        std: Option<f64>,
+        eval: bool,
+        rng: &mut impl Rng,
+    ) -> Result<Vec<f32>> {
+        let obs = Tensor::from_slice(obs, (1, obs.len()), &candle_core::Device::Cpu)?;
+        let dist = self.dist_with(&obs, std, Grad::Frozen)?;
+        let a = if eval {
+            dist.mean().clone()
+        } else {
+            dist.sample(None, rng)?
+        };
+        a.squeeze(0)?.to_vec1()
+    }
+
+    pub fn deep_clone(&self) -> Result<Self> {
+        Ok(Self {
+            cfg: self.cfg.clone(),
+            mlp: self.mlp.deep_clone()?,
+        })
+    }
+}
+
+impl Params for Actor {
+    fn named_vars(&self) -> Vec<(String, Var)> {
+        self.mlp.named_vars("")
+    }
+}

@@ -1,0 +1,85 @@
+//! Networks for the CS224R agents: MLP, LayerNorm, TruncatedNormal, actor,
+//! critic ensemble, value net, EMA targets, Adam, safetensors checkpoints.
+//!
+//! All f32 on `Device::Cpu`. Every random draw comes from a caller's seeded RNG.
+//! Parameters are candle `Var`s; optimisers and EMA update them in place.
+
+pub mod actor;
+pub mod critic;
+pub mod dist;
+pub mod ema;
+pub mod layernorm;
+pub mod linear;
+pub mod mlp;
+pub mod optim;
+
+pub use actor::{Actor, ActorConfig, StdMode};
+pub use critic::{CriticConfig, CriticEnsemble, ValueNet};
+pub use dist::{Std, TruncatedNormal};
+pub use ema::{hard_update, soft_update};
+pub use linear::Grad;
+pub use optim::{clip_grad_norm, grad_norm, Adam, AdamConfig};
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use candle_core::{bail, CpuStorage, Device, Result, Storage, Tensor, Var};
+
+/// A network's parameters, in a fixed order, with names used only for checkpoints.
+pub trait Params {
+    fn named_vars(&self) -> Vec<(String, Var)>;
+
+    fn vars(&self) -> Vec<Var> {
+        self.named_vars().into_iter().map(|(_, v)| v).collect()
+    }
+
+    fn num_params(&self) -> usize {
+        self.vars().iter().map(|v| v.elem_count()).sum()
+    }
+}
+
+/// Save several networks into one safetensors file, each under `{name}/`.
+pub fn save_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> Result<()> {
+    let mut map: HashMap<String, Tensor> = HashMap::new();
+    for (name, net) in nets {
+        for (k, v) in net.named_vars() {
+            map.insert(format!("{name}/{k}"), v.as_tensor().clone());
+        }
+    }
+    candle_core::safetensors::save(&map, path)
+}
+
+/// Load networks saved by [`save_checkpoint`] into existing ones (same configs):
+/// every parameter must be present with the same shape.
+pub fn load_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> Result<()> {
+    let map = candle_core::safetensors::load(path, &Device::Cpu)?;
+    for (name, net) in nets {
+        for (k, v) in net.named_vars() {
+            let key = format!("{name}/{k}");
+            let Some(t) = map.get(&key) else {
+                bail!("checkpoint lacks {key}")
+            };
+            if t.dims() != v.dims() {
+                bail!(
+                    "checkpoint {key}: shape {:?}, network {:?}",
+                    t.dims(),
+                    v.dims()
+                );
+            }
+            v.set(t)?;
+        }
+    }
+    Ok(())
+}
+
+/// Run `f` on the contiguous f32 data of `t` (CPU only).
+pub(crate) fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
+    let (storage, layout) = t.storage_and_layout();
+    let Some((start, end)) = layout.contiguous_offsets() else {
+        bail!("tensor is not contiguous")
+    };
+    match &*storage {
+        Storage::Cpu(CpuStorage::F32(v)) => Ok(f(&v[start..end])),
+        _ => bail!("expected an f32 CPU tensor"),
+    }
+}

@@ -1,0 +1,191 @@
+//! Adam (PyTorch's `torch.optim.Adam` update, weight decay 0 by default) and
+//! gradient-norm clipping.
+//!
+//! The update runs in place on each `Var`'s storage in one fused loop per
+//! parameter (m, v kept as plain `Vec<f32>`): no temporaries, none of the ~10
+//! tensor ops per parameter of candle-nn's `AdamW`. Parameters whose gradient
+//! is absent are skipped, as in PyTorch.
+
+use std::cell::RefCell;
+
+use candle_core::backprop::GradStore;
+use candle_core::{bail, CpuStorage, InplaceOp1, Layout, Result, Tensor, Var};
+
+use super::with_f32;
+
+#[derive(Clone, Copy, Debug)]
+pub struct AdamConfig {
+    pub lr: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub eps: f64,
+    /// L2 penalty added to the gradient (`torch.optim.Adam` semantics); 0 in the course.
+    pub weight_decay: f64,
+}
+
+impl AdamConfig {
+    pub fn new(lr: f64) -> Self {
+        Self {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            weight_decay: 0.0,
+        }
+    }
+}
+
+pub struct Adam {
+    cfg: AdamConfig,
+    vars: Vec<Var>,
+    m: Vec<Vec<f32>>,
+    v: Vec<Vec<f32>>,
+    /// Steps taken per parameter (PyTorch keeps the count per parameter too).
+    t: Vec<u64>,
+}
+
+struct AdamStep<'a> {
+    grad: &'a [f32],
+    state: RefCell<(&'a mut [f32], &'a mut [f32])>,
+    /// Learning rate over bias correction 1.
+    step_size: f32,
+    /// √(bias correction 2).
+    bc2_sqrt: f32,
+    beta1: f32,
+    beta2: f32,
+    /// 1 − β, computed in f64 (1 − 0.999 in f32 is off by 1.3e-5 relative).
+    one_minus_beta1: f32,
+    one_minus_beta2: f32,
+    eps: f32,
+    weight_decay: f32,
+    grad_scale: f32,
+}
+
+impl InplaceOp1 for AdamStep<'_> {
+    fn name(&self) -> &'static str {
+        "adam-step"
+    }
+
+    fn cpu_fwd(&self, storage: &mut CpuStorage, layout: &Layout) -> Result<()> {
+        let Some((start, end)) = layout.contiguous_offsets() else {
+            bail!("param not contiguous")
+        };
+        let CpuStorage::F32(p) = storage else {
+            bail!("param not f32")
+        };
+        let p = &mut p[start..end];
+        let mut state = self.state.borrow_mut();
+        let (m, v) = &mut *state;
+        if p.len() != self.grad.len() || m.len() != p.len() {
+            bail!(
+                "adam: param {} vs grad {} elements",
+                p.len(),
+                self.grad.len()
+            );
+        }
+        let (b1, b2, c1, c2) = (
+            self.beta1,
+            self.beta2,
+            self.one_minus_beta1,
+            self.one_minus_beta2,
+        );
+        let (scale, wd, step, bc2, eps) = (
+            self.grad_scale,
+            self.weight_decay,
+            self.step_size,
+            self.bc2_sqrt,
+            self.eps,
+        );
+        for (((p, &g), m), v) in p
+            .iter_mut()
+            .zip(self.grad)
+            .zip(m.iter_mut())
+            .zip(v.iter_mut())
+        {
+            let g = g * scale + wd * *p;
+            *m = b1 * *m + c1 * g;
+            *v = b2 * *v + c2 * g * g;
+            *p -= step * *m / (v.sqrt() / bc2 + eps);
+        }
+        Ok(())
+    }
+}
+
+impl Adam {
+    pub fn new(vars: Vec<Var>, cfg: AdamConfig) -> Self {
+        let m = vars.iter().map(|v| vec![0f32; v.elem_count()]).collect();
+        let v = vars.iter().map(|v| vec![0f32; v.elem_count()]).collect();
+        let t = vec![0; vars.len()];
+        Self { cfg, vars, m, v, t }
+    }
+
+    pub fn vars(&self) -> &[Var] {
+        &self.vars
+    }
+
+    pub fn set_lr(&mut self, lr: f64) {
+        self.cfg.lr = lr;
+    }
+
+    /// One step with the gradients in `grads`.
+    pub fn step(&mut self, grads: &GradStore) -> Result<()> {
+        self.step_scaled(&[grads], 1.0)
+    }
+
+    /// One step, each parameter's gradient looked up in any of `grads` (e.g. the
+    /// stores of an ensemble split over threads) and multiplied by `grad_scale`
+    /// (a clip factor from [`clip_grad_norm`]).
+    pub fn step_scaled(&mut self, grads: &[&GradStore], grad_scale: f64) -> Result<()> {
+        let c = self.cfg;
+        for (i, var) in self.vars.iter().enumerate() {
+            let Some(g) = grads.iter().find_map(|s| s.get(var.as_tensor())) else {
+                continue;
+            };
+            self.t[i] += 1;
+            let t = self.t[i] as i32;
+            let bc1 = 1.0 - c.beta1.powi(t);
+            let bc2 = 1.0 - c.beta2.powi(t);
+            let (m, v) = (&mut self.m[i], &mut self.v[i]);
+            let g = g.contiguous()?;
+            with_f32(&g, |grad| {
+                let op = AdamStep {
+                    grad,
+                    state: RefCell::new((m.as_mut_slice(), v.as_mut_slice())),
+                    step_size: (c.lr / bc1) as f32,
+                    bc2_sqrt: bc2.sqrt() as f32,
+                    beta1: c.beta1 as f32,
+                    beta2: c.beta2 as f32,
+                    one_minus_beta1: (1.0 - c.beta1) as f32,
+                    one_minus_beta2: (1.0 - c.beta2) as f32,
+                    eps: c.eps as f32,
+                    weight_decay: c.weight_decay as f32,
+                    grad_scale: grad_scale as f32,
+                };
+                var.as_tensor().inplace_op1(&op)
+            })??;
+        }
+        Ok(())
+    }
+}
+
+/// Global L2 norm of the gradients of `vars` present in `grads`.
+pub fn grad_norm(grads: &GradStore, vars: &[Var]) -> Result<f64> {
+    let mut sq = 0f64;
+    for var in vars {
+        if let Some(g) = grads.get(var.as_tensor()) {
+            let g: Tensor = g.contiguous()?;
+            sq += with_f32(&g, |s| {
+                s.iter().map(|&x| (x as f64) * (x as f64)).sum::<f64>()
+            })?;
+        }
+    }
+    Ok(sq.sqrt())
+}
+
+/// `torch.nn.utils.clip_grad_norm_`: returns (total norm, scale) where
+/// scale = min(1, max_norm / (norm + 1e-6)); pass the scale to
+/// [`Adam::step_scaled`].
+pub fn clip_grad_norm(grads: &GradStore, vars: &[Var], max_norm: f64) -> Result<(f64, f64)> {
+    let norm = grad_norm(grads, vars)?;
+    Ok((norm, (max_norm / (norm + 1e-6)).min(1.0)))
+}

@@ -1,0 +1,158 @@
+//! Replay n-step windows, GAE and PPO clip-loss vectors (SPEC §5, §6).
+
+use candle_core::{Device, Tensor};
+use hammerlab::buffers::{
+    compute_gae, compute_gae_split, ppo_clip_loss, ReplayBuffer, ReplayConfig,
+};
+
+fn buffer(nstep: usize, capacity: usize) -> ReplayBuffer {
+    ReplayBuffer::new(ReplayConfig {
+        obs_dim: 2,
+        act_dim: 1,
+        capacity,
+        nstep,
+        gamma: 0.9,
+        seed: 0,
+    })
+}
+
+/// Episode of T = 5 transitions, obs o_t = [t, −t], a_t = [10 t], r_t = t + 1.
+fn add_episode(rb: &mut ReplayBuffer, offset: f32, disc: &[f32]) {
+    let t = disc.len();
+    let obs: Vec<[f32; 2]> = (0..=t)
+        .map(|i| [offset + i as f32, -(offset + i as f32)])
+        .collect();
+    let act: Vec<[f32; 1]> = (0..t).map(|i| [10.0 * i as f32]).collect();
+    let rew: Vec<f32> = (0..t).map(|i| i as f32 + 1.0).collect();
+    rb.add_episode(&obs, &act, &rew, disc).unwrap();
+}
+
+#[test]
+fn nstep_windows_and_truncation_at_episode_end() {
+    let mut rb = buffer(3, 1000);
+    add_episode(&mut rb, 0.0, &[1.0; 5]);
+    let g = 0.9f32;
+    // Full window from t = 1: r = 2 + .9·3 + .81·4, discount γ³, next obs o_4.
+    let w = rb.window(0, 1);
+    assert_eq!(w.obs, vec![1.0, -1.0]);
+    assert_eq!(w.act, vec![10.0]);
+    assert!((w.rew - (2.0 + g * 3.0 + g * g * 4.0)).abs() < 1e-5);
+    assert!((w.discount - g.powi(3)).abs() < 1e-6);
+    assert_eq!(w.next_obs, vec![4.0, -4.0]);
+    // t = 3: only 2 steps remain: r = 4 + .9·5, discount γ², next obs o_5 (the last one).
+    let w = rb.window(0, 3);
+    assert!((w.rew - (4.0 + g * 5.0)).abs() < 1e-5);
+    assert!((w.discount - g * g).abs() < 1e-6);
+    assert_eq!(w.next_obs, vec![5.0, -5.0]);
+    // t = 4: one step, discount γ: the time limit still bootstraps.
+    let w = rb.window(0, 4);
+    assert!((w.rew - 5.0).abs() < 1e-6 && (w.discount - g).abs() < 1e-6);
+    assert_eq!(w.next_obs, vec![5.0, -5.0]);
+}
+
+#[test]
+fn nstep_respects_terminal_discounts() {
+    let mut rb = buffer(3, 1000);
+    add_episode(&mut rb, 0.0, &[1.0, 0.0, 1.0, 1.0, 1.0]);
+    // From t = 0: r0 + γ r1, then d1 = 0 kills the rest and the bootstrap.
+    let w = rb.window(0, 0);
+    assert!((w.rew - (1.0 + 0.9 * 2.0)).abs() < 1e-6);
+    assert_eq!(w.discount, 0.0);
+}
+
+#[test]
+fn sampling_never_crosses_episodes_and_evicts_whole_episodes() {
+    let mut rb = buffer(3, 12);
+    add_episode(&mut rb, 0.0, &[1.0; 5]);
+    add_episode(&mut rb, 100.0, &[1.0; 5]);
+    assert_eq!(rb.len(), 10);
+    let b = rb.sample(512, &Device::Cpu).unwrap();
+    let obs = b.obs.to_vec2::<f32>().unwrap();
+    let next = b.next_obs.to_vec2::<f32>().unwrap();
+    for (o, n) in obs.iter().zip(&next) {
+        assert_eq!(
+            (o[0] >= 100.0),
+            (n[0] >= 100.0),
+            "window crossed an episode"
+        );
+        let k = n[0] - o[0];
+        assert!((1.0..=3.0).contains(&k));
+    }
+    assert!(obs.iter().any(|o| o[0] >= 100.0) && obs.iter().any(|o| o[0] < 100.0));
+    // A third episode exceeds capacity 12: the oldest whole episode goes.
+    add_episode(&mut rb, 200.0, &[1.0; 5]);
+    assert_eq!((rb.len(), rb.num_episodes()), (10, 2));
+    assert_eq!(rb.window(0, 0).obs, vec![100.0, -100.0]);
+}
+
+#[test]
+fn online_push_commits_at_episode_end() {
+    let mut rb = buffer(2, 100);
+    rb.start_episode(&[0.0, 0.0]).unwrap();
+    rb.push(&[1.0], 1.0, 1.0, &[1.0, 1.0], false).unwrap();
+    assert!(rb.is_empty(), "unfinished episodes are not sampled");
+    rb.push(&[2.0], 2.0, 1.0, &[2.0, 2.0], true).unwrap();
+    assert_eq!(rb.len(), 2);
+    let w = rb.window(0, 0);
+    assert!((w.rew - (1.0 + 0.9 * 2.0)).abs() < 1e-6);
+    assert_eq!(w.next_obs, vec![2.0, 2.0]);
+    assert!(
+        rb.add_episode(&[[0.0f32; 2]], &[[0.0f32; 1]], &[0.0], &[1.0])
+            .is_err(),
+        "obs must have T+1 rows"
+    );
+}
+
+#[test]
+fn gae_matches_the_handout_vector() {
+    let (adv, ret) = compute_gae(
+        &[1.2, -0.3, 0.5, 2.0],
+        &[0.4, -0.1, 0.2, 0.8],
+        &[-0.1, 0.2, 0.8, -0.4],
+        &[0.0, 1.0, 0.0, 0.0],
+        0.99,
+        0.95,
+    );
+    let (wa, wr) = (
+        [0.5129f32, -0.2, 1.848162, 0.804],
+        [0.9129f32, -0.3, 2.048162, 1.604],
+    );
+    for i in 0..4 {
+        assert!(
+            (adv[i] - wa[i]).abs() < 1e-5,
+            "A[{i}] = {} vs {}",
+            adv[i],
+            wa[i]
+        );
+        assert!(
+            (ret[i] - wr[i]).abs() < 1e-5,
+            "R[{i}] = {} vs {}",
+            ret[i],
+            wr[i]
+        );
+    }
+    // Split form, time limit at t = 1 instead of a terminal: δ_1 bootstraps, recursion still cut.
+    let (adv2, _) = compute_gae_split(
+        &[1.2, -0.3, 0.5, 2.0],
+        &[0.4, -0.1, 0.2, 0.8],
+        &[-0.1, 0.2, 0.8, -0.4],
+        &[0.0; 4],
+        &[0.0, 1.0, 0.0, 0.0],
+        0.99,
+        0.95,
+    );
+    assert!((adv2[1] - (-0.3 + 0.99 * 0.2 + 0.1)).abs() < 1e-6);
+    assert!((adv2[2] - adv[2]).abs() < 1e-6 && (adv2[3] - adv[3]).abs() < 1e-6);
+}
+
+#[test]
+fn clip_loss_matches_the_handout_vector() {
+    let dev = Device::Cpu;
+    let ratio = Tensor::new(&[1.5f32, 0.7, 1.1], &dev).unwrap();
+    let adv = Tensor::new(&[1.0f32, 1.0, -1.0], &dev).unwrap();
+    let l = ppo_clip_loss(&ratio, &adv, 0.2)
+        .unwrap()
+        .to_scalar::<f32>()
+        .unwrap();
+    assert!((l - -0.266_666_68).abs() < 1e-6, "{l}");
+}

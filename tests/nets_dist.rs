@@ -1,0 +1,143 @@
+//! TruncatedNormal: closed forms, clamp bounds, straight-through gradient.
+
+use candle_core::{Device, Tensor, Var};
+use hammerlab::nets::{Std, TruncatedNormal};
+use rand::SeedableRng;
+
+const HALF_LN_2PI: f64 = 0.918_938_533_204_672_8;
+
+#[test]
+fn log_prob_and_entropy_match_closed_forms() {
+    let dev = Device::Cpu;
+    let mu = [0.3f32, -0.5, 0.9, 0.0];
+    let x = [0.1f32, -0.2, 1.5, -0.7];
+    let mean = Tensor::new(&[mu], &dev).unwrap();
+    let value = Tensor::new(&[x], &dev).unwrap();
+    for sigma in [0.1f64, 0.5, 1.3] {
+        let d = TruncatedNormal::new(mean.clone(), Std::Fixed(sigma));
+        let lp: Vec<f32> = d
+            .log_prob(&value)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        let h: Vec<f32> = d
+            .entropy()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        // Same numbers through the tensor-σ path.
+        let st = Tensor::full(sigma as f32, (1, 4), &dev).unwrap();
+        let dt = TruncatedNormal::new(mean.clone(), Std::Tensor(st));
+        let lpt: Vec<f32> = dt
+            .log_prob(&value)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        let ht: Vec<f32> = dt
+            .entropy()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        for i in 0..4 {
+            let z = (x[i] as f64 - mu[i] as f64) / sigma;
+            let want = -0.5 * z * z - sigma.ln() - HALF_LN_2PI;
+            assert!(
+                (lp[i] as f64 - want).abs() < 1e-4,
+                "log_prob σ={sigma}: {} vs {want}",
+                lp[i]
+            );
+            assert!(
+                (lpt[i] as f64 - want).abs() < 1e-4,
+                "tensor log_prob σ={sigma}"
+            );
+            let hw = 0.5 + HALF_LN_2PI + sigma.ln();
+            assert!((h[i] as f64 - hw).abs() < 1e-5 && (ht[i] as f64 - hw).abs() < 1e-5);
+        }
+    }
+}
+
+#[test]
+fn samples_are_clamped_and_noise_is_clipped() {
+    let dev = Device::Cpu;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    // Means at and beyond the box edges, large σ.
+    let mean = Tensor::new(&[[0.99f32, -0.99, 0.0, 0.5]], &dev)
+        .unwrap()
+        .repeat((512, 1))
+        .unwrap();
+    let d = TruncatedNormal::new(mean.clone(), Std::Fixed(2.0));
+    let s: Vec<f32> = d
+        .sample(None, &mut rng)
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1()
+        .unwrap();
+    let (lo, hi) = ((-1.0f64 + 1e-6) as f32, (1.0f64 - 1e-6) as f32);
+    assert!(
+        s.iter().all(|&v| (lo..=hi).contains(&v)),
+        "sample outside [−1+1e-6, 1−1e-6]"
+    );
+    assert!(s.iter().all(|&v| v.abs() < 1.0), "sample outside (-1, 1)");
+    assert!(
+        s.iter().any(|&v| v > 0.999_99),
+        "large σ should hit the upper clamp"
+    );
+    // With clip 0.3 the noise about a central mean stays within ±0.3.
+    let d = TruncatedNormal::new(
+        Tensor::zeros((512, 4), candle_core::DType::F32, &dev).unwrap(),
+        Std::Fixed(2.0),
+    );
+    let s: Vec<f32> = d
+        .sample(Some(0.3), &mut rng)
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1()
+        .unwrap();
+    assert!(s.iter().all(|&v| v.abs() <= 0.3 + 1e-6));
+    assert!(
+        s.iter().any(|&v| (v.abs() - 0.3).abs() < 1e-6),
+        "clip should bind at σ = 2"
+    );
+}
+
+#[test]
+fn sample_gradient_is_straight_through() {
+    let dev = Device::Cpu;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    // Means far outside the box: every sample is clamped, the gradient must still be 1.
+    let mean = Var::new(&[[3.0f32, -3.0, 0.2, 0.95]], &dev).unwrap();
+    let d = TruncatedNormal::new(mean.as_tensor().clone(), Std::Fixed(0.1));
+    let s = d.sample(None, &mut rng).unwrap();
+    let v: Vec<f32> = s.flatten_all().unwrap().to_vec1().unwrap();
+    assert!((v[0] as f64 - (1.0 - 1e-6)).abs() < 1e-6 && (v[1] as f64 + (1.0 - 1e-6)).abs() < 1e-6);
+    let g = s.sum_all().unwrap().backward().unwrap();
+    let gm: Vec<f32> = g
+        .get(mean.as_tensor())
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1()
+        .unwrap();
+    assert_eq!(gm, vec![1.0; 4]);
+}
+
+#[test]
+fn mean_is_the_untruncated_mean() {
+    let dev = Device::Cpu;
+    let m = Tensor::new(&[[0.25f32, -0.75]], &dev).unwrap();
+    let d = TruncatedNormal::new(m.clone(), Std::Fixed(0.3));
+    assert_eq!(
+        d.mean().to_vec2::<f32>().unwrap(),
+        m.to_vec2::<f32>().unwrap()
+    );
+}
