@@ -27,17 +27,18 @@ impl LayerNorm {
         })
     }
 
+    /// (gamma, beta), detached when `Frozen`.
+    pub fn params(&self, grad: Grad) -> (Tensor, Tensor) {
+        match grad {
+            Grad::Track => (self.gamma.as_tensor().clone(), self.beta.as_tensor().clone()),
+            Grad::Frozen => (self.gamma.as_detached_tensor(), self.beta.as_detached_tensor()),
+        }
+    }
+
+    /// The composed LayerNorm (no ReLU); the networks run the fused
+    /// `nets::fused::layer_norm_relu`, tested against this.
     pub fn forward(&self, x: &Tensor, grad: Grad) -> Result<Tensor> {
-        let (g, b) = match grad {
-            Grad::Track => (
-                self.gamma.as_tensor().clone(),
-                self.beta.as_tensor().clone(),
-            ),
-            Grad::Frozen => (
-                self.gamma.as_detached_tensor(),
-                self.beta.as_detached_tensor(),
-            ),
-        };
+        let (g, b) = self.params(grad);
         let mean = x.mean_keepdim(D::Minus1)?;
         let xc = x.broadcast_sub(&mean)?;
         let var = xc.sqr()?.mean_keepdim(D::Minus1)?;

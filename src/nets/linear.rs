@@ -78,17 +78,17 @@ impl Linear {
         })
     }
 
+    /// (weight, bias), detached when `Frozen`.
+    pub fn params(&self, grad: Grad) -> (Tensor, Tensor) {
+        match grad {
+            Grad::Track => (self.weight.as_tensor().clone(), self.bias.as_tensor().clone()),
+            Grad::Frozen => (self.weight.as_detached_tensor(), self.bias.as_detached_tensor()),
+        }
+    }
+
+    /// `x · W + b` from primitive candle ops (the networks run `nets::fused::linear`).
     pub fn forward(&self, x: &Tensor, grad: Grad) -> Result<Tensor> {
-        let (w, b) = match grad {
-            Grad::Track => (
-                self.weight.as_tensor().clone(),
-                self.bias.as_tensor().clone(),
-            ),
-            Grad::Frozen => (
-                self.weight.as_detached_tensor(),
-                self.bias.as_detached_tensor(),
-            ),
-        };
+        let (w, b) = self.params(grad);
         x.matmul(&w)?.broadcast_add(&b)
     }
 

@@ -7,6 +7,7 @@
 use candle_core::{Device, Result, Tensor, Var};
 use rand::Rng;
 
+use super::fused;
 use super::layernorm::LayerNorm;
 use super::linear::{Grad, Linear};
 
@@ -49,7 +50,30 @@ impl Mlp {
         Ok(Self { layers, norms })
     }
 
+    /// The forward pass through the fused kernels (`nets::fused`), one graph node
+    /// per Linear(+ReLU) and per LayerNorm+ReLU.
     pub fn forward(&self, x: &Tensor, grad: Grad) -> Result<Tensor> {
+        let last = self.layers.len() - 1;
+        let track = grad == Grad::Track;
+        let mut h = x.clone();
+        for (i, layer) in self.layers.iter().enumerate() {
+            let (w, b) = layer.params(grad);
+            match self.norms.get(i) {
+                Some(norm) if i < last => {
+                    h = fused::linear(&h, &w, &b, false, track)?;
+                    let (g, beta) = norm.params(grad);
+                    h = fused::layer_norm_relu(&h, &g, &beta, norm.eps, track)?;
+                }
+                _ => h = fused::linear(&h, &w, &b, i < last, track)?,
+            }
+        }
+        Ok(h)
+    }
+
+    /// The same function from candle's primitive ops only (matmul, broadcast
+    /// add, the composed LayerNorm, relu): the reference the fused path is tested
+    /// against.
+    pub fn forward_reference(&self, x: &Tensor, grad: Grad) -> Result<Tensor> {
         let last = self.layers.len() - 1;
         let mut h = x.clone();
         for (i, layer) in self.layers.iter().enumerate() {

@@ -8,6 +8,7 @@ pub mod actor;
 pub mod critic;
 pub mod dist;
 pub mod ema;
+pub mod fused;
 pub mod layernorm;
 pub mod linear;
 pub mod mlp;

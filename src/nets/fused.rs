@@ -1,0 +1,266 @@
+//! Fused CPU kernels with hand-written backward passes: `Linear(+ReLU)` and
+//! `LayerNorm+ReLU`, one graph node each.
+//!
+//! Why: candle's backward allocates a zeroed buffer and adds into it for every
+//! node, its bias-gradient reduction over the batch dimension is strided and
+//! slow, and the ReLU backward alone costs four passes. Each op here is one
+//! forward and one backward pass (the matmuls through `gemm` directly). The
+//! values and gradients equal the primitive-op composition
+//! (`tests/nets_fused.rs` checks both against it; the primitive path stays
+//! available as `Mlp::forward_reference`).
+//!
+//! Shapes: `x [B, in]`, `w [in, out]`, `b [out]` → `[B, out]`;
+//! `layer_norm_relu`: `x [B, H]`, `gamma`, `beta` `[H]` → `[B, H]`.
+
+use candle_core::{bail, CpuStorage, CustomOp3, Layout, Result, Shape, Tensor};
+use gemm::{gemm, Parallelism};
+
+use super::with_f32;
+
+fn slice<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> Result<&'a [f32]> {
+    let Some((a, b)) = l.contiguous_offsets() else { bail!("{what}: not contiguous") };
+    match s {
+        CpuStorage::F32(v) => Ok(&v[a..b]),
+        _ => bail!("{what}: not f32"),
+    }
+}
+
+fn parallelism() -> Parallelism {
+    match candle_core::utils::get_num_threads() {
+        0 | 1 => Parallelism::None,
+        n => Parallelism::Rayon(n),
+    }
+}
+
+/// `dst[m×n] (+)= lhs · rhs` with explicit (row, column) strides of the operands.
+#[allow(clippy::too_many_arguments)] // mirrors gemm's own signature, private
+fn matmul(
+    dst: &mut [f32],
+    accumulate: bool,
+    (m, n, k): (usize, usize, usize),
+    lhs: &[f32],
+    (lhs_rs, lhs_cs): (usize, usize),
+    rhs: &[f32],
+    (rhs_rs, rhs_cs): (usize, usize),
+) {
+    assert!(dst.len() >= m * n);
+    assert!(m == 0 || k == 0 || lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs);
+    assert!(n == 0 || k == 0 || rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs);
+    // SAFETY: the bounds above keep every access of gemm inside the slices.
+    unsafe {
+        gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            accumulate,
+            lhs.as_ptr(),
+            lhs_cs as isize,
+            lhs_rs as isize,
+            rhs.as_ptr(),
+            rhs_cs as isize,
+            rhs_rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism(),
+        )
+    }
+}
+
+/// Σ over rows of a `[rows, cols]` matrix into `out [cols]` (added).
+fn col_sum_into(out: &mut [f32], m: &[f32], cols: usize) {
+    for row in m.chunks_exact(cols) {
+        for (o, &v) in out.iter_mut().zip(row) {
+            *o += v;
+        }
+    }
+}
+
+struct LinearOp {
+    relu: bool,
+    param_grads: bool,
+}
+
+impl CustomOp3 for LinearOp {
+    fn name(&self) -> &'static str {
+        if self.relu {
+            "linear-relu"
+        } else {
+            "linear"
+        }
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (x, w, b) = (slice(s1, l1, "x")?, slice(s2, l2, "w")?, slice(s3, l3, "b")?);
+        let (bsz, din) = l1.shape().dims2()?;
+        let (win, dout) = l2.shape().dims2()?;
+        if win != din || b.len() != dout {
+            bail!("linear: x {:?}, w {:?}, b {:?}", l1.dims(), l2.dims(), l3.dims());
+        }
+        let mut y = Vec::with_capacity(bsz * dout);
+        for _ in 0..bsz {
+            y.extend_from_slice(b);
+        }
+        matmul(&mut y, true, (bsz, dout, din), x, (din, 1), w, (dout, 1));
+        if self.relu {
+            for v in &mut y {
+                *v = v.max(0.0);
+            }
+        }
+        Ok((CpuStorage::F32(y), Shape::from((bsz, dout))))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        _b: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let (bsz, din) = x.dims2()?;
+        let dout = w.dim(1)?;
+        let grad = grad.contiguous()?;
+        // g = grad ⊙ 1[y > 0] for the fused ReLU.
+        let g: Vec<f32> = with_f32(&grad, |g| {
+            if self.relu {
+                with_f32(res, |y| g.iter().zip(y).map(|(&g, &y)| if y > 0.0 { g } else { 0.0 }).collect())
+            } else {
+                Ok(g.to_vec())
+            }
+        })??;
+        let mut dx = vec![0f32; bsz * din];
+        with_f32(w, |w| matmul(&mut dx, false, (bsz, din, dout), &g, (dout, 1), w, (1, dout)))?;
+        let dx = Tensor::from_vec(dx, (bsz, din), x.device())?;
+        if !self.param_grads {
+            return Ok((Some(dx), None, None));
+        }
+        let x = x.contiguous()?;
+        let mut dw = vec![0f32; din * dout];
+        with_f32(&x, |x| matmul(&mut dw, false, (din, dout, bsz), x, (1, din), &g, (dout, 1)))?;
+        let mut db = vec![0f32; dout];
+        col_sum_into(&mut db, &g, dout);
+        Ok((
+            Some(dx),
+            Some(Tensor::from_vec(dw, (din, dout), x.device())?),
+            Some(Tensor::from_vec(db, dout, x.device())?),
+        ))
+    }
+}
+
+/// `x · w + b`, optionally followed by ReLU, as one node. With
+/// `param_grads = false` the backward pass returns no gradient for `w`, `b`
+/// (they are frozen: targets, the critic inside the actor loss).
+pub fn linear(x: &Tensor, w: &Tensor, b: &Tensor, relu: bool, param_grads: bool) -> Result<Tensor> {
+    x.contiguous()?.apply_op3(w, b, LinearOp { relu, param_grads })
+}
+
+struct LayerNormRelu {
+    eps: f32,
+    param_grads: bool,
+}
+
+impl CustomOp3 for LayerNormRelu {
+    fn name(&self) -> &'static str {
+        "layer-norm-relu"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (x, gamma, beta) = (slice(s1, l1, "x")?, slice(s2, l2, "gamma")?, slice(s3, l3, "beta")?);
+        let (bsz, h) = l1.shape().dims2()?;
+        if gamma.len() != h || beta.len() != h {
+            bail!("layer_norm: x {:?}, gamma {:?}, beta {:?}", l1.dims(), l2.dims(), l3.dims());
+        }
+        let mut y = vec![0f32; bsz * h];
+        for (xr, yr) in x.chunks_exact(h).zip(y.chunks_exact_mut(h)) {
+            let (mean, rstd) = moments(xr, self.eps);
+            for i in 0..h {
+                yr[i] = ((xr[i] - mean) * rstd * gamma[i] + beta[i]).max(0.0);
+            }
+        }
+        Ok((CpuStorage::F32(y), Shape::from((bsz, h))))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        gamma: &Tensor,
+        _beta: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let (bsz, h) = x.dims2()?;
+        let (x, grad) = (x.contiguous()?, grad.contiguous()?);
+        let mut dx = vec![0f32; bsz * h];
+        let mut dgamma = vec![0f32; h];
+        let mut dbeta = vec![0f32; h];
+        let mut xhat = vec![0f32; h];
+        let mut gxhat = vec![0f32; h];
+        with_f32(&x, |x| {
+            with_f32(&grad, |g| {
+                with_f32(res, |y| {
+                    with_f32(gamma, |gm| {
+                        let rows = x.chunks_exact(h).zip(g.chunks_exact(h)).zip(y.chunks_exact(h));
+                        for (((xr, gr), yr), dxr) in rows.zip(dx.chunks_exact_mut(h)) {
+                            let (mean, rstd) = moments(xr, self.eps);
+                            let (mut s1, mut s2) = (0f32, 0f32);
+                            for i in 0..h {
+                                xhat[i] = (xr[i] - mean) * rstd;
+                                let gy = if yr[i] > 0.0 { gr[i] } else { 0.0 };
+                                dbeta[i] += gy;
+                                dgamma[i] += gy * xhat[i];
+                                gxhat[i] = gy * gm[i];
+                                s1 += gxhat[i];
+                                s2 += gxhat[i] * xhat[i];
+                            }
+                            let (m1, m2) = (s1 / h as f32, s2 / h as f32);
+                            for i in 0..h {
+                                dxr[i] = rstd * (gxhat[i] - m1 - xhat[i] * m2);
+                            }
+                        }
+                    })
+                })
+            })
+        })????;
+        let dev = x.device();
+        let dx = Tensor::from_vec(dx, (bsz, h), dev)?;
+        if !self.param_grads {
+            return Ok((Some(dx), None, None));
+        }
+        Ok((Some(dx), Some(Tensor::from_vec(dgamma, h, dev)?), Some(Tensor::from_vec(dbeta, h, dev)?)))
+    }
+}
+
+/// Mean and 1/√(var + eps) of a row (biased variance, as `nn.LayerNorm`).
+fn moments(row: &[f32], eps: f32) -> (f32, f32) {
+    let n = row.len() as f32;
+    let mean = row.iter().sum::<f32>() / n;
+    let var = row.iter().map(|&v| (v - mean) * (v - mean)).sum::<f32>() / n;
+    (mean, 1.0 / (var + eps).sqrt())
+}
+
+/// `relu(LayerNorm(x)·gamma + beta)` over the last dimension, as one node.
+pub fn layer_norm_relu(x: &Tensor, gamma: &Tensor, beta: &Tensor, eps: f64, param_grads: bool) -> Result<Tensor> {
+    x.contiguous()?.apply_op3(gamma, beta, LayerNormRelu { eps: eps as f32, param_grads })
+}
