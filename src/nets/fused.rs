@@ -193,12 +193,7 @@ impl CustomOp3 for LayerNormRelu {
             bail!("layer_norm: x {:?}, gamma {:?}, beta {:?}", l1.dims(), l2.dims(), l3.dims());
         }
         let mut y = vec![0f32; bsz * h];
-        for (xr, yr) in x.chunks_exact(h).zip(y.chunks_exact_mut(h)) {
-            let (mean, rstd) = moments(xr, self.eps);
-            for i in 0..h {
-                yr[i] = ((xr[i] - mean) * rstd * gamma[i] + beta[i]).max(0.0);
-            }
-        }
+        kernels::ln_relu_fwd(x, gamma, beta, &mut y, h, self.eps);
         Ok((CpuStorage::F32(y), Shape::from((bsz, h))))
     }
 
@@ -221,24 +216,14 @@ impl CustomOp3 for LayerNormRelu {
             with_f32(&grad, |g| {
                 with_f32(res, |y| {
                     with_f32(gamma, |gm| {
-                        let rows = x.chunks_exact(h).zip(g.chunks_exact(h)).zip(y.chunks_exact(h));
-                        for (((xr, gr), yr), dxr) in rows.zip(dx.chunks_exact_mut(h)) {
-                            let (mean, rstd) = moments(xr, self.eps);
-                            let (mut s1, mut s2) = (0f32, 0f32);
-                            for i in 0..h {
-                                xhat[i] = (xr[i] - mean) * rstd;
-                                let gy = if yr[i] > 0.0 { gr[i] } else { 0.0 };
-                                dbeta[i] += gy;
-                                dgamma[i] += gy * xhat[i];
-                                gxhat[i] = gy * gm[i];
-                                s1 += gxhat[i];
-                                s2 += gxhat[i] * xhat[i];
-                            }
-                            let (m1, m2) = (s1 / h as f32, s2 / h as f32);
-                            for i in 0..h {
-                                dxr[i] = rstd * (gxhat[i] - m1 - xhat[i] * m2);
-                            }
-                        }
+                        let mut bufs = LnBwd {
+                            dx: &mut dx,
+                            dgamma: &mut dgamma,
+                            dbeta: &mut dbeta,
+                            xhat: &mut xhat,
+                            gxhat: &mut gxhat,
+                        };
+                        kernels::ln_relu_bwd(x, g, y, gm, &mut bufs, h, self.eps)
                     })
                 })
             })
@@ -252,12 +237,138 @@ impl CustomOp3 for LayerNormRelu {
     }
 }
 
-/// Mean and 1/√(var + eps) of a row (biased variance, as `nn.LayerNorm`).
-fn moments(row: &[f32], eps: f32) -> (f32, f32) {
-    let n = row.len() as f32;
-    let mean = row.iter().sum::<f32>() / n;
-    let var = row.iter().map(|&v| (v - mean) * (v - mean)).sum::<f32>() / n;
-    (mean, 1.0 / (var + eps).sqrt())
+/// Generates `pub(super) fn $name` that dispatches at run time between
+/// `#[target_feature]` builds of the `#[inline(always)]` body `$imp`.
+macro_rules! multiversion {
+    ($name:ident => $imp:ident ($($a:ident : $t:ty),*)) => {
+        pub(super) fn $name($($a: $t),*) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f,avx2,fma")]
+                unsafe fn v4($($a: $t),*) {
+                    $imp($($a),*)
+                }
+                #[target_feature(enable = "avx2,fma")]
+                unsafe fn v3($($a: $t),*) {
+                    $imp($($a),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has the features v4 was compiled for.
+                    return unsafe { v4($($a),*) };
+                }
+                if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                    // SAFETY: as above, for v3.
+                    return unsafe { v3($($a),*) };
+                }
+            }
+            $imp($($a),*)
+        }
+    };
+}
+pub(crate) use multiversion;
+
+/// Scratch and outputs of the LayerNorm+ReLU backward.
+struct LnBwd<'a> {
+    dx: &'a mut [f32],
+    dgamma: &'a mut [f32],
+    dbeta: &'a mut [f32],
+    xhat: &'a mut [f32],
+    gxhat: &'a mut [f32],
+}
+
+mod kernels {
+    //! Row kernels written so that every loop vectorises: reductions go through
+    //! 16 independent lanes (a sequential f32 sum cannot be reordered).
+    use super::LnBwd;
+
+    const L: usize = 16;
+
+    #[inline(always)]
+    fn sum(v: &[f32]) -> f32 {
+        let mut acc = [0f32; L];
+        let mut it = v.chunks_exact(L);
+        for c in &mut it {
+            for l in 0..L {
+                acc[l] += c[l];
+            }
+        }
+        acc.iter().sum::<f32>() + it.remainder().iter().sum::<f32>()
+    }
+
+    #[inline(always)]
+    fn dot(a: &[f32], b: &[f32]) -> f32 {
+        let mut acc = [0f32; L];
+        let (mut ia, mut ib) = (a.chunks_exact(L), b.chunks_exact(L));
+        for (ca, cb) in (&mut ia).zip(&mut ib) {
+            for l in 0..L {
+                acc[l] += ca[l] * cb[l];
+            }
+        }
+        let tail: f32 = ia.remainder().iter().zip(ib.remainder()).map(|(x, y)| x * y).sum();
+        acc.iter().sum::<f32>() + tail
+    }
+
+    /// Mean and 1/√(var + eps) of a row (biased variance, as `nn.LayerNorm`).
+    #[inline(always)]
+    fn moments(row: &[f32], eps: f32) -> (f32, f32) {
+        let n = row.len() as f32;
+        let mean = sum(row) / n;
+        let mut acc = [0f32; L];
+        let mut it = row.chunks_exact(L);
+        for c in &mut it {
+            for l in 0..L {
+                let d = c[l] - mean;
+                acc[l] += d * d;
+            }
+        }
+        let tail: f32 = it.remainder().iter().map(|&v| (v - mean) * (v - mean)).sum();
+        let var = (acc.iter().sum::<f32>() + tail) / n;
+        (mean, 1.0 / (var + eps).sqrt())
+    }
+
+    super::multiversion!(ln_relu_fwd => ln_relu_fwd_imp(
+        x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], h: usize, eps: f32));
+    super::multiversion!(ln_relu_bwd => ln_relu_bwd_imp(
+        x: &[f32], g: &[f32], y: &[f32], gamma: &[f32], o: &mut LnBwd<'_>, h: usize, eps: f32));
+
+    #[inline(always)]
+    fn ln_relu_fwd_imp(x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], h: usize, eps: f32) {
+        for (xr, yr) in x.chunks_exact(h).zip(y.chunks_exact_mut(h)) {
+            let (mean, rstd) = moments(xr, eps);
+            for (((y, &x), &g), &b) in yr.iter_mut().zip(xr).zip(gamma).zip(beta) {
+                *y = ((x - mean) * rstd * g + b).max(0.0);
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn ln_relu_bwd_imp(
+        x: &[f32],
+        g: &[f32],
+        y: &[f32],
+        gamma: &[f32],
+        o: &mut LnBwd<'_>,
+        h: usize,
+        eps: f32,
+    ) {
+        let rows = x.chunks_exact(h).zip(g.chunks_exact(h)).zip(y.chunks_exact(h));
+        for (((xr, gr), yr), dxr) in rows.zip(o.dx.chunks_exact_mut(h)) {
+            let (mean, rstd) = moments(xr, eps);
+            for i in 0..h {
+                let xh = (xr[i] - mean) * rstd;
+                let gy = if yr[i] > 0.0 { gr[i] } else { 0.0 };
+                o.xhat[i] = xh;
+                o.dbeta[i] += gy;
+                o.dgamma[i] += gy * xh;
+                o.gxhat[i] = gy * gamma[i];
+            }
+            let m1 = sum(o.gxhat) / h as f32;
+            let m2 = dot(o.gxhat, o.xhat) / h as f32;
+            for i in 0..h {
+                dxr[i] = rstd * (o.gxhat[i] - m1 - o.xhat[i] * m2);
+            }
+        }
+    }
 }
 
 /// `relu(LayerNorm(x)·gamma + beta)` over the last dimension, as one node.
