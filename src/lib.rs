@@ -4,11 +4,15 @@
 
 pub mod algos;
 pub mod bench_env;
+pub mod bench_learner;
+pub mod buffers;
 pub mod cli;
+pub mod commands;
 pub mod config;
 pub mod envs;
-pub mod logging;
 pub mod evaluate;
+pub mod logging;
+pub mod nets;
 pub mod npz;
 pub mod seeding;
 pub mod sim;

@@ -1,1 +1,3 @@
+pub mod ac;
+pub mod ppo;
 pub mod q_learning;
