@@ -138,6 +138,27 @@ impl RolloutBuffer {
         self.rew.is_empty()
     }
 
+    /// Stored rewards, one per step.
+    pub fn rewards(&self) -> &[f32] {
+        &self.rew
+    }
+
+    /// Advantages after [`RolloutBuffer::finish`] (normalised once
+    /// [`RolloutBuffer::normalize_advantages`] ran).
+    pub fn advantages(&self) -> &[f32] {
+        &self.adv
+    }
+
+    /// Returns (value targets) after [`RolloutBuffer::finish`].
+    pub fn returns(&self) -> &[f32] {
+        &self.ret
+    }
+
+    /// Stored observations, row-major `[len, obs_dim]`.
+    pub fn observations(&self) -> &[f32] {
+        &self.obs
+    }
+
     pub fn is_full(&self) -> bool {
         self.len() >= self.capacity
     }

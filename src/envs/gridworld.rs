@@ -1,4 +1,3 @@
-<<<<<<< HEAD
 //! The CS224R HW2 Problem 1 gridworld: a `width × height` grid, a start cell
 //! and two terminal goals. Moving off the grid leaves the agent in place and
 //! still pays the step reward.
@@ -184,6 +183,3 @@ mod tests {
         assert!(e.to_string().contains("goal_1"));
     }
 }
-=======
-
->>>>>>> nets
