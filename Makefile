@@ -41,3 +41,13 @@ off_policy: build
 
 ppo: build
 	$(BIN) --config on_policy $(ARGS)
+
+demos: build
+	$(BIN) demos $(ARGS)
+
+render: build
+	$(BIN) render --policy expert $(ARGS)
+
+bench: build
+	$(BIN) bench env
+	$(BIN) bench learner

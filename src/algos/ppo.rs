@@ -108,6 +108,11 @@ pub struct UpdateMetrics {
     pub grad_norm: f64,
 }
 
+/// The course's reverse-KL estimate on rollout actions: mean(ρ · (log π(a) − log π_ref(a))).
+pub fn reverse_kl(ratio: &Tensor, logp: &Tensor, ref_logp: &Tensor) -> candle_core::Result<Tensor> {
+    (ratio * (logp - ref_logp)?)?.mean_all()
+}
+
 fn scalar(t: &Tensor, name: &str) -> Result<f64> {
     let v = t.to_scalar::<f32>()? as f64;
     if !v.is_finite() {
@@ -157,10 +162,14 @@ impl Agent {
         Ok((out, lp))
     }
 
-    /// V(s) of one observation.
-    pub fn value_of(&self, obs: &[f32; OBS]) -> Result<f32> {
-        let o = Tensor::from_slice(obs, (1, OBS), &self.device)?;
-        Ok(self.value.forward(&o, Grad::Frozen)?.flatten_all()?.to_vec1::<f32>()?[0])
+    /// V(s) of a batch of observations (row-major `[n, 39]`), no graph.
+    pub fn values(&self, obs: &[f32]) -> Result<Vec<f32>> {
+        let n = obs.len() / OBS;
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let o = Tensor::from_slice(obs, (n, OBS), &self.device)?;
+        Ok(self.value.forward(&o, Grad::Frozen)?.flatten_all()?.to_vec1::<f32>()?)
     }
 
     /// The loss of one minibatch and its metrics.
@@ -173,7 +182,7 @@ impl Agent {
         let value_loss = (&v - &b.ret)?.sqr()?.mean_all()?;
         let entropy = dist.entropy()?.sum(D::Minus1)?.mean_all()?;
         let ref_logp = self.reference.dist_with(&b.obs, None, Grad::Frozen)?.log_prob(&b.act)?.sum_keepdim(D::Minus1)?.detach();
-        let reverse_kl = (&ratio * (&logp - &ref_logp)?)?.mean_all()?;
+        let reverse_kl = reverse_kl(&ratio, &logp, &ref_logp)?;
         let loss = (((&policy_loss + (&value_loss * cfg.value_coef)?)? - (&entropy * cfg.entropy_coef)?)?
             + (&reverse_kl * cfg.reverse_kl_coef)?)?;
         let m = UpdateMetrics {
@@ -440,30 +449,21 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
             break;
         }
 
-        // Collect a rollout.
+        // Collect a rollout (sampled actions, old log-probs), then values under no gradient.
         let t0 = Instant::now();
         roll.clear();
-        let mut value = agent.value_of(&obs)?;
-        let steps_this = (cfg.rollout_length as u64).min(total_steps - step);
+        let steps_this = (cfg.rollout_length as u64).min(total_steps - step) as usize;
+        let mut rows: Vec<([f32; OBS], [f32; ACT], f32, f32, bool)> = Vec::with_capacity(steps_this);
+        let mut next_obs: Vec<f32> = Vec::with_capacity(steps_this * OBS);
         for _ in 0..steps_this {
             let (a, logp) = agent.sample(&obs)?;
             let out = env.step(&a)?;
-            let next_value = agent.value_of(&out.obs)?;
-            roll.push(RolloutStep {
-                obs: &obs,
-                act: &a,
-                log_prob: logp,
-                rew: out.reward,
-                value,
-                next_value,
-                terminal: out.done && !cfg.ppo.bootstrap_time_limit,
-                episode_end: out.done,
-            })?;
+            rows.push((obs, a, logp, out.reward, out.done));
+            next_obs.extend_from_slice(&out.obs);
             ep_reward += f64::from(out.reward);
             ep_len += 1;
             step += 1;
             obs = out.obs;
-            value = next_value;
             if out.done {
                 episode += 1;
                 let (t, f0) = fps_clock;
@@ -477,14 +477,29 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
                     ("episode_length", (ep_len * repeat).into()),
                     ("fps", fps.into()),
                     ("total_time", start.elapsed().as_secs_f64().into()),
-                    ("buffer_size", roll.len().into()),
+                    ("buffer_size", rows.len().into()),
                 ])?;
                 obs = env.reset()?;
-                value = agent.value_of(&obs)?;
                 ep_reward = 0.0;
                 ep_len = 0;
             }
         }
+        let obs_all: Vec<f32> = rows.iter().flat_map(|r| r.0).collect();
+        let values = agent.values(&obs_all)?;
+        let next_values = agent.values(&next_obs)?;
+        for (k, (o, a, logp, rew, done)) in rows.iter().enumerate() {
+            roll.push(RolloutStep {
+                obs: o,
+                act: a,
+                log_prob: *logp,
+                rew: *rew,
+                value: values[k],
+                next_value: next_values[k],
+                terminal: *done && !cfg.ppo.bootstrap_time_limit,
+                episode_end: *done,
+            })?;
+        }
+        let steps_this = steps_this as u64;
         collect_time += t0.elapsed().as_secs_f64();
         collected += steps_this;
 

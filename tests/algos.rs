@@ -1,0 +1,228 @@
+//! The learning algorithms' own pieces and end-to-end smoke runs of the jobs
+//! (tiny step counts; the learning results live in results/).
+
+use candle_core::{Device, Tensor, D};
+use hammerlab::algos::{ac, ppo};
+use hammerlab::buffers::replay::Batch;
+use hammerlab::nets::{Grad, Params};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn randn(rows: usize, cols: usize, rng: &mut ChaCha8Rng) -> Tensor {
+    let v: Vec<f32> = (0..rows * cols).map(|_| rng.gen_range(-1.0f32..1.0)).collect();
+    Tensor::from_vec(v, (rows, cols), &Device::Cpu).unwrap()
+}
+
+fn batch(b: usize, seed: u64) -> Batch {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    Batch {
+        obs: randn(b, 39, &mut rng),
+        act: randn(b, 4, &mut rng),
+        rew: randn(b, 1, &mut rng),
+        next_obs: randn(b, 39, &mut rng),
+        discount: Tensor::full(0.99f32.powi(3), (b, 1), &Device::Cpu).unwrap(),
+    }
+}
+
+fn ac_cfg(n: usize) -> ac::AgentConfig {
+    ac::AgentConfig { lr: 1e-4, hidden_dim: 32, num_critics: n, critic_target_tau: 0.005, stddev: 0.1, stddev_clip: 0.3 }
+}
+
+fn flat(net: &dyn Params) -> Vec<f32> {
+    net.vars().iter().flat_map(|v| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()).collect()
+}
+
+#[test]
+fn critic_update_uses_two_distinct_targets_and_moves_every_critic() {
+    let mut agent = ac::Agent::new(&ac_cfg(5), 3).unwrap();
+    let before: Vec<Vec<f32>> = (0..5).map(|i| agent.critics.member_vars(i).iter().flat_map(|v| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()).collect()).collect();
+    let targets_before = flat(&agent.targets);
+    let mut pairs = std::collections::HashSet::new();
+    for k in 0..40 {
+        let m = agent.update_critic(&batch(16, k)).unwrap();
+        assert_ne!(m.pair.0, m.pair.1, "the min is over two distinct critics");
+        assert!(m.pair.0 < 5 && m.pair.1 < 5);
+        pairs.insert((m.pair.0.min(m.pair.1), m.pair.0.max(m.pair.1)));
+        assert!(m.critic_loss.is_finite());
+    }
+    assert!(pairs.len() > 3, "pairs are drawn at random: {pairs:?}");
+    for (i, b) in before.iter().enumerate() {
+        let after: Vec<f32> = agent.critics.member_vars(i).iter().flat_map(|v| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()).collect();
+        assert_ne!(b, &after, "critic {i} did not change");
+    }
+    // Targets move, but slowly (EMA τ = 0.005).
+    let online = flat(&agent.critics);
+    let targets = flat(&agent.targets);
+    assert_ne!(targets, targets_before);
+    let d_online: f32 = online.iter().zip(&targets_before).map(|(a, b)| (a - b).abs()).sum();
+    let d_target: f32 = targets.iter().zip(&targets_before).map(|(a, b)| (a - b).abs()).sum();
+    assert!(d_target < 0.5 * d_online, "targets {d_target} vs online {d_online}");
+}
+
+#[test]
+fn actor_update_leaves_critics_alone_and_bc_lowers_its_loss() {
+    let mut agent = ac::Agent::new(&ac_cfg(2), 4).unwrap();
+    let critics = flat(&agent.critics);
+    let actor = flat(&agent.actor);
+    agent.update_actor(&batch(32, 1).obs).unwrap();
+    assert_eq!(flat(&agent.critics), critics, "policy step only");
+    assert_ne!(flat(&agent.actor), actor);
+    let b = batch(64, 2);
+    let first = agent.bc(&b).unwrap();
+    let mut last = first;
+    for _ in 0..50 {
+        last = agent.bc(&b).unwrap();
+    }
+    assert!(last < first, "bc loss {first} → {last}");
+}
+
+#[test]
+fn reverse_kl_is_zero_at_the_reference_and_positive_after_a_change() {
+    let cfg = ppo::AgentConfig {
+        lr: 1e-2,
+        hidden_dim: 16,
+        clip_eps: 0.1,
+        ppo_epochs: 1,
+        value_coef: 0.5,
+        entropy_coef: 0.0,
+        reverse_kl_coef: 0.01,
+        gae_lambda: 0.95,
+        gamma: 0.99,
+        max_grad_norm: 1.0,
+    };
+    let mut agent = ppo::Agent::new(&cfg, 5).unwrap();
+    agent.freeze_reference().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let obs = randn(2048, 39, &mut rng);
+    // Actions from the reference (the old policy here), with their log-probs.
+    let ref_dist = agent.reference.dist_with(&obs, None, Grad::Frozen).unwrap();
+    let act = ref_dist.sample(None, &mut rng).unwrap();
+    let old = ref_dist.log_prob(&act).unwrap().sum_keepdim(D::Minus1).unwrap();
+    let kl_now = |agent: &ppo::Agent| -> f32 {
+        let logp = agent.actor.dist_with(&obs, None, Grad::Frozen).unwrap().log_prob(&act).unwrap().sum_keepdim(D::Minus1).unwrap();
+        let ratio = (&logp - &old).unwrap().exp().unwrap();
+        ppo::reverse_kl(&ratio, &logp, &old).unwrap().to_scalar::<f32>().unwrap()
+    };
+    assert_eq!(kl_now(&agent), 0.0);
+    // Move the actor: BC towards other actions.
+    let target = randn(2048, 4, &mut rng).affine(0.5, 0.3).unwrap();
+    for _ in 0..30 {
+        agent.bc(&obs, &target).unwrap();
+    }
+    let kl = kl_now(&agent);
+    assert!(kl > 1e-3, "reverse KL after a change: {kl}");
+}
+
+// ---- end-to-end smoke runs of the binary ----
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hammerlab"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR")).env("HAMMERLAB_PLAIN", "1");
+    c
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let p = std::env::temp_dir().join(format!("hl-algos-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&p);
+    p
+}
+
+fn csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(String::from).collect()).collect();
+    for r in &rows {
+        assert_eq!(r.len(), header.len(), "{}: ragged row {r:?}", path.display());
+        for c in r {
+            assert!(c.is_empty() || c.parse::<f64>().is_ok(), "{}: non-numeric {c}", path.display());
+        }
+    }
+    (header, rows)
+}
+
+#[test]
+fn off_policy_smoke_run_then_eval() {
+    let dir = tmp("ac");
+    let out = bin()
+        .args([
+            "--config", "off_policy", "num_train_frames=200", "eval_every_frames=100", "num_eval_episodes=2",
+            "pretrain_steps=5", "warmup=100", "batch_size=32", "agent.hidden_dim=32", "log_every_frames=50", "agent.num_critics=3", "utd=2",
+        ])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (h, rows) = csv(&dir.join("eval.csv"));
+    assert_eq!(h, ac::EVAL_COLUMNS);
+    assert_eq!(rows.len(), 3, "evals at frames 0, 100, 200");
+    let (h, rows) = csv(&dir.join("train.csv"));
+    assert_eq!(h, ac::TRAIN_COLUMNS);
+    assert_eq!(rows.len(), 2, "two 100-frame episodes");
+    let (h, rows) = csv(&dir.join("learner.csv"));
+    assert_eq!(h, ac::LEARNER_COLUMNS);
+    assert_eq!(rows.len(), 4);
+    assert!(rows[3][5].parse::<f64>().is_ok(), "actor updates after warmup");
+    assert!(rows[0][5].is_empty(), "no actor update before warmup");
+    assert!(dir.join("checkpoint.safetensors").is_file());
+    let out = bin().args(["eval", dir.to_str().unwrap(), "num_eval_episodes=2"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("2 episodes, success"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn on_policy_smoke_run_then_eval() {
+    let dir = tmp("ppo");
+    let out = bin()
+        .args([
+            "--config", "on_policy", "num_train_frames=400", "rollout_length=100", "eval_every_frames=200",
+            "num_eval_episodes=2", "pretrain_steps=5", "batch_size=32",
+        ])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (h, rows) = csv(&dir.join("ppo.csv"));
+    assert_eq!(h, ppo::UPDATE_COLUMNS);
+    assert_eq!(rows.len(), 2);
+    let (_, rows) = csv(&dir.join("eval.csv"));
+    assert_eq!(rows.len(), 3);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("BC-only policy (frame 0)"));
+    let out = bin().args(["eval", dir.to_str().unwrap(), "num_eval_episodes=2"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_diverging_loss_stops_with_one_line_and_valid_rows() {
+    let dir = tmp("nan");
+    let out = bin()
+        .args(["--config", "off_policy", "num_train_frames=2000", "eval_every_frames=100000", "num_eval_episodes=1", "pretrain_steps=3", "agent.lr=1e30", "batch_size=16", "agent.hidden_dim=16", "warmup=0"])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("loss") && (err.contains("NaN") || err.contains("inf")), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    csv(&dir.join("train.csv"));
+    csv(&dir.join("eval.csv"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn missing_demos_is_a_clear_error() {
+    let dir = tmp("nodemos");
+    let out = bin()
+        .args(["--config", "off_policy", "demos=/nonexistent/demos", "num_train_frames=10"])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/demos"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
