@@ -160,7 +160,11 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
             let result = $run(&cfg, &mut run);
             let wall = t0.elapsed().as_secs_f64();
             match &result {
-                Ok(_) => run.say(&format!("done in {wall:.1} s; results in {}", run.path.display()))?,
+                Ok(_) => {
+                    run.say(&format!("done in {wall:.1} s; results in {}", run.path.display()))?;
+                    // Marks a finished run (sweeps skip these on re-runs).
+                    std::fs::write(run.file("done"), format!("wall_time_s: {wall:.3}\n"))?;
+                }
                 Err(e) => {
                     let _ = run.log(&format!("stopped after {wall:.1} s: {}", one_line(e)));
                     println!("stopped after {wall:.1} s; rows written so far are in {}", run.path.display());
