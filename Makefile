@@ -4,7 +4,7 @@
 CARGO ?= cargo
 JOBS ?= 2
 BIN := target/release/hammerlab
-APT_PKGS := libmujoco-dev libmujoco2.2.2 libosmesa6-dev ffmpeg python3-pip
+APT_PKGS := libmujoco-dev libmujoco2.2.2 libosmesa6-dev ffmpeg
 ARGS ?=
 
 .PHONY: deps apt assets build test gridworld off_policy ppo demos render bench clean-results
@@ -16,6 +16,7 @@ apt:
 	@missing=""; for p in $(APT_PKGS); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "ok installed" || missing="$$missing $$p"; \
 	done; \
+	python3 -m pip --version >/dev/null 2>&1 || missing="$$missing python3-pip"; \
 	if [ -n "$$missing" ]; then \
 	  echo "make deps: installing$$missing"; \
 	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
