@@ -34,7 +34,8 @@ pub struct Learner {
     pub critic: CriticEnsemble,
     pub target: CriticEnsemble,
     actor_opt: Adam,
-    critic_opt: Adam,
+    /// One Adam per critic (Adam is elementwise, so this is one Adam over all).
+    critic_opts: Vec<Adam>,
     /// Split the critic ensemble over two threads in the critic update.
     pub split_threads: bool,
     rng: ChaCha8Rng,
@@ -56,13 +57,15 @@ impl Learner {
         let critic = CriticEnsemble::new(&ccfg, &dev, &mut rng)?;
         let target = critic.deep_clone()?;
         let actor_opt = Adam::new(actor.vars(), AdamConfig::new(1e-4));
-        let critic_opt = Adam::new(critic.vars(), AdamConfig::new(1e-4));
+        let critic_opts = (0..num_critics)
+            .map(|i| Adam::new(critic.member_vars(i), AdamConfig::new(1e-4)))
+            .collect();
         Ok(Self {
             actor,
             critic,
             target,
             actor_opt,
-            critic_opt,
+            critic_opts,
             split_threads: false,
             rng,
         })
@@ -80,46 +83,34 @@ impl Learner {
             .min_of_random_pair(&b.next_obs, &next_a, &mut self.rng)?;
         let y = (&b.rew + b.discount.mul(&q_min)?)?.detach();
         let x = CriticEnsemble::input(&b.obs, &b.act)?;
-        let loss = if self.split_threads && n > 1 {
-            let (critic, y, x) = (&self.critic, &y, &x);
-            let half = n / 2;
-            let run = move |lo: usize, hi: usize| -> candle_core::Result<(f32, candle_core::backprop::GradStore)> {
-                let mut total: Option<Tensor> = None;
-                for m in lo..hi {
-                    let l = (critic.forward_member(m, x, Grad::Track)? - y)?.sqr()?.mean_all()?;
-                    total = Some(match total {
-                        None => l,
-                        Some(t) => (t + l)?,
-                    });
-                }
-                let total = total.expect("non-empty half");
-                Ok((total.to_scalar::<f32>()?, total.backward()?))
-            };
-            let (first, second) = std::thread::scope(|s| {
-                let h = s.spawn(move || run(half, n));
-                let first = run(0, half);
-                (first, h.join().expect("critic thread panicked"))
-            });
-            let ((l1, g1), (l2, g2)) = (first?, second?);
-            self.critic_opt.step_scaled(&[&g1, &g2], 1.0)?;
-            l1 + l2
-        } else {
+        let (critic, target, y, x) = (&self.critic, &self.target, &y, &x);
+        // Members lo..hi: Σ MSE, one backward, each member's Adam step and EMA.
+        // Members are independent given y, so halves can run on two threads.
+        let run = move |lo: usize, opts: &mut [Adam]| -> candle_core::Result<f32> {
             let mut total: Option<Tensor> = None;
-            for m in 0..n {
-                let l = (self.critic.forward_member(m, &x, Grad::Track)? - &y)?
-                    .sqr()?
-                    .mean_all()?;
+            for m in lo..lo + opts.len() {
+                let l = (critic.forward_member(m, x, Grad::Track)? - y)?.sqr()?.mean_all()?;
                 total = Some(match total {
                     None => l,
                     Some(t) => (t + l)?,
                 });
             }
-            let total = total.expect("at least one critic");
+            let Some(total) = total else { return Ok(0.0) };
             let grads = total.backward()?;
-            self.critic_opt.step(&grads)?;
-            total.to_scalar::<f32>()?
+            for (k, opt) in opts.iter_mut().enumerate() {
+                opt.step(&grads)?;
+                soft_update(&critic.member_vars(lo + k), &target.member_vars(lo + k), TAU)?;
+            }
+            total.to_scalar::<f32>()
         };
-        soft_update(&self.critic.vars(), &self.target.vars(), TAU)?;
+        let loss = if self.split_threads && n > 1 {
+            let half = n / 2;
+            let (first, second) = self.critic_opts.split_at_mut(half);
+            let (l1, l2) = crate::nets::join(|| run(0, first), || run(half, second));
+            l1? + l2?
+        } else {
+            run(0, &mut self.critic_opts)?
+        };
         Ok(loss)
     }
 

@@ -88,4 +88,33 @@ fn profile_pieces() {
     time("adam step (1 critic)", 100, || {
         opt.step(&g).unwrap();
     });
+
+    // candle-nn's AdamW (weight decay 0) on the same parameters.
+    let params = candle_nn::ParamsAdamW { lr: 1e-4, weight_decay: 0.0, ..Default::default() };
+    let mut adamw = <candle_nn::AdamW as candle_nn::Optimizer>::new(c.vars(), params).unwrap();
+    time("candle-nn AdamW step (1 critic)", 100, || {
+        candle_nn::Optimizer::step(&mut adamw, &g).unwrap();
+    });
+    // Ensemble of 10 as one batched [N, in, out] layer vs 10 separate layers
+    // (primitive candle matmul + bias, hidden 256, batch 256).
+    let n = 10;
+    let xs = Tensor::randn(0f32, 1., (n, 256, 256), &dev).unwrap();
+    let ws = Tensor::randn(0f32, 1., (n, 256, 256), &dev).unwrap();
+    let bs = Tensor::randn(0f32, 1., (n, 1, 256), &dev).unwrap();
+    time("batched [10,256,256] matmul+bias", 50, || {
+        xs.matmul(&ws).unwrap().broadcast_add(&bs).unwrap();
+    });
+    let xv: Vec<Tensor> = (0..n).map(|i| xs.get(i).unwrap()).collect();
+    let wv: Vec<Tensor> = (0..n).map(|i| ws.get(i).unwrap()).collect();
+    let bv: Vec<Tensor> = (0..n).map(|i| bs.get(i).unwrap().squeeze(0).unwrap()).collect();
+    time("10 separate matmul+bias", 50, || {
+        for i in 0..n {
+            xv[i].matmul(&wv[i]).unwrap().broadcast_add(&bv[i]).unwrap();
+        }
+    });
+    time("10 separate fused linear", 50, || {
+        for i in 0..n {
+            hammerlab::nets::fused::linear(&xv[i], &wv[i], &bv[i], false, true).unwrap();
+        }
+    });
 }

@@ -237,11 +237,11 @@ impl CustomOp3 for LayerNormRelu {
     }
 }
 
-/// Generates `pub(super) fn $name` that dispatches at run time between
+/// Generates `$vis fn $name` that dispatches at run time between
 /// `#[target_feature]` builds of the `#[inline(always)]` body `$imp`.
 macro_rules! multiversion {
-    ($name:ident => $imp:ident ($($a:ident : $t:ty),*)) => {
-        pub(super) fn $name($($a: $t),*) {
+    ($vis:vis $name:ident => $imp:ident ($($a:ident : $t:ty),*)) => {
+        $vis fn $name($($a: $t),*) {
             #[cfg(target_arch = "x86_64")]
             {
                 #[target_feature(enable = "avx512f,avx2,fma")]
@@ -326,9 +326,9 @@ mod kernels {
         (mean, 1.0 / (var + eps).sqrt())
     }
 
-    super::multiversion!(ln_relu_fwd => ln_relu_fwd_imp(
+    super::multiversion!(pub(super) ln_relu_fwd => ln_relu_fwd_imp(
         x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], h: usize, eps: f32));
-    super::multiversion!(ln_relu_bwd => ln_relu_bwd_imp(
+    super::multiversion!(pub(super) ln_relu_bwd => ln_relu_bwd_imp(
         x: &[f32], g: &[f32], y: &[f32], gamma: &[f32], o: &mut LnBwd<'_>, h: usize, eps: f32));
 
     #[inline(always)]

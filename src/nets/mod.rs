@@ -84,3 +84,24 @@ pub(crate) fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> 
         _ => bail!("expected an f32 CPU tensor"),
     }
 }
+
+/// Run `a` and `b` on a dedicated pool of two threads (kept warm between
+/// calls, unlike spawning threads): the learner uses it to split the critic
+/// ensemble over both cores.
+pub fn join<A, B, RA, RB>(a: A, b: B) -> (RA, RB)
+where
+    A: FnOnce() -> RA + Send,
+    B: FnOnce() -> RB + Send,
+    RA: Send,
+    RB: Send,
+{
+    static POOL: std::sync::OnceLock<rayon::ThreadPool> = std::sync::OnceLock::new();
+    let pool = POOL.get_or_init(|| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .thread_name(|i| format!("hammerlab-learner-{i}"))
+            .build()
+            .expect("two-thread pool")
+    });
+    pool.join(a, b)
+}

@@ -44,21 +44,27 @@ pub struct Adam {
     t: Vec<u64>,
 }
 
-struct AdamStep<'a> {
-    grad: &'a [f32],
-    state: RefCell<(&'a mut [f32], &'a mut [f32])>,
-    /// Learning rate over bias correction 1.
-    step_size: f32,
-    /// √(bias correction 2).
-    bc2_sqrt: f32,
+/// Per-step constants of the update, f32.
+#[derive(Clone, Copy)]
+struct AdamHyper {
     beta1: f32,
     beta2: f32,
     /// 1 − β, computed in f64 (1 − 0.999 in f32 is off by 1.3e-5 relative).
     one_minus_beta1: f32,
     one_minus_beta2: f32,
+    /// Learning rate over bias correction 1.
+    step_size: f32,
+    /// √(bias correction 2).
+    bc2_sqrt: f32,
     eps: f32,
     weight_decay: f32,
     grad_scale: f32,
+}
+
+struct AdamStep<'a> {
+    grad: &'a [f32],
+    state: RefCell<(&'a mut [f32], &'a mut [f32])>,
+    h: AdamHyper,
 }
 
 impl InplaceOp1 for AdamStep<'_> {
@@ -77,37 +83,26 @@ impl InplaceOp1 for AdamStep<'_> {
         let mut state = self.state.borrow_mut();
         let (m, v) = &mut *state;
         if p.len() != self.grad.len() || m.len() != p.len() {
-            bail!(
-                "adam: param {} vs grad {} elements",
-                p.len(),
-                self.grad.len()
-            );
+            bail!("adam: param {} vs grad {} elements", p.len(), self.grad.len());
         }
-        let (b1, b2, c1, c2) = (
-            self.beta1,
-            self.beta2,
-            self.one_minus_beta1,
-            self.one_minus_beta2,
-        );
-        let (scale, wd, step, bc2, eps) = (
-            self.grad_scale,
-            self.weight_decay,
-            self.step_size,
-            self.bc2_sqrt,
-            self.eps,
-        );
-        for (((p, &g), m), v) in p
-            .iter_mut()
-            .zip(self.grad)
-            .zip(m.iter_mut())
-            .zip(v.iter_mut())
-        {
-            let g = g * scale + wd * *p;
-            *m = b1 * *m + c1 * g;
-            *v = b2 * *v + c2 * g * g;
-            *p -= step * *m / (v.sqrt() / bc2 + eps);
-        }
+        adam_kernel(p, self.grad, m, v, &self.h);
         Ok(())
+    }
+}
+
+crate::nets::fused::multiversion!(adam_kernel => adam_kernel_imp(
+    p: &mut [f32], grad: &[f32], m: &mut [f32], v: &mut [f32], h: &AdamHyper));
+
+#[inline(always)]
+fn adam_kernel_imp(p: &mut [f32], grad: &[f32], m: &mut [f32], v: &mut [f32], h: &AdamHyper) {
+    let (b1, b2, c1, c2) = (h.beta1, h.beta2, h.one_minus_beta1, h.one_minus_beta2);
+    let (scale, wd, step) = (h.grad_scale, h.weight_decay, h.step_size);
+    let (bc2, eps) = (h.bc2_sqrt, h.eps);
+    for (((p, &g), m), v) in p.iter_mut().zip(grad).zip(m.iter_mut()).zip(v.iter_mut()) {
+        let g = g * scale + wd * *p;
+        *m = b1 * *m + c1 * g;
+        *v = b2 * *v + c2 * g * g;
+        *p -= step * *m / (v.sqrt() / bc2 + eps);
     }
 }
 
@@ -151,15 +146,17 @@ impl Adam {
                 let op = AdamStep {
                     grad,
                     state: RefCell::new((m.as_mut_slice(), v.as_mut_slice())),
-                    step_size: (c.lr / bc1) as f32,
-                    bc2_sqrt: bc2.sqrt() as f32,
-                    beta1: c.beta1 as f32,
-                    beta2: c.beta2 as f32,
-                    one_minus_beta1: (1.0 - c.beta1) as f32,
-                    one_minus_beta2: (1.0 - c.beta2) as f32,
-                    eps: c.eps as f32,
-                    weight_decay: c.weight_decay as f32,
-                    grad_scale: grad_scale as f32,
+                    h: AdamHyper {
+                        beta1: c.beta1 as f32,
+                        beta2: c.beta2 as f32,
+                        one_minus_beta1: (1.0 - c.beta1) as f32,
+                        one_minus_beta2: (1.0 - c.beta2) as f32,
+                        step_size: (c.lr / bc1) as f32,
+                        bc2_sqrt: bc2.sqrt() as f32,
+                        eps: c.eps as f32,
+                        weight_decay: c.weight_decay as f32,
+                        grad_scale: grad_scale as f32,
+                    },
                 };
                 var.as_tensor().inplace_op1(&op)
             })??;
