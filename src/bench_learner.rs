@@ -12,7 +12,7 @@
 use std::time::Instant;
 
 use anyhow::Result;
-use candle_core::{Device, Tensor, D};
+use candle_core::{Device, Tensor, Var, D};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -78,10 +78,21 @@ impl Learner {
             .actor
             .dist_with(&b.next_obs, Some(STD), Grad::Frozen)?
             .sample(Some(CLIP), &mut self.rng)?;
-        let (q_min, _) = self
-            .target
-            .min_of_random_pair(&b.next_obs, &next_a, &mut self.rng)?;
-        let y = (&b.rew + b.discount.mul(&q_min)?)?.detach();
+        let [i, j] = self.target.random_pair(&mut self.rng);
+        let xn = CriticEnsemble::input(&b.next_obs, &next_a)?;
+        let target = &self.target;
+        let (qi, qj) = if self.split_threads {
+            crate::nets::join(
+                || target.forward_member(i, &xn, Grad::Frozen),
+                || target.forward_member(j, &xn, Grad::Frozen),
+            )
+        } else {
+            (
+                target.forward_member(i, &xn, Grad::Frozen),
+                target.forward_member(j, &xn, Grad::Frozen),
+            )
+        };
+        let y = (&b.rew + b.discount.mul(&qi?.minimum(&qj?)?)?)?.detach();
         let x = CriticEnsemble::input(&b.obs, &b.act)?;
         let (critic, target, y, x) = (&self.critic, &self.target, &y, &x);
         // Members lo..hi: Σ MSE, one backward, each member's Adam step and EMA.
@@ -120,11 +131,41 @@ impl Learner {
             .actor
             .dist(obs, Some(STD))?
             .sample(Some(CLIP), &mut self.rng)?;
-        let all: Vec<usize> = (0..self.critic.len()).collect();
-        let q = self.critic.forward_members(obs, &a, &all, Grad::Frozen)?;
-        let loss = q.mean_all()?.neg()?;
-        self.actor_opt.step(&loss.backward()?)?;
-        Ok(loss.to_scalar::<f32>()?)
+        let n = self.critic.len();
+        if !self.split_threads || n < 2 {
+            let all: Vec<usize> = (0..n).collect();
+            let q = self.critic.forward_members(obs, &a, &all, Grad::Frozen)?;
+            let loss = q.mean_all()?.neg()?;
+            self.actor_opt.step(&loss.backward()?)?;
+            return Ok(loss.to_scalar::<f32>()?);
+        }
+        // Two-stage backprop so the critics can run on two threads: first
+        // G = ∂loss/∂a through the frozen critics (halves in parallel), then
+        // the actor's gradient from the surrogate Σ a ⊙ sg(G).
+        let a_leaf = Var::from_tensor(&a.detach())?;
+        let x = CriticEnsemble::input(obs, a_leaf.as_tensor())?;
+        let (critic, x, a_leaf) = (&self.critic, &x, &a_leaf);
+        let half_grad = move |lo: usize, hi: usize| -> candle_core::Result<(f32, Tensor)> {
+            let mut total: Option<Tensor> = None;
+            for m in lo..hi {
+                let q = critic.forward_member(m, x, Grad::Frozen)?.sum_all()?;
+                total = Some(match total {
+                    None => q,
+                    Some(t) => (t + q)?,
+                });
+            }
+            let total = total.expect("non-empty half");
+            let g = total.backward()?;
+            let g = g.get(a_leaf.as_tensor()).expect("gradient reaches the action").clone();
+            Ok((total.to_scalar::<f32>()?, g))
+        };
+        let (r1, r2) = crate::nets::join(|| half_grad(0, n / 2), || half_grad(n / 2, n));
+        let ((s1, g1), (s2, g2)) = (r1?, r2?);
+        let scale = -1.0 / (n * obs.dim(0)?) as f64;
+        let g = ((g1 + g2)? * scale)?;
+        let surrogate = (&a * g)?.sum_all()?;
+        self.actor_opt.step(&surrogate.backward()?)?;
+        Ok(((s1 + s2) as f64 * scale) as f32)
     }
 
     /// One BC step: −mean_b Σ_d log π(a|s).

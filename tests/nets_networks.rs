@@ -299,6 +299,21 @@ fn split_and_single_thread_updates_agree() {
 }
 
 #[test]
+fn split_actor_update_matches_single_thread() {
+    let (mut a, mut b) = (Learner::new(4, 32, 0).unwrap(), Learner::new(4, 32, 0).unwrap());
+    b.split_threads = true;
+    for s in 0..3 {
+        let obs = batch(40 + s).obs;
+        let (la, lb) = (a.update_actor(&obs).unwrap(), b.update_actor(&obs).unwrap());
+        assert!((la - lb).abs() < 1e-4 * la.abs().max(1.0), "{la} vs {lb}");
+    }
+    for (x, y) in a.actor.vars().iter().zip(b.actor.vars()) {
+        let d = (x.as_tensor() - y.as_tensor()).unwrap().abs().unwrap().max_all().unwrap();
+        assert!(d.to_scalar::<f32>().unwrap() < 1e-5);
+    }
+}
+
+#[test]
 fn target_min_uses_two_distinct_critics() {
     let dev = Device::Cpu;
     let c = CriticEnsemble::new(

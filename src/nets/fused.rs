@@ -142,11 +142,16 @@ impl CustomOp3 for LinearOp {
                 Ok(g.to_vec())
             }
         })??;
-        let mut dx = vec![0f32; bsz * din];
-        with_f32(w, |w| matmul(&mut dx, false, (bsz, din, dout), &g, (dout, 1), w, (1, dout)))?;
-        let dx = Tensor::from_vec(dx, (bsz, din), x.device())?;
+        // dx only where the input is itself in the graph (not for data batches).
+        let dx = if x.track_op() {
+            let mut dx = vec![0f32; bsz * din];
+            with_f32(w, |w| matmul(&mut dx, false, (bsz, din, dout), &g, (dout, 1), w, (1, dout)))?;
+            Some(Tensor::from_vec(dx, (bsz, din), x.device())?)
+        } else {
+            None
+        };
         if !self.param_grads {
-            return Ok((Some(dx), None, None));
+            return Ok((dx, None, None));
         }
         let x = x.contiguous()?;
         let mut dw = vec![0f32; din * dout];
@@ -154,7 +159,7 @@ impl CustomOp3 for LinearOp {
         let mut db = vec![0f32; dout];
         col_sum_into(&mut db, &g, dout);
         Ok((
-            Some(dx),
+            dx,
             Some(Tensor::from_vec(dw, (din, dout), x.device())?),
             Some(Tensor::from_vec(db, dout, x.device())?),
         ))
