@@ -12,7 +12,7 @@
 use std::time::Instant;
 
 use anyhow::Result;
-use candle_core::{Device, Tensor, D};
+use candle_core::{Device, Tensor, Var, D};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -34,7 +34,8 @@ pub struct Learner {
     pub critic: CriticEnsemble,
     pub target: CriticEnsemble,
     actor_opt: Adam,
-    critic_opt: Adam,
+    /// One Adam per critic (Adam is elementwise, so this is one Adam over all).
+    critic_opts: Vec<Adam>,
     /// Split the critic ensemble over two threads in the critic update.
     pub split_threads: bool,
     rng: ChaCha8Rng,
@@ -56,13 +57,15 @@ impl Learner {
         let critic = CriticEnsemble::new(&ccfg, &dev, &mut rng)?;
         let target = critic.deep_clone()?;
         let actor_opt = Adam::new(actor.vars(), AdamConfig::new(1e-4));
-        let critic_opt = Adam::new(critic.vars(), AdamConfig::new(1e-4));
+        let critic_opts = (0..num_critics)
+            .map(|i| Adam::new(critic.member_vars(i), AdamConfig::new(1e-4)))
+            .collect();
         Ok(Self {
             actor,
             critic,
             target,
             actor_opt,
-            critic_opt,
+            critic_opts,
             split_threads: false,
             rng,
         })
@@ -75,51 +78,50 @@ impl Learner {
             .actor
             .dist_with(&b.next_obs, Some(STD), Grad::Frozen)?
             .sample(Some(CLIP), &mut self.rng)?;
-        let (q_min, _) = self
-            .target
-            .min_of_random_pair(&b.next_obs, &next_a, &mut self.rng)?;
-        let y = (&b.rew + b.discount.mul(&q_min)?)?.detach();
-        let x = CriticEnsemble::input(&b.obs, &b.act)?;
-        let loss = if self.split_threads && n > 1 {
-            let (critic, y, x) = (&self.critic, &y, &x);
-            let half = n / 2;
-            let run = move |lo: usize, hi: usize| -> candle_core::Result<(f32, candle_core::backprop::GradStore)> {
-                let mut total: Option<Tensor> = None;
-                for m in lo..hi {
-                    let l = (critic.forward_member(m, x, Grad::Track)? - y)?.sqr()?.mean_all()?;
-                    total = Some(match total {
-                        None => l,
-                        Some(t) => (t + l)?,
-                    });
-                }
-                let total = total.expect("non-empty half");
-                Ok((total.to_scalar::<f32>()?, total.backward()?))
-            };
-            let (first, second) = std::thread::scope(|s| {
-                let h = s.spawn(move || run(half, n));
-                let first = run(0, half);
-                (first, h.join().expect("critic thread panicked"))
-            });
-            let ((l1, g1), (l2, g2)) = (first?, second?);
-            self.critic_opt.step_scaled(&[&g1, &g2], 1.0)?;
-            l1 + l2
+        let [i, j] = self.target.random_pair(&mut self.rng);
+        let xn = CriticEnsemble::input(&b.next_obs, &next_a)?;
+        let target = &self.target;
+        let (qi, qj) = if self.split_threads {
+            crate::nets::join(
+                || target.forward_member(i, &xn, Grad::Frozen),
+                || target.forward_member(j, &xn, Grad::Frozen),
+            )
         } else {
+            (
+                target.forward_member(i, &xn, Grad::Frozen),
+                target.forward_member(j, &xn, Grad::Frozen),
+            )
+        };
+        let y = (&b.rew + b.discount.mul(&qi?.minimum(&qj?)?)?)?.detach();
+        let x = CriticEnsemble::input(&b.obs, &b.act)?;
+        let (critic, target, y, x) = (&self.critic, &self.target, &y, &x);
+        // Members lo..hi: Σ MSE, one backward, each member's Adam step and EMA.
+        // Members are independent given y, so halves can run on two threads.
+        let run = move |lo: usize, opts: &mut [Adam]| -> candle_core::Result<f32> {
             let mut total: Option<Tensor> = None;
-            for m in 0..n {
-                let l = (self.critic.forward_member(m, &x, Grad::Track)? - &y)?
-                    .sqr()?
-                    .mean_all()?;
+            for m in lo..lo + opts.len() {
+                let l = (critic.forward_member(m, x, Grad::Track)? - y)?.sqr()?.mean_all()?;
                 total = Some(match total {
                     None => l,
                     Some(t) => (t + l)?,
                 });
             }
-            let total = total.expect("at least one critic");
+            let Some(total) = total else { return Ok(0.0) };
             let grads = total.backward()?;
-            self.critic_opt.step(&grads)?;
-            total.to_scalar::<f32>()?
+            for (k, opt) in opts.iter_mut().enumerate() {
+                opt.step(&grads)?;
+                soft_update(&critic.member_vars(lo + k), &target.member_vars(lo + k), TAU)?;
+            }
+            total.to_scalar::<f32>()
         };
-        soft_update(&self.critic.vars(), &self.target.vars(), TAU)?;
+        let loss = if self.split_threads && n > 1 {
+            let half = n / 2;
+            let (first, second) = self.critic_opts.split_at_mut(half);
+            let (l1, l2) = crate::nets::join(|| run(0, first), || run(half, second));
+            l1? + l2?
+        } else {
+            run(0, &mut self.critic_opts)?
+        };
         Ok(loss)
     }
 
@@ -129,11 +131,41 @@ impl Learner {
             .actor
             .dist(obs, Some(STD))?
             .sample(Some(CLIP), &mut self.rng)?;
-        let all: Vec<usize> = (0..self.critic.len()).collect();
-        let q = self.critic.forward_members(obs, &a, &all, Grad::Frozen)?;
-        let loss = q.mean_all()?.neg()?;
-        self.actor_opt.step(&loss.backward()?)?;
-        Ok(loss.to_scalar::<f32>()?)
+        let n = self.critic.len();
+        if !self.split_threads || n < 2 {
+            let all: Vec<usize> = (0..n).collect();
+            let q = self.critic.forward_members(obs, &a, &all, Grad::Frozen)?;
+            let loss = q.mean_all()?.neg()?;
+            self.actor_opt.step(&loss.backward()?)?;
+            return Ok(loss.to_scalar::<f32>()?);
+        }
+        // Two-stage backprop so the critics can run on two threads: first
+        // G = ∂loss/∂a through the frozen critics (halves in parallel), then
+        // the actor's gradient from the surrogate Σ a ⊙ sg(G).
+        let a_leaf = Var::from_tensor(&a.detach())?;
+        let x = CriticEnsemble::input(obs, a_leaf.as_tensor())?;
+        let (critic, x, a_leaf) = (&self.critic, &x, &a_leaf);
+        let half_grad = move |lo: usize, hi: usize| -> candle_core::Result<(f32, Tensor)> {
+            let mut total: Option<Tensor> = None;
+            for m in lo..hi {
+                let q = critic.forward_member(m, x, Grad::Frozen)?.sum_all()?;
+                total = Some(match total {
+                    None => q,
+                    Some(t) => (t + q)?,
+                });
+            }
+            let total = total.expect("non-empty half");
+            let g = total.backward()?;
+            let g = g.get(a_leaf.as_tensor()).expect("gradient reaches the action").clone();
+            Ok((total.to_scalar::<f32>()?, g))
+        };
+        let (r1, r2) = crate::nets::join(|| half_grad(0, n / 2), || half_grad(n / 2, n));
+        let ((s1, g1), (s2, g2)) = (r1?, r2?);
+        let scale = -1.0 / (n * obs.dim(0)?) as f64;
+        let g = ((g1 + g2)? * scale)?;
+        let surrogate = (&a * g)?.sum_all()?;
+        self.actor_opt.step(&surrogate.backward()?)?;
+        Ok(((s1 + s2) as f64 * scale) as f32)
     }
 
     /// One BC step: −mean_b Σ_d log π(a|s).

@@ -142,11 +142,16 @@ impl CustomOp3 for LinearOp {
                 Ok(g.to_vec())
             }
         })??;
-        let mut dx = vec![0f32; bsz * din];
-        with_f32(w, |w| matmul(&mut dx, false, (bsz, din, dout), &g, (dout, 1), w, (1, dout)))?;
-        let dx = Tensor::from_vec(dx, (bsz, din), x.device())?;
+        // dx only where the input is itself in the graph (not for data batches).
+        let dx = if x.track_op() {
+            let mut dx = vec![0f32; bsz * din];
+            with_f32(w, |w| matmul(&mut dx, false, (bsz, din, dout), &g, (dout, 1), w, (1, dout)))?;
+            Some(Tensor::from_vec(dx, (bsz, din), x.device())?)
+        } else {
+            None
+        };
         if !self.param_grads {
-            return Ok((Some(dx), None, None));
+            return Ok((dx, None, None));
         }
         let x = x.contiguous()?;
         let mut dw = vec![0f32; din * dout];
@@ -154,7 +159,7 @@ impl CustomOp3 for LinearOp {
         let mut db = vec![0f32; dout];
         col_sum_into(&mut db, &g, dout);
         Ok((
-            Some(dx),
+            dx,
             Some(Tensor::from_vec(dw, (din, dout), x.device())?),
             Some(Tensor::from_vec(db, dout, x.device())?),
         ))
@@ -237,11 +242,11 @@ impl CustomOp3 for LayerNormRelu {
     }
 }
 
-/// Generates `pub(super) fn $name` that dispatches at run time between
+/// Generates `$vis fn $name` that dispatches at run time between
 /// `#[target_feature]` builds of the `#[inline(always)]` body `$imp`.
 macro_rules! multiversion {
-    ($name:ident => $imp:ident ($($a:ident : $t:ty),*)) => {
-        pub(super) fn $name($($a: $t),*) {
+    ($vis:vis $name:ident => $imp:ident ($($a:ident : $t:ty),*)) => {
+        $vis fn $name($($a: $t),*) {
             #[cfg(target_arch = "x86_64")]
             {
                 #[target_feature(enable = "avx512f,avx2,fma")]
@@ -326,9 +331,9 @@ mod kernels {
         (mean, 1.0 / (var + eps).sqrt())
     }
 
-    super::multiversion!(ln_relu_fwd => ln_relu_fwd_imp(
+    super::multiversion!(pub(super) ln_relu_fwd => ln_relu_fwd_imp(
         x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], h: usize, eps: f32));
-    super::multiversion!(ln_relu_bwd => ln_relu_bwd_imp(
+    super::multiversion!(pub(super) ln_relu_bwd => ln_relu_bwd_imp(
         x: &[f32], g: &[f32], y: &[f32], gamma: &[f32], o: &mut LnBwd<'_>, h: usize, eps: f32));
 
     #[inline(always)]
