@@ -12,6 +12,7 @@ agent:
   critic_target_tau: 0.005
   stddev: 0.1             # fixed σ of the actor's TruncatedNormal
   stddev_clip: 0.3
+  learner_threads: 2      # 1 or 2; same results, 2 uses both cores
 utd: 1                    # critic updates per agent step
 batch_size: 256
 nstep: 3

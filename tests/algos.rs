@@ -27,7 +27,7 @@ fn batch(b: usize, seed: u64) -> Batch {
 }
 
 fn ac_cfg(n: usize) -> ac::AgentConfig {
-    ac::AgentConfig { lr: 1e-4, hidden_dim: 32, num_critics: n, critic_target_tau: 0.005, stddev: 0.1, stddev_clip: 0.3 }
+    ac::AgentConfig { lr: 1e-4, hidden_dim: 32, num_critics: n, critic_target_tau: 0.005, stddev: 0.1, stddev_clip: 0.3, learner_threads: 1 }
 }
 
 fn flat(net: &dyn Params) -> Vec<f32> {
@@ -225,4 +225,24 @@ fn missing_demos_is_a_clear_error() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("/nonexistent/demos"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn two_learner_threads_match_one() {
+    let mut one = ac::Agent::new(&ac_cfg(4), 11).unwrap();
+    let mut two = ac::Agent::new(&ac::AgentConfig { learner_threads: 2, ..ac_cfg(4) }, 11).unwrap();
+    for k in 0..5 {
+        let b = batch(32, 100 + k);
+        let m1 = one.update_critic(&b).unwrap();
+        let m2 = two.update_critic(&b).unwrap();
+        assert_eq!(m1.pair, m2.pair);
+        assert!((m1.critic_loss - m2.critic_loss).abs() < 1e-5 * m1.critic_loss.abs().max(1.0));
+        let l1 = one.update_actor(&b.obs).unwrap();
+        let l2 = two.update_actor(&b.obs).unwrap();
+        assert!((l1 - l2).abs() < 1e-5 * l1.abs().max(1.0), "{l1} vs {l2}");
+    }
+    for (a, b) in [(flat(&one.actor), flat(&two.actor)), (flat(&one.critics), flat(&two.critics)), (flat(&one.targets), flat(&two.targets))] {
+        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+        assert!(d < 1e-5, "parameters differ by {d}");
+    }
 }

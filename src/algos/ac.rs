@@ -15,11 +15,10 @@ use crate::buffers::replay::{Batch, ReplayBuffer, ReplayConfig};
 use crate::envs::hammer::{HammerConfig, HammerEnv};
 use crate::evaluate::{evaluate, EvalResult};
 use crate::logging::{check_interrupt, Cell, CsvLog, Progress, RunDir};
-use crate::nets::{load_checkpoint, save_checkpoint, soft_update, Actor, ActorConfig, Adam, AdamConfig, CriticConfig, CriticEnsemble, Grad, Params};
+use crate::nets::{join, load_checkpoint, save_checkpoint, soft_update, Actor, ActorConfig, Adam, AdamConfig, CriticConfig, CriticEnsemble, Grad, Params};
 use crate::seeding::derive;
 use anyhow::{bail, Context, Result};
-use candle_core::{Device, Tensor, D};
-use rand::seq::index::sample as sample_indices;
+use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -46,6 +45,10 @@ pub struct AgentConfig {
     pub stddev: f64,
     /// Noise clip of sampled actions in the critic and actor updates.
     pub stddev_clip: f64,
+    /// Threads of the learner (1 or 2): with 2, the two target critics, the
+    /// two halves of the ensemble and the actor loss's critics run in parallel.
+    /// The result equals that of 1 thread up to float rounding (tested).
+    pub learner_threads: usize,
 }
 
 /// `cfgs/off_policy.yaml`.
@@ -91,7 +94,9 @@ pub struct Agent {
     pub critics: CriticEnsemble,
     pub targets: CriticEnsemble,
     actor_opt: Adam,
-    critic_opt: Adam,
+    /// One Adam per critic (Adam is elementwise: the same as one over all),
+    /// so that halves of the ensemble can update on two threads.
+    critic_opts: Vec<Adam>,
     cfg: AgentConfig,
     rng: ChaCha8Rng,
     device: Device,
@@ -117,9 +122,9 @@ impl Agent {
         let critics = CriticEnsemble::new(&critic_cfg, &device, &mut init)?;
         let targets = critics.deep_clone()?;
         let actor_opt = Adam::new(actor.vars(), AdamConfig::new(cfg.lr));
-        let critic_opt = Adam::new(critics.vars(), AdamConfig::new(cfg.lr));
+        let critic_opts = (0..cfg.num_critics).map(|i| Adam::new(critics.member_vars(i), AdamConfig::new(cfg.lr))).collect();
         let rng = ChaCha8Rng::seed_from_u64(derive(seed, "agent", 0));
-        Ok(Agent { actor, critics, targets, actor_opt, critic_opt, cfg: cfg.clone(), rng, device })
+        Ok(Agent { actor, critics, targets, actor_opt, critic_opts, cfg: cfg.clone(), rng, device })
     }
 
     /// An action for one observation: the mean (eval) or a sample (no clip).
@@ -141,35 +146,104 @@ impl Agent {
 
     /// One critic update on `batch`, then the EMA of the targets.
     pub fn update_critic(&mut self, batch: &Batch) -> Result<CriticMetrics> {
-        let (n, std, clip) = (self.critics.len(), self.cfg.stddev, self.cfg.stddev_clip);
-        let next_dist = self.actor.dist_with(&batch.next_obs, Some(std), Grad::Frozen)?;
-        let next_act = next_dist.sample(Some(clip), &mut self.rng)?.detach();
-        let pair = sample_indices(&mut self.rng, n, 2);
-        let (i, j) = (pair.index(0), pair.index(1));
-        let target_q = self.targets.forward_members(&batch.next_obs, &next_act, &[i, j], Grad::Frozen)?.min(0)?;
+        let (n, std, clip, tau) = (self.critics.len(), self.cfg.stddev, self.cfg.stddev_clip, self.cfg.critic_target_tau);
+        let split = self.cfg.learner_threads > 1;
+        let next_act = self.actor.dist_with(&batch.next_obs, Some(std), Grad::Frozen)?.sample(Some(clip), &mut self.rng)?;
+        let [i, j] = self.targets.random_pair(&mut self.rng);
+        let xn = CriticEnsemble::input(&batch.next_obs, &next_act)?;
+        let targets = &self.targets;
+        let (qi, qj) = if split {
+            join(|| targets.forward_member(i, &xn, Grad::Frozen), || targets.forward_member(j, &xn, Grad::Frozen))
+        } else {
+            (targets.forward_member(i, &xn, Grad::Frozen), targets.forward_member(j, &xn, Grad::Frozen))
+        };
+        let target_q = qi?.minimum(&qj?)?;
         let y = (&batch.rew + (&batch.discount * &target_q)?)?.detach();
-        let q = self.critics.forward(&batch.obs, &batch.act)?; // [N, B, 1]
-        let loss = q.broadcast_sub(&y)?.sqr()?.mean(D::Minus1)?.mean(D::Minus1)?.sum_all()?;
-        let critic_loss = finite(&loss, "critic_loss")?;
-        self.critic_opt.step(&loss.backward()?)?;
-        soft_update(&self.critics.vars(), &self.targets.vars(), self.cfg.critic_target_tau)?;
+        let x = CriticEnsemble::input(&batch.obs, &batch.act)?;
+        let (critics, y_ref, x_ref) = (&self.critics, &y, &x);
+        // Members lo..lo+k: Σ_i MSE(Q_i, y), one backward, each member's Adam
+        // step and EMA. Members are independent given y, so halves can run on
+        // two threads.
+        let update = move |lo: usize, opts: &mut [Adam]| -> candle_core::Result<(f64, f64)> {
+            let (mut total, mut qsum): (Option<Tensor>, f64) = (None, 0.0);
+            for m in lo..lo + opts.len() {
+                let q = critics.forward_member(m, x_ref, Grad::Track)?;
+                qsum += q.mean_all()?.to_scalar::<f32>()? as f64;
+                let l = (q - y_ref)?.sqr()?.mean_all()?;
+                total = Some(match total {
+                    None => l,
+                    Some(t) => (t + l)?,
+                });
+            }
+            let Some(total) = total else { return Ok((0.0, 0.0)) };
+            let grads = total.backward()?;
+            for (k, opt) in opts.iter_mut().enumerate() {
+                opt.step(&grads)?;
+                soft_update(&critics.member_vars(lo + k), &targets.member_vars(lo + k), tau)?;
+            }
+            Ok((total.to_scalar::<f32>()? as f64, qsum))
+        };
+        let (loss, qsum) = if split && n > 1 {
+            let (first, second) = self.critic_opts.split_at_mut(n / 2);
+            let (a, b) = join(|| update(0, first), || update(n / 2, second));
+            let (a, b) = (a?, b?);
+            (a.0 + b.0, a.1 + b.1)
+        } else {
+            update(0, &mut self.critic_opts)?
+        };
+        if !loss.is_finite() {
+            bail!("critic_loss is {loss}: training diverged (NaN/inf in a loss)");
+        }
         Ok(CriticMetrics {
-            critic_loss,
-            critic_q_mean: q.mean_all()?.to_scalar::<f32>()? as f64,
+            critic_loss: loss,
+            critic_q_mean: qsum / n as f64,
             target_q_mean: target_q.mean_all()?.to_scalar::<f32>()? as f64,
             pair: (i, j),
         })
     }
 
-    /// One actor update: maximise the ensemble's mean Q of a ~ π(s).
+    /// One actor update: maximise the ensemble's mean Q of a ~ π(s) (policy step only).
     pub fn update_actor(&mut self, obs: &Tensor) -> Result<f64> {
-        let dist = self.actor.dist(obs, Some(self.cfg.stddev))?;
-        let a = dist.sample(Some(self.cfg.stddev_clip), &mut self.rng)?;
-        let all: Vec<usize> = (0..self.critics.len()).collect();
-        let q = self.critics.forward_members(obs, &a, &all, Grad::Frozen)?;
-        let loss = q.mean_all()?.neg()?;
-        let value = finite(&loss, "actor_loss")?;
-        self.actor_opt.step(&loss.backward()?)?;
+        let a = self.actor.dist(obs, Some(self.cfg.stddev))?.sample(Some(self.cfg.stddev_clip), &mut self.rng)?;
+        let n = self.critics.len();
+        if self.cfg.learner_threads < 2 || n < 2 {
+            let all: Vec<usize> = (0..n).collect();
+            let q = self.critics.forward_members(obs, &a, &all, Grad::Frozen)?;
+            let loss = q.mean_all()?.neg()?;
+            let value = finite(&loss, "actor_loss")?;
+            self.actor_opt.step(&loss.backward()?)?;
+            return Ok(value);
+        }
+        // Two-stage backprop so the critics can run on two threads: first
+        // G = ∂loss/∂a through the frozen critics (halves in parallel), then
+        // the actor's gradient from the surrogate Σ a ⊙ sg(G).
+        let a_leaf = Var::from_tensor(&a.detach())?;
+        let x = CriticEnsemble::input(obs, a_leaf.as_tensor())?;
+        let (critics, x, a_leaf) = (&self.critics, &x, &a_leaf);
+        let half = move |lo: usize, hi: usize| -> candle_core::Result<(f32, Tensor)> {
+            let mut total: Option<Tensor> = None;
+            for m in lo..hi {
+                let q = critics.forward_member(m, x, Grad::Frozen)?.sum_all()?;
+                total = Some(match total {
+                    None => q,
+                    Some(t) => (t + q)?,
+                });
+            }
+            let total = total.expect("non-empty half");
+            let g = total.backward()?;
+            let g = g.get(a_leaf.as_tensor()).expect("the gradient reaches the action").clone();
+            Ok((total.to_scalar::<f32>()?, g))
+        };
+        let (r1, r2) = join(|| half(0, n / 2), || half(n / 2, n));
+        let ((s1, g1), (s2, g2)) = (r1?, r2?);
+        let scale = -1.0 / (n * obs.dim(0)?) as f64;
+        let g = ((g1 + g2)? * scale)?;
+        let surrogate = (&a * g)?.sum_all()?;
+        self.actor_opt.step(&surrogate.backward()?)?;
+        let value = (s1 + s2) as f64 * scale;
+        if !value.is_finite() {
+            bail!("actor_loss is {value}: training diverged (NaN/inf in a loss)");
+        }
         Ok(value)
     }
 
