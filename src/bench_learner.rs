@@ -100,7 +100,9 @@ impl Learner {
         let run = move |lo: usize, opts: &mut [Adam]| -> candle_core::Result<f32> {
             let mut total: Option<Tensor> = None;
             for m in lo..lo + opts.len() {
-                let l = (critic.forward_member(m, x, Grad::Track)? - y)?.sqr()?.mean_all()?;
+                let l = (critic.forward_member(m, x, Grad::Track)? - y)?
+                    .sqr()?
+                    .mean_all()?;
                 total = Some(match total {
                     None => l,
                     Some(t) => (t + l)?,
@@ -110,7 +112,11 @@ impl Learner {
             let grads = total.backward()?;
             for (k, opt) in opts.iter_mut().enumerate() {
                 opt.step(&grads)?;
-                soft_update(&critic.member_vars(lo + k), &target.member_vars(lo + k), TAU)?;
+                soft_update(
+                    &critic.member_vars(lo + k),
+                    &target.member_vars(lo + k),
+                    TAU,
+                )?;
             }
             total.to_scalar::<f32>()
         };
@@ -156,7 +162,10 @@ impl Learner {
             }
             let total = total.expect("non-empty half");
             let g = total.backward()?;
-            let g = g.get(a_leaf.as_tensor()).expect("gradient reaches the action").clone();
+            let g = g
+                .get(a_leaf.as_tensor())
+                .expect("gradient reaches the action")
+                .clone();
             Ok((total.to_scalar::<f32>()?, g))
         };
         let (r1, r2) = crate::nets::join(|| half_grad(0, n / 2), || half_grad(n / 2, n));

@@ -177,10 +177,20 @@ fn ema_update_math() {
     let dev = Device::Cpu;
     let online = Var::new(&[1.0f32, 2.0, -4.0], &dev).unwrap();
     let target = Var::new(&[0.0f32, 10.0, 4.0], &dev).unwrap();
-    soft_update(&[online.clone()], &[target.clone()], 0.25).unwrap();
+    soft_update(
+        std::slice::from_ref(&online),
+        std::slice::from_ref(&target),
+        0.25,
+    )
+    .unwrap();
     assert_eq!(values(target.as_tensor()), vec![0.25, 8.0, 2.0]);
     assert_eq!(values(online.as_tensor()), vec![1.0, 2.0, -4.0]);
-    soft_update(&[online.clone()], &[target.clone()], 1.0).unwrap();
+    soft_update(
+        std::slice::from_ref(&online),
+        std::slice::from_ref(&target),
+        1.0,
+    )
+    .unwrap();
     assert_eq!(values(target.as_tensor()), vec![1.0, 2.0, -4.0]);
 }
 
@@ -300,7 +310,10 @@ fn split_and_single_thread_updates_agree() {
 
 #[test]
 fn split_actor_update_matches_single_thread() {
-    let (mut a, mut b) = (Learner::new(4, 32, 0).unwrap(), Learner::new(4, 32, 0).unwrap());
+    let (mut a, mut b) = (
+        Learner::new(4, 32, 0).unwrap(),
+        Learner::new(4, 32, 0).unwrap(),
+    );
     b.split_threads = true;
     for s in 0..3 {
         let obs = batch(40 + s).obs;
@@ -308,7 +321,12 @@ fn split_actor_update_matches_single_thread() {
         assert!((la - lb).abs() < 1e-4 * la.abs().max(1.0), "{la} vs {lb}");
     }
     for (x, y) in a.actor.vars().iter().zip(b.actor.vars()) {
-        let d = (x.as_tensor() - y.as_tensor()).unwrap().abs().unwrap().max_all().unwrap();
+        let d = (x.as_tensor() - y.as_tensor())
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap();
         assert!(d.to_scalar::<f32>().unwrap() < 1e-5);
     }
 }

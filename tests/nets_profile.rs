@@ -90,7 +90,11 @@ fn profile_pieces() {
     });
 
     // candle-nn's AdamW (weight decay 0) on the same parameters.
-    let params = candle_nn::ParamsAdamW { lr: 1e-4, weight_decay: 0.0, ..Default::default() };
+    let params = candle_nn::ParamsAdamW {
+        lr: 1e-4,
+        weight_decay: 0.0,
+        ..Default::default()
+    };
     let mut adamw = <candle_nn::AdamW as candle_nn::Optimizer>::new(c.vars(), params).unwrap();
     time("candle-nn AdamW step (1 critic)", 100, || {
         candle_nn::Optimizer::step(&mut adamw, &g).unwrap();
@@ -106,7 +110,9 @@ fn profile_pieces() {
     });
     let xv: Vec<Tensor> = (0..n).map(|i| xs.get(i).unwrap()).collect();
     let wv: Vec<Tensor> = (0..n).map(|i| ws.get(i).unwrap()).collect();
-    let bv: Vec<Tensor> = (0..n).map(|i| bs.get(i).unwrap().squeeze(0).unwrap()).collect();
+    let bv: Vec<Tensor> = (0..n)
+        .map(|i| bs.get(i).unwrap().squeeze(0).unwrap())
+        .collect();
     time("10 separate matmul+bias", 50, || {
         for i in 0..n {
             xv[i].matmul(&wv[i]).unwrap().broadcast_add(&bv[i]).unwrap();

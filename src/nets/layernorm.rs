@@ -30,8 +30,14 @@ impl LayerNorm {
     /// (gamma, beta), detached when `Frozen`.
     pub fn params(&self, grad: Grad) -> (Tensor, Tensor) {
         match grad {
-            Grad::Track => (self.gamma.as_tensor().clone(), self.beta.as_tensor().clone()),
-            Grad::Frozen => (self.gamma.as_detached_tensor(), self.beta.as_detached_tensor()),
+            Grad::Track => (
+                self.gamma.as_tensor().clone(),
+                self.beta.as_tensor().clone(),
+            ),
+            Grad::Frozen => (
+                self.gamma.as_detached_tensor(),
+                self.beta.as_detached_tensor(),
+            ),
         }
     }
 

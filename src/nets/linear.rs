@@ -81,8 +81,14 @@ impl Linear {
     /// (weight, bias), detached when `Frozen`.
     pub fn params(&self, grad: Grad) -> (Tensor, Tensor) {
         match grad {
-            Grad::Track => (self.weight.as_tensor().clone(), self.bias.as_tensor().clone()),
-            Grad::Frozen => (self.weight.as_detached_tensor(), self.bias.as_detached_tensor()),
+            Grad::Track => (
+                self.weight.as_tensor().clone(),
+                self.bias.as_tensor().clone(),
+            ),
+            Grad::Frozen => (
+                self.weight.as_detached_tensor(),
+                self.bias.as_detached_tensor(),
+            ),
         }
     }
 

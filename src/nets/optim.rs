@@ -83,7 +83,11 @@ impl InplaceOp1 for AdamStep<'_> {
         let mut state = self.state.borrow_mut();
         let (m, v) = &mut *state;
         if p.len() != self.grad.len() || m.len() != p.len() {
-            bail!("adam: param {} vs grad {} elements", p.len(), self.grad.len());
+            bail!(
+                "adam: param {} vs grad {} elements",
+                p.len(),
+                self.grad.len()
+            );
         }
         adam_kernel(p, self.grad, m, v, &self.h);
         Ok(())
