@@ -1,4 +1,2 @@
 //! Command-line entry.
-pub fn main() -> i32 {
-    0
-}
+pub fn main() -> i32 { 0 }
