@@ -156,3 +156,69 @@ fn clip_loss_matches_the_handout_vector() {
         .unwrap();
     assert!((l - -0.266_666_68).abs() < 1e-6, "{l}");
 }
+
+#[test]
+fn rollout_buffer_gae_spans_episodes_and_minibatches_cover_it() {
+    use hammerlab::buffers::{RolloutBuffer, RolloutStep};
+    use rand::SeedableRng;
+    let mut rb = RolloutBuffer::new(2, 1, 4);
+    let (r, v, nv) = (
+        [1.2f32, -0.3, 0.5, 2.0],
+        [0.4f32, -0.1, 0.2, 0.8],
+        [-0.1f32, 0.2, 0.8, -0.4],
+    );
+    for t in 0..4 {
+        rb.push(RolloutStep {
+            obs: &[t as f32, 0.0],
+            act: &[t as f32],
+            log_prob: -1.0,
+            rew: r[t],
+            value: v[t],
+            next_value: nv[t],
+            terminal: t == 1,
+            episode_end: t == 1,
+        })
+        .unwrap();
+    }
+    assert!(rb.is_full());
+    let adv = rb.finish(0.99, 0.95).to_vec();
+    // The handout vector: its last step has no successor either.
+    let want = [0.5129f32, -0.2, 1.848162, 0.804];
+    for i in 0..4 {
+        assert!((adv[i] - want[i]).abs() < 1e-5);
+    }
+    rb.normalize_advantages();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mbs = rb.minibatches(3, &mut rng, &Device::Cpu).unwrap();
+    assert_eq!(
+        mbs.iter()
+            .map(|b| b.obs.dim(0).unwrap())
+            .collect::<Vec<_>>(),
+        vec![3, 1]
+    );
+    let mut seen: Vec<f32> = mbs
+        .iter()
+        .flat_map(|b| b.act.flatten_all().unwrap().to_vec1::<f32>().unwrap())
+        .collect();
+    seen.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    assert_eq!(seen, vec![0.0, 1.0, 2.0, 3.0]);
+    let a: Vec<f32> = mbs
+        .iter()
+        .flat_map(|b| b.adv.flatten_all().unwrap().to_vec1::<f32>().unwrap())
+        .collect();
+    let mean = a.iter().sum::<f32>() / 4.0;
+    let var = a.iter().map(|x| (x - mean) * (x - mean)).sum::<f32>() / 3.0;
+    assert!(mean.abs() < 1e-5 && (var - 1.0).abs() < 1e-4);
+    assert!(rb
+        .push(RolloutStep {
+            obs: &[0.0, 0.0],
+            act: &[0.0],
+            log_prob: 0.0,
+            rew: 0.0,
+            value: 0.0,
+            next_value: 0.0,
+            terminal: false,
+            episode_end: false
+        })
+        .is_err());
+}

@@ -202,16 +202,18 @@ impl RolloutBuffer {
         &self.adv
     }
 
-    /// Advantages ← (A − mean)/(std + 1e-8) over the whole rollout (population std).
+    /// Advantages ← (A − mean)/(std + 1e-8) over the whole rollout (unbiased std, as
+    /// `torch.Tensor.std`). For per-minibatch normalisation do it on `RolloutBatch::adv`.
     pub fn normalize_advantages(&mut self) {
         let n = self.adv.len().max(1) as f32;
         let mean = self.adv.iter().sum::<f32>() / n;
+        // Unbiased (n − 1), as torch's `A.std()`.
         let var = self
             .adv
             .iter()
             .map(|a| (a - mean) * (a - mean))
             .sum::<f32>()
-            / n;
+            / (n - 1.0).max(1.0);
         let std = var.sqrt();
         for a in &mut self.adv {
             *a = (*a - mean) / (std + 1e-8);
