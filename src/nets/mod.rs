@@ -3,6 +3,19 @@
 //!
 //! All f32 on `Device::Cpu`. Every random draw comes from a caller's seeded RNG.
 //! Parameters are candle `Var`s; optimisers and EMA update them in place.
+//!
+//! Threads (candle 0.11, measured in `bench/README.md`):
+//! * `RAYON_NUM_THREADS` — read by candle on *every* matmul and by
+//!   `fused::linear` (via `candle_core::utils::get_num_threads`): > 1 makes gemm
+//!   split each matmul over the global rayon pool, which is slower at batch 256 ×
+//!   hidden 256 and at batch 1. Set it to 1.
+//! * `CANDLE_NUM_THREADS` (falls back to `RAYON_NUM_THREADS`) — size of candle's
+//!   barrier pool for element-wise ops of ≥ 64 Ki elements (a 256 × 256 tensor is
+//!   exactly that); read once. Set it to 1.
+//! * [`join`] — the one place the learner uses a second core: a dedicated warm
+//!   2-thread pool for splitting the critic ensemble.
+//!
+//! The default for both variables is the number of physical cores (2 here).
 
 pub mod actor;
 pub mod critic;
