@@ -51,3 +51,14 @@ render: build
 bench: build
 	$(BIN) bench env
 	$(BIN) bench learner
+
+# Sweeps (README "Sweeps"): make sweep CONFIG=gridworld ARGS="seed=range(1,4) alpha=0.1,0.2"
+CONFIG ?= off_policy
+.PHONY: sweep slurm
+
+sweep: build
+	$(BIN) --config $(CONFIG) -m $(ARGS)
+
+# A single-node SLURM cluster on this machine (for `--launcher slurm` and its test; root or sudo).
+slurm:
+	@bash scripts/slurm_setup.sh

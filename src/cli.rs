@@ -18,8 +18,10 @@ pub struct Cli {
     #[arg(long)]
     pub print_config: bool,
     /// Overrides: key=value, +key=value (add), ++key=value (force), ~key (delete).
-    /// `run_dir=PATH` chooses the run directory.
+    /// `run_dir=PATH` chooses the run directory (with -m: the sweep directory).
     pub overrides: Vec<String>,
+    #[command(flatten)]
+    pub sweep: crate::sweep::SweepArgs,
     #[command(subcommand)]
     pub command: Option<Command>,
 }
@@ -53,6 +55,9 @@ pub enum Command {
         /// Overrides of the run's config.yaml.
         overrides: Vec<String>,
     },
+    /// Sweeps started with -m: `sweep run DIR` runs what is not done, `sweep status DIR`.
+    #[command(subcommand)]
+    Sweep(crate::sweep::SweepCommand),
 }
 
 /// Parse `std::env::args`, run, and return the process exit code.
@@ -60,7 +65,7 @@ pub fn main() -> i32 {
     let dir = config::cfgs_dir();
     let configs = config::list_configs(&dir);
     let help = format!(
-        "Configs in {}: {}\n\nExamples:\n  hammerlab --config gridworld scenario=2\n  hammerlab --config off_policy agent.num_critics=10 utd=5\n  hammerlab --config off_policy --print-config",
+        "Configs in {}: {}\n\nExamples:\n  hammerlab --config gridworld scenario=2\n  hammerlab --config off_policy agent.num_critics=10 utd=5\n  hammerlab --config off_policy --print-config\n  hammerlab --config gridworld -m seed=range(1,4) alpha=0.1,0.2 --jobs 2",
         dir.display(),
         configs.join(", ")
     );
@@ -144,6 +149,9 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
         ))
         .into());
     };
+    if cli.sweep.multirun {
+        return crate::sweep::multirun(dir, &name, &cli.overrides, &cli.sweep, cli.print_config);
+    }
     let (overrides, run_dir) = split_run_dir(&cli.overrides);
     let composed = config::compose(dir, &name, &overrides)?;
     let job = job_of(&composed)?;
@@ -178,6 +186,18 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
         "off_policy" => job!(crate::algos::ac::OffPolicyConfig, crate::algos::ac::run),
         "on_policy" => job!(crate::algos::ppo::OnPolicyConfig, crate::algos::ppo::run),
         other => bail!(ConfigError(format!("config '{}': unknown job '{other}' (gridworld, off_policy, on_policy)", composed.name))),
+    }
+}
+
+/// Check a composed config against its job's typed struct, as a run does
+/// before it writes anything (sweeps check every job before starting any).
+pub fn validate(composed: &Composed) -> Result<(), ConfigError> {
+    use crate::algos::{ac::OffPolicyConfig, ppo::OnPolicyConfig, q_learning::QLearningConfig};
+    match job_of(composed)?.as_str() {
+        "gridworld" => composed.typed::<QLearningConfig>().map(drop),
+        "off_policy" => composed.typed::<OffPolicyConfig>().map(drop),
+        "on_policy" => composed.typed::<OnPolicyConfig>().map(drop),
+        other => Err(ConfigError(format!("config '{}': unknown job '{other}' (gridworld, off_policy, on_policy)", composed.name))),
     }
 }
 

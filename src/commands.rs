@@ -1,4 +1,4 @@
-//! The subcommands besides training: demos, render, bench, eval.
+//! The subcommands besides training: demos, render, bench, eval, sweep.
 
 use crate::cli::Command;
 use crate::config::{self, ConfigError};
@@ -61,6 +61,7 @@ pub fn run(cmd: Command, dir: &Path) -> Result<()> {
             Ok(())
         }
         Command::Eval { run_dir, overrides } => eval(&run_dir, dir, &overrides),
+        Command::Sweep(cmd) => crate::sweep::command(cmd),
     }
 }
 

@@ -16,3 +16,4 @@ pub mod nets;
 pub mod npz;
 pub mod seeding;
 pub mod sim;
+pub mod sweep;

@@ -1,0 +1,253 @@
+//! The local launcher: each job is a child process of this same binary
+//! (`hammerlab --config NAME OVERRIDES run_dir=JOBDIR`, `HAMMERLAB_PLAIN=1`),
+//! at most `jobs` at a time, its stdout and stderr in `stdout.txt` and
+//! `stderr.txt` of its run dir. The terminal shows one line per started job
+//! (status, the latest line of its output): indicatif bars on a TTY, plain
+//! lines otherwise. Ctrl-C (or SIGTERM) sends SIGINT to every running job,
+//! waits for them to stop (SIGKILL after 10 s) and records them as interrupted.
+
+use super::{Status, Sweep};
+use crate::logging::{self, Interrupted};
+use anyhow::{bail, Context, Result};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::collections::VecDeque;
+use std::io::IsTerminal;
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::Path;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// How long stopped jobs get to exit after SIGINT before they are killed.
+const GRACE: Duration = Duration::from_secs(10);
+
+struct Running {
+    index: usize,
+    child: Child,
+    started: Instant,
+}
+
+/// Jobs at a time: the sweep's `jobs`, else cores / threads per job.
+pub fn parallelism(sweep: &Sweep) -> usize {
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    sweep.launcher.jobs.unwrap_or(cores / sweep.launcher.threads_per_job.max(1)).max(1)
+}
+
+/// Run every job of `sweep` not marked done; `Err` if any failed or on Ctrl-C.
+pub fn run(sweep: &mut Sweep, dir: &Path) -> Result<()> {
+    let exe = std::env::current_exe().context("cannot find this program's path")?;
+    let parallel = parallelism(sweep);
+    let mut todo: VecDeque<usize> = VecDeque::new();
+    for job in sweep.jobs.iter_mut().filter(|j| j.status != Status::Done) {
+        job.status = Status::Pending;
+        job.exit_code = None;
+        todo.push_back(job.index);
+    }
+    sweep.save(dir)?;
+    let mut view = View::new(sweep.jobs.len());
+    if !todo.is_empty() {
+        view.say(&format!("running {} jobs, {parallel} at a time", todo.len()));
+    }
+    let mut running: Vec<Running> = Vec::new();
+    while !(todo.is_empty() && running.is_empty()) {
+        if logging::interrupted() {
+            stop_all(sweep, dir, &mut running, &mut view)?;
+            return Err(Interrupted.into());
+        }
+        while running.len() < parallel {
+            let Some(index) = todo.pop_front() else { break };
+            match spawn(sweep, dir, index, &exe) {
+                Ok(child) => {
+                    sweep.jobs[index].status = Status::Running;
+                    view.started(sweep, index);
+                    running.push(Running { index, child, started: Instant::now() });
+                }
+                Err(e) => {
+                    sweep.jobs[index].status = Status::Failed;
+                    view.ended(sweep, index, &format!("failed to start: {}", crate::cli::one_line(&e)));
+                }
+            }
+            sweep.save(dir)?;
+        }
+        let mut k = 0;
+        while k < running.len() {
+            match running[k].child.try_wait().context("cannot wait for a job")? {
+                Some(status) => {
+                    let r = running.swap_remove(k);
+                    let secs = r.started.elapsed().as_secs_f64();
+                    let job = &mut sweep.jobs[r.index];
+                    job.exit_code = Some(exit_code(status));
+                    let done = status.success() && job.dir(dir).join("done").is_file();
+                    job.status = if done { Status::Done } else { Status::Failed };
+                    let how = if done {
+                        format!("done in {secs:.1} s")
+                    } else {
+                        format!("failed (exit {}) after {secs:.1} s; see {}/stderr.txt", exit_code(status), job.run_dir)
+                    };
+                    view.ended(sweep, r.index, &how);
+                    sweep.save(dir)?;
+                }
+                None => k += 1,
+            }
+        }
+        view.tick(sweep, dir, &running);
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    view.finish();
+    let failed: Vec<String> =
+        sweep.jobs.iter().filter(|j| j.status != Status::Done).map(|j| j.index.to_string()).collect();
+    if !failed.is_empty() {
+        bail!("{} of {} jobs failed ({}); see {}", failed.len(), sweep.jobs.len(), failed.join(","), dir.display());
+    }
+    println!("sweep: all {} jobs done; results in {}", sweep.jobs.len(), dir.display());
+    Ok(())
+}
+
+fn spawn(sweep: &Sweep, dir: &Path, index: usize, exe: &Path) -> Result<Child> {
+    let job = &sweep.jobs[index];
+    let run_dir = job.dir(dir);
+    std::fs::create_dir_all(&run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
+    let stdout = std::fs::File::create(run_dir.join("stdout.txt")).context("cannot create stdout.txt")?;
+    let stderr = std::fs::File::create(run_dir.join("stderr.txt")).context("cannot create stderr.txt")?;
+    Command::new(exe)
+        .arg("--config")
+        .arg(&sweep.config)
+        .args(&job.overrides)
+        .arg(format!("run_dir={}", run_dir.display()))
+        .current_dir(&sweep.cwd)
+        .env("HAMMERLAB_PLAIN", "1")
+        .env("HAMMERLAB_CFGS", &sweep.cfgs)
+        .env("RAYON_NUM_THREADS", sweep.launcher.threads_per_job.to_string())
+        .stdin(Stdio::null())
+        .stdout(stdout)
+        .stderr(stderr)
+        // Its own process group: a terminal's Ctrl-C reaches only the sweep,
+        // which forwards it once (a second SIGINT would make a job exit at once).
+        .process_group(0)
+        .spawn()
+        .with_context(|| format!("cannot start {}", exe.display()))
+}
+
+/// Exit code, or 128 + signal for a job killed by a signal.
+fn exit_code(status: ExitStatus) -> i32 {
+    status.code().unwrap_or_else(|| 128 + status.signal().unwrap_or(0))
+}
+
+/// SIGINT to every running job, wait (at most GRACE, then SIGKILL), record them.
+fn stop_all(sweep: &mut Sweep, dir: &Path, running: &mut Vec<Running>, view: &mut View) -> Result<()> {
+    view.say(&format!("interrupted: stopping {} running jobs", running.len()));
+    for r in running.iter() {
+        // SAFETY: kill(2) on a child we spawned and have not reaped.
+        unsafe { libc::kill(r.child.id() as libc::pid_t, libc::SIGINT) };
+    }
+    let deadline = Instant::now() + GRACE;
+    for mut r in running.drain(..) {
+        let status = loop {
+            if let Some(s) = r.child.try_wait()? {
+                break s;
+            }
+            if Instant::now() >= deadline {
+                let _ = r.child.kill();
+                break r.child.wait()?;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        let job = &mut sweep.jobs[r.index];
+        job.status = Status::Interrupted;
+        job.exit_code = Some(exit_code(status));
+        view.ended(sweep, r.index, &format!("interrupted (exit {})", exit_code(status)));
+    }
+    view.finish();
+    sweep.save(dir)
+}
+
+/// What the terminal shows: a bar per started job on a TTY, else plain lines
+/// (on start and end of each job, and every 10 s the latest line of each running one).
+enum View {
+    Bars { multi: MultiProgress, bars: Vec<Option<ProgressBar>>, last: Instant },
+    Plain { last: Instant },
+}
+
+impl View {
+    fn new(n: usize) -> View {
+        let tty = std::io::stdout().is_terminal() && std::env::var_os("HAMMERLAB_PLAIN").is_none();
+        if tty {
+            let multi = MultiProgress::with_draw_target(ProgressDrawTarget::stdout());
+            View::Bars { multi, bars: vec![None; n], last: Instant::now() }
+        } else {
+            View::Plain { last: Instant::now() }
+        }
+    }
+
+    fn label(sweep: &Sweep, index: usize) -> String {
+        format!("[{index}] {}", sweep.jobs[index].overrides.join(" "))
+    }
+
+    fn say(&self, line: &str) {
+        match self {
+            View::Bars { multi, .. } => {
+                let _ = multi.println(line);
+            }
+            View::Plain { .. } => println!("{line}"),
+        }
+    }
+
+    fn started(&mut self, sweep: &Sweep, index: usize) {
+        match self {
+            View::Bars { multi, bars, .. } => {
+                let style = ProgressStyle::with_template("{prefix:.bold} [{elapsed_precise}] {wide_msg}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar());
+                let bar = multi.add(ProgressBar::new_spinner().with_style(style));
+                bar.set_prefix(Self::label(sweep, index));
+                bar.set_message("running");
+                bars[index] = Some(bar);
+            }
+            View::Plain { .. } => println!("{}: started", Self::label(sweep, index)),
+        }
+    }
+
+    fn ended(&mut self, sweep: &Sweep, index: usize, how: &str) {
+        match self {
+            View::Bars { bars, multi, .. } => match &bars[index] {
+                Some(bar) => bar.finish_with_message(how.to_string()),
+                None => {
+                    let _ = multi.println(format!("{}: {how}", Self::label(sweep, index)));
+                }
+            },
+            View::Plain { .. } => println!("{}: {how}", Self::label(sweep, index)),
+        }
+    }
+
+    fn tick(&mut self, sweep: &Sweep, dir: &Path, running: &[Running]) {
+        let latest = |r: &Running| super::last_line(&sweep.jobs[r.index].dir(dir).join("stdout.txt"));
+        match self {
+            View::Bars { bars, last, .. } => {
+                if last.elapsed() < Duration::from_millis(500) {
+                    return;
+                }
+                *last = Instant::now();
+                for r in running {
+                    if let Some(bar) = &bars[r.index] {
+                        bar.set_message(format!("running | {}", latest(r)));
+                    }
+                }
+            }
+            View::Plain { last } => {
+                if last.elapsed() < Duration::from_secs(10) {
+                    return;
+                }
+                *last = Instant::now();
+                for r in running {
+                    let secs = r.started.elapsed().as_secs();
+                    println!("{}: running {secs} s | {}", Self::label(sweep, r.index), latest(r));
+                }
+            }
+        }
+    }
+
+    /// Leave finished bars on screen; stop redrawing.
+    fn finish(&mut self) {
+        if let View::Bars { bars, .. } = self {
+            bars.iter().flatten().filter(|b| !b.is_finished()).for_each(ProgressBar::abandon);
+        }
+    }
+}

@@ -1,0 +1,441 @@
+//! Sweeps (Hydra's multirun): `hammerlab --config NAME -m a=1,2 b=range(0,3)`
+//! runs one job per point of the grid, each an ordinary run of this binary in
+//! its own run directory under one sweep directory:
+//!
+//! ```text
+//! results/<config>/multirun/<YYYYmmdd-HHMMSS>/
+//!   sweep.yaml                   the jobs (index, overrides, run_dir) and their status
+//!   0_a=1,b=0/                   job 0's run dir: config.yaml, CSVs, stdout.txt, stderr.txt, done
+//!   1_a=1,b=1/ ...
+//!   slurm/                       (SLURM launcher) array.sh and SLURM's own output
+//! ```
+//!
+//! Every job's config is composed and validated before anything starts, so a
+//! typo fails at once (exit 2). A finished job leaves `done` in its run dir;
+//! `hammerlab sweep run DIR` (or the same command with `run_dir=DIR`) runs
+//! what is not done yet. Launchers: [`local`] (child processes, default) and
+//! [`slurm`] (one `sbatch --array` job).
+
+pub mod expand;
+pub mod local;
+pub mod slurm;
+
+use crate::config::{self, ConfigError};
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Sweep-level options of `hammerlab --config NAME -m ...` (they are not
+/// config keys: they say how to run the jobs, not what the jobs are).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SweepArgs {
+    /// Multirun: expand `key=a,b,c` and `key=range(start,stop[,step])` into the
+    /// cartesian product and run one job per combination.
+    #[arg(long, short = 'm')]
+    pub multirun: bool,
+    /// Where the jobs run: `local` (child processes) or `slurm` (an sbatch array).
+    #[arg(long, value_enum, requires = "multirun", help_heading = "Sweep")]
+    pub launcher: Option<LauncherKind>,
+    /// Jobs at a time (local: default cores / threads-per-job; slurm: the array's `%N` throttle).
+    #[arg(long, requires = "multirun", help_heading = "Sweep")]
+    pub jobs: Option<usize>,
+    /// Threads per job: sets RAYON_NUM_THREADS (candle's threads) in each job; default 1.
+    #[arg(long, requires = "multirun", help_heading = "Sweep")]
+    pub threads_per_job: Option<usize>,
+    /// SLURM partition (sbatch --partition).
+    #[arg(long, requires = "multirun", help_heading = "Sweep")]
+    pub slurm_partition: Option<String>,
+    /// SLURM time limit per job, e.g. `2:00:00` (sbatch --time).
+    #[arg(long, requires = "multirun", help_heading = "Sweep")]
+    pub slurm_time: Option<String>,
+    /// CPUs per job (sbatch --cpus-per-task); default threads-per-job.
+    #[arg(long, requires = "multirun", help_heading = "Sweep")]
+    pub slurm_cpus_per_task: Option<usize>,
+    /// Memory per job, e.g. `4G` (sbatch --mem).
+    #[arg(long, requires = "multirun", help_heading = "Sweep")]
+    pub slurm_mem: Option<String>,
+    /// Any other sbatch option, e.g. `--sbatch-arg=--account=cs224r` (repeatable).
+    #[arg(long, requires = "multirun", allow_hyphen_values = true, help_heading = "Sweep")]
+    pub sbatch_arg: Vec<String>,
+}
+
+/// `hammerlab sweep ...`
+#[derive(clap::Subcommand, Debug)]
+pub enum SweepCommand {
+    /// Run what is not done yet in an existing sweep directory, with the
+    /// launcher it was started with (finished jobs are skipped).
+    Run {
+        dir: PathBuf,
+        /// Jobs at a time (overrides the sweep's setting).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
+    /// Print each job's status (SLURM: from squeue/sacct and the jobs' markers)
+    /// and record it in sweep.yaml.
+    Status { dir: PathBuf },
+}
+
+#[derive(clap::ValueEnum, Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LauncherKind {
+    #[default]
+    Local,
+    Slurm,
+}
+
+/// A job's state as sweep.yaml records it.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    Pending,
+    Running,
+    Done,
+    Failed,
+    /// Stopped by Ctrl-C / SIGTERM (local) or cancelled (SLURM).
+    Interrupted,
+}
+
+impl Status {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Pending => "pending",
+            Status::Running => "running",
+            Status::Done => "done",
+            Status::Failed => "failed",
+            Status::Interrupted => "interrupted",
+        }
+    }
+}
+
+/// One job of a sweep.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct Job {
+    pub index: usize,
+    /// The job's overrides (the sweep's, expanded), as passed to its run.
+    pub overrides: Vec<String>,
+    /// Its run directory, relative to the sweep directory.
+    pub run_dir: String,
+    pub status: Status,
+    /// The run's exit code (128 + N when killed by signal N), once it ended.
+    #[serde(default)]
+    pub exit_code: Option<i32>,
+    /// SLURM: `ARRAYJOBID_TASK` of its latest submission.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slurm_job: Option<String>,
+}
+
+impl Job {
+    /// Its run directory in sweep directory `dir`.
+    pub fn dir(&self, dir: &Path) -> PathBuf {
+        dir.join(&self.run_dir)
+    }
+}
+
+/// SLURM options of a sweep, and what was submitted.
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct SlurmOptions {
+    #[serde(default)]
+    pub partition: Option<String>,
+    #[serde(default)]
+    pub time: Option<String>,
+    #[serde(default)]
+    pub cpus_per_task: Option<usize>,
+    #[serde(default)]
+    pub mem: Option<String>,
+    #[serde(default)]
+    pub sbatch_args: Vec<String>,
+    /// Array job ids, one per submission (the first, then re-runs).
+    #[serde(default)]
+    pub job_ids: Vec<String>,
+}
+
+/// How a sweep's jobs run.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct Launcher {
+    pub kind: LauncherKind,
+    /// Jobs at a time; `None`: cores / threads_per_job (local), unlimited (SLURM).
+    pub jobs: Option<usize>,
+    pub threads_per_job: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slurm: Option<SlurmOptions>,
+}
+
+/// `sweep.yaml`.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct Sweep {
+    /// `--config` as given (a name in cfgs/ or a path relative to `cwd`).
+    pub config: String,
+    /// The directory jobs run in.
+    pub cwd: PathBuf,
+    /// The cfgs/ directory the jobs read (`HAMMERLAB_CFGS` of each job).
+    pub cfgs: PathBuf,
+    /// UTC start time, `YYYYmmdd-HHMMSS`.
+    pub created: String,
+    /// The command line that created the sweep.
+    pub command: String,
+    /// The sweep's overrides as given, before expansion.
+    pub overrides: Vec<String>,
+    pub launcher: Launcher,
+    pub jobs: Vec<Job>,
+}
+
+/// The file name of a sweep's job list.
+pub const SWEEP_FILE: &str = "sweep.yaml";
+
+impl Sweep {
+    /// Read `DIR/sweep.yaml`.
+    pub fn load(dir: &Path) -> Result<Sweep> {
+        let path = dir.join(SWEEP_FILE);
+        if !path.is_file() {
+            return Err(ConfigError(format!("{} has no {SWEEP_FILE}: not a sweep directory", dir.display())).into());
+        }
+        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        serde_yaml::from_str(&text).with_context(|| format!("{}: not a valid {SWEEP_FILE}", path.display()))
+    }
+
+    /// Write `DIR/sweep.yaml` (via a temporary file, so readers never see half of it).
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        let path = dir.join(SWEEP_FILE);
+        let tmp = dir.join(format!(".{SWEEP_FILE}.tmp"));
+        let text = serde_yaml::to_string(self).context("cannot serialize sweep.yaml")?;
+        std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))
+    }
+
+    /// Mark jobs whose run dir has a `done` marker as done; returns how many.
+    pub fn mark_finished(&mut self, dir: &Path) -> usize {
+        let mut n = 0;
+        for i in 0..self.jobs.len() {
+            if self.jobs[i].dir(dir).join("done").is_file() {
+                self.jobs[i].status = Status::Done;
+                self.jobs[i].exit_code = Some(0);
+                n += 1;
+            }
+        }
+        n
+    }
+
+    /// Compose and validate every job (exit 2 on the first bad one).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let jobs: Vec<Vec<String>> = self.jobs.iter().map(|j| j.overrides.clone()).collect();
+        validate_jobs(&self.cfgs, &self.config_path(), &jobs).map(|_| ())
+    }
+
+    fn config_path(&self) -> String {
+        let as_path = Path::new(&self.config);
+        if (self.config.ends_with(".yaml") || self.config.contains('/')) && as_path.is_relative() {
+            self.cwd.join(as_path).display().to_string()
+        } else {
+            self.config.clone()
+        }
+    }
+}
+
+/// Compose and type-check each job's config; returns the config's name.
+fn validate_jobs(cfgs: &Path, name: &str, jobs: &[Vec<String>]) -> Result<String, ConfigError> {
+    let mut config_name = String::new();
+    for (i, overrides) in jobs.iter().enumerate() {
+        let checked = config::compose(cfgs, name, overrides).and_then(|c| {
+            crate::cli::validate(&c)?;
+            Ok(c.name)
+        });
+        match checked {
+            Ok(n) => config_name = n,
+            Err(e) => {
+                return Err(ConfigError(format!("sweep job {i} ({}): {}", overrides.join(" "), e.0)));
+            }
+        }
+    }
+    Ok(config_name)
+}
+
+/// `hammerlab --config NAME -m OVERRIDES... [--launcher ...]`: expand,
+/// validate every job, create (or reopen) the sweep directory and launch.
+pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArgs, print: bool) -> Result<()> {
+    let (overrides, explicit_dir) = crate::cli::split_run_dir(overrides);
+    let grid = expand::expand(&overrides)?;
+    let name = validate_jobs(cfgs, config, &grid)?;
+    if print {
+        let list: Vec<serde_yaml::Value> = grid
+            .iter()
+            .enumerate()
+            .map(|(i, o)| serde_yaml::to_value(JobLine { index: i, overrides: o.clone() }).unwrap_or_default())
+            .collect();
+        print!("{}", serde_yaml::to_string(&list).unwrap_or_default());
+        return Ok(());
+    }
+
+    let cwd = std::env::current_dir().context("no current directory")?;
+    let created = crate::logging::timestamp();
+    let dir = match explicit_dir {
+        Some(d) => d,
+        None => unique(Path::new("results").join(&name).join("multirun").join(&created)),
+    };
+    let dir = std::path::absolute(&dir).with_context(|| format!("bad sweep directory {}", dir.display()))?;
+    let threads_per_job = args.threads_per_job.unwrap_or(1).max(1);
+    let kind = args.launcher.unwrap_or_default();
+    let slurm = (kind == LauncherKind::Slurm).then(|| SlurmOptions {
+        partition: args.slurm_partition.clone(),
+        time: args.slurm_time.clone(),
+        cpus_per_task: args.slurm_cpus_per_task,
+        mem: args.slurm_mem.clone(),
+        sbatch_args: args.sbatch_arg.clone(),
+        job_ids: Vec::new(),
+    });
+    let jobs = grid
+        .iter()
+        .enumerate()
+        .map(|(index, o)| {
+            let name = crate::logging::rundir::override_dirname(o);
+            let run_dir = if name.is_empty() { index.to_string() } else { format!("{index}_{name}") };
+            Job { index, overrides: o.clone(), run_dir, status: Status::Pending, exit_code: None, slurm_job: None }
+        })
+        .collect();
+    let mut sweep = Sweep {
+        config: config.to_string(),
+        cwd: cwd.clone(),
+        cfgs: std::path::absolute(cfgs).unwrap_or_else(|_| cfgs.to_path_buf()),
+        created,
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        overrides,
+        launcher: Launcher { kind, jobs: args.jobs, threads_per_job, slurm },
+        jobs,
+    };
+
+    if dir.join(SWEEP_FILE).is_file() {
+        // The same sweep again: keep its record, run what is not done.
+        let old = Sweep::load(&dir)?;
+        let same = old.config == sweep.config
+            && old.jobs.len() == sweep.jobs.len()
+            && old.jobs.iter().zip(&sweep.jobs).all(|(a, b)| a.overrides == b.overrides);
+        if !same {
+            return Err(ConfigError(format!(
+                "{} holds a different sweep ({} jobs of '{}'); choose another run_dir",
+                dir.display(),
+                old.jobs.len(),
+                old.config
+            ))
+            .into());
+        }
+        // This command's launcher settings win; earlier SLURM submissions stay on record.
+        let mut launcher = sweep.launcher;
+        if let (Some(new), Some(prev)) = (launcher.slurm.as_mut(), old.launcher.slurm.as_ref()) {
+            new.job_ids = prev.job_ids.clone();
+        }
+        sweep = Sweep { launcher, ..old };
+    } else if dir.read_dir().is_ok_and(|mut d| d.next().is_some()) {
+        return Err(ConfigError(format!("{} exists and is not a sweep directory", dir.display())).into());
+    }
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create sweep directory {}", dir.display()))?;
+    launch(&mut sweep, &dir)
+}
+
+#[derive(Serialize)]
+struct JobLine {
+    index: usize,
+    overrides: Vec<String>,
+}
+
+/// `path`, or `path_1`, `path_2`, ... if it exists.
+fn unique(path: PathBuf) -> PathBuf {
+    let mut p = path.clone();
+    let mut k = 1;
+    while p.exists() {
+        p = PathBuf::from(format!("{}_{k}", path.display()));
+        k += 1;
+    }
+    p
+}
+
+fn launch(sweep: &mut Sweep, dir: &Path) -> Result<()> {
+    let skipped = sweep.mark_finished(dir);
+    println!(
+        "sweep: {} jobs of '{}' in {} ({} launcher{})",
+        sweep.jobs.len(),
+        sweep.config,
+        dir.display(),
+        match sweep.launcher.kind {
+            LauncherKind::Local => "local",
+            LauncherKind::Slurm => "slurm",
+        },
+        if skipped > 0 { format!("; {skipped} done before, skipped") } else { String::new() }
+    );
+    match sweep.launcher.kind {
+        LauncherKind::Local => local::run(sweep, dir),
+        LauncherKind::Slurm => slurm::submit(sweep, dir),
+    }
+}
+
+/// `hammerlab sweep run|status DIR`.
+pub fn command(cmd: SweepCommand) -> Result<()> {
+    match cmd {
+        SweepCommand::Run { dir, jobs } => {
+            let dir = std::path::absolute(&dir)?;
+            let mut sweep = Sweep::load(&dir)?;
+            sweep.validate()?;
+            if jobs.is_some() {
+                sweep.launcher.jobs = jobs;
+            }
+            if sweep.launcher.kind == LauncherKind::Slurm {
+                slurm::refresh(&mut sweep, &dir)?;
+                let queued: Vec<String> = sweep
+                    .jobs
+                    .iter()
+                    .filter(|j| matches!(j.status, Status::Pending | Status::Running) && j.slurm_job.is_some())
+                    .map(|j| j.index.to_string())
+                    .collect();
+                if !queued.is_empty() {
+                    bail!("jobs {} are still queued or running in SLURM; wait, or scancel them first", queued.join(","));
+                }
+            }
+            launch(&mut sweep, &dir)
+        }
+        SweepCommand::Status { dir } => {
+            let dir = std::path::absolute(&dir)?;
+            let mut sweep = Sweep::load(&dir)?;
+            match sweep.launcher.kind {
+                LauncherKind::Slurm => slurm::refresh(&mut sweep, &dir)?,
+                LauncherKind::Local => {
+                    sweep.mark_finished(&dir);
+                }
+            }
+            sweep.save(&dir)?;
+            print!("{}", status_table(&sweep, &dir));
+            Ok(())
+        }
+    }
+}
+
+/// One line per job: index, status, exit code, overrides, last line of its output.
+pub fn status_table(sweep: &Sweep, dir: &Path) -> String {
+    let mut out = String::new();
+    let mut counts = std::collections::BTreeMap::new();
+    for job in &sweep.jobs {
+        *counts.entry(job.status.as_str()).or_insert(0) += 1;
+        let code = job.exit_code.map(|c| format!("exit {c}")).unwrap_or_default();
+        let last = last_line(&job.dir(dir).join("stdout.txt"));
+        out.push_str(&format!(
+            "{:>4} {:<11} {:<8} {}  {}\n",
+            job.index,
+            job.status.as_str(),
+            code,
+            job.overrides.join(" "),
+            last
+        ));
+    }
+    let summary: Vec<String> = counts.iter().map(|(k, v)| format!("{v} {k}")).collect();
+    out.push_str(&format!("{}: {}\n", dir.display(), summary.join(", ")));
+    out
+}
+
+/// The last non-empty line of a text file (its last 4 KiB), or "".
+pub fn last_line(path: &Path) -> String {
+    use std::io::{Read, Seek, SeekFrom};
+    let Ok(mut f) = std::fs::File::open(path) else { return String::new() };
+    let len = f.metadata().map(|m| m.len()).unwrap_or(0);
+    let _ = f.seek(SeekFrom::Start(len.saturating_sub(4096)));
+    let mut buf = Vec::new();
+    let _ = f.read_to_end(&mut buf);
+    let text = String::from_utf8_lossy(&buf);
+    text.lines().rev().map(str::trim).find(|l| !l.is_empty()).unwrap_or("").to_string()
+}
