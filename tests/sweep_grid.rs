@@ -25,7 +25,10 @@ fn cartesian_order_last_fastest() {
 #[test]
 fn ranges_end_exclusive_with_step() {
     assert_eq!(expand_override("seed=range(1,4)").unwrap(), strs(&["seed=1", "seed=2", "seed=3"]));
-    assert_eq!(expand_override("seed=range(0,10,2)").unwrap(), strs(&["seed=0", "seed=2", "seed=4", "seed=6", "seed=8"]));
+    assert_eq!(
+        expand_override("seed=range(0,10,2)").unwrap(),
+        strs(&["seed=0", "seed=2", "seed=4", "seed=6", "seed=8"])
+    );
     assert_eq!(expand_override("seed=range(3)").unwrap(), strs(&["seed=0", "seed=1", "seed=2"]));
     // A range and plain values in one list.
     assert_eq!(expand_override("seed=range(1,3),7").unwrap(), strs(&["seed=1", "seed=2", "seed=7"]));

@@ -52,7 +52,11 @@ fn diagnostics(dir: &Path) -> String {
     }
     for (cmd, args) in [("squeue", vec!["-a"]), ("sinfo", vec!["-N", "-l"])] {
         if let Ok(o) = Command::new(cmd).args(&args).output() {
-            out.push_str(&format!("--- {cmd}\n{}{}\n", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)));
+            out.push_str(&format!(
+                "--- {cmd}\n{}{}\n",
+                String::from_utf8_lossy(&o.stdout),
+                String::from_utf8_lossy(&o.stderr)
+            ));
         }
     }
     out
@@ -108,10 +112,7 @@ fn four_job_sweep_through_slurm() {
         std::thread::sleep(Duration::from_millis(500));
     };
     assert_eq!(statuses, ["done"; 4], "after {:.0} s:\n{}", t1.elapsed().as_secs_f64(), diagnostics(&dir));
-    eprintln!(
-        "sweep_slurm: setup {setup_s:.1} s, 4 jobs done {:.1} s after submission",
-        t1.elapsed().as_secs_f64()
-    );
+    eprintln!("sweep_slurm: setup {setup_s:.1} s, 4 jobs done {:.1} s after submission", t1.elapsed().as_secs_f64());
 
     let y = sweep_yaml(&dir);
     for (i, job) in y["jobs"].as_sequence().unwrap().iter().enumerate() {

@@ -68,11 +68,10 @@ pub fn split_top_level(value: &str) -> Result<Vec<&str>, ConfigError> {
                 '[' => depth.push(']'),
                 '{' => depth.push('}'),
                 '(' => depth.push(')'),
-                ']' | '}' | ')' => {
-                    if depth.pop() != Some(c) {
-                        return err(format!("unbalanced '{c}' in '{value}'"));
-                    }
-                }
+                ']' | '}' | ')' => match depth.pop() {
+                    Some(close) if close == c => {}
+                    _ => return err(format!("unbalanced '{c}' in '{value}'")),
+                },
                 ',' if depth.is_empty() => {
                     parts.push(&value[start..i]);
                     start = i + 1;
@@ -105,8 +104,7 @@ fn range_values(inner: &str) -> Result<Vec<i64>, ConfigError> {
         .split(',')
         .map(|a| {
             let a = a.trim();
-            a.parse::<i64>()
-                .map_err(|_| ConfigError(format!("range({inner}): '{a}' is not an integer")))
+            a.parse::<i64>().map_err(|_| ConfigError(format!("range({inner}): '{a}' is not an integer")))
         })
         .collect::<Result<_, _>>()?;
     let (start, stop, step) = match args[..] {

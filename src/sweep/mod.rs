@@ -202,14 +202,18 @@ impl Sweep {
         std::fs::rename(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))
     }
 
-    /// Mark jobs whose run dir has a `done` marker as done; returns how many.
+    /// Jobs are done exactly when their run dir has a `done` marker (one
+    /// recorded as done whose marker is gone becomes pending); returns how many are.
     pub fn mark_finished(&mut self, dir: &Path) -> usize {
         let mut n = 0;
-        for i in 0..self.jobs.len() {
-            if self.jobs[i].dir(dir).join("done").is_file() {
-                self.jobs[i].status = Status::Done;
-                self.jobs[i].exit_code = Some(0);
+        for job in &mut self.jobs {
+            if job.dir(dir).join("done").is_file() {
+                job.status = Status::Done;
+                job.exit_code = Some(0);
                 n += 1;
+            } else if job.status == Status::Done {
+                job.status = Status::Pending;
+                job.exit_code = None;
             }
         }
         n
@@ -385,7 +389,10 @@ pub fn command(cmd: SweepCommand) -> Result<()> {
                     .map(|j| j.index.to_string())
                     .collect();
                 if !queued.is_empty() {
-                    bail!("jobs {} are still queued or running in SLURM; wait, or scancel them first", queued.join(","));
+                    bail!(
+                        "jobs {} are still queued or running in SLURM; wait, or scancel them first",
+                        queued.join(",")
+                    );
                 }
             }
             launch(&mut sweep, &dir)

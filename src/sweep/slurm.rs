@@ -183,9 +183,8 @@ fn squeue() -> Result<HashMap<(String, usize), String>> {
 /// `ID_TASK` → (state, exit code) from sacct; empty where accounting is off.
 fn sacct(ids: &[String]) -> HashMap<String, (String, Option<i32>)> {
     let mut map = HashMap::new();
-    let Ok(out) = Command::new("sacct")
-        .args(["-n", "-P", "-X", "-o", "JobID,State,ExitCode", "-j", &ids.join(",")])
-        .output()
+    let Ok(out) =
+        Command::new("sacct").args(["-n", "-P", "-X", "-o", "JobID,State,ExitCode", "-j", &ids.join(",")]).output()
     else {
         return map;
     };
@@ -218,12 +217,12 @@ pub fn refresh(sweep: &mut Sweep, dir: &Path) -> Result<()> {
         let Some(task) = job.slurm_job.clone() else { continue };
         let key = task.rsplit_once('_').and_then(|(id, t)| Some((id.to_string(), t.parse::<usize>().ok()?)));
         if let Some(state) = key.and_then(|k| queue.get(&k)) {
-            job.status = if matches!(state.as_str(), "PENDING" | "CONFIGURING" | "REQUEUED" | "REQUEUE_HOLD" | "SUSPENDED")
-            {
-                Status::Pending
-            } else {
-                Status::Running
-            };
+            job.status =
+                if matches!(state.as_str(), "PENDING" | "CONFIGURING" | "REQUEUED" | "REQUEUE_HOLD" | "SUSPENDED") {
+                    Status::Pending
+                } else {
+                    Status::Running
+                };
             continue;
         }
         let code = std::fs::read_to_string(run_dir.join("exit_code")).ok().and_then(|t| t.trim().parse::<i32>().ok());
