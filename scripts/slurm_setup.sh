@@ -18,13 +18,23 @@ LOG=/var/log/slurm
 CONF=/etc/slurm/slurm.conf
 HOST=$(hostname -s)
 
+MARK="# Written by hammerlab scripts/slurm_setup.sh"
+
 say() { echo "slurm_setup: $*" >&2; }
 die() { say "$*"; exit 1; }
+# PIDs of processes named $1 (from /proc: minimal images have no procps).
+pids_of() {
+  local f
+  for f in /proc/[0-9]*/comm; do
+    [ "$(cat "$f" 2>/dev/null)" = "$1" ] && { f=${f#/proc/}; echo "${f%/comm}"; }
+  done
+  return 0
+}
+running() { [ -n "$(pids_of "$1")" ]; }
+stop() { local pid; for pid in $(pids_of "$1"); do $SUDO kill "$pid"; done; }
 
 if [ "${1:-}" = stop ]; then
-  for d in slurmd slurmctld munged; do
-    for pid in $(pgrep -x "$d" || true); do $SUDO kill "$pid"; done
-  done
+  stop slurmd; stop slurmctld; stop munged
   exit 0
 fi
 
@@ -35,8 +45,12 @@ node_ready() {
   case "$state" in idle* | mixed* | allocated* | completing*) return 0 ;; *) return 1 ;; esac
 }
 
-if node_ready && pgrep -x munged >/dev/null && pgrep -x slurmd >/dev/null; then
+if running munged && running slurmctld && running slurmd && node_ready; then
   exit 0
+fi
+# Never touch a real cluster's configuration.
+if [ -s "$CONF" ] && ! grep -q "^$MARK" "$CONF"; then
+  die "$CONF exists and was not written by this script; not touching it (to skip the SLURM test: HAMMERLAB_SKIP_SLURM_TEST=1)"
 fi
 
 # 1. Packages.
@@ -61,7 +75,7 @@ $SUDO chown munge:munge /etc/munge /etc/munge/munge.key /run/munge /var/log/mung
 $SUDO chmod 0700 /etc/munge /var/log/munge
 $SUDO chmod 0400 /etc/munge/munge.key
 $SUDO chmod 0755 /run/munge
-if ! pgrep -x munged >/dev/null; then
+if ! running munged; then
   $SUDO runuser -u munge -- /usr/sbin/munged || die "munged did not start (see /var/log/munge/munged.log)"
 fi
 for _ in $(seq 50); do munge -n </dev/null >/dev/null 2>&1 && break; sleep 0.1; done
@@ -71,7 +85,7 @@ munge -n </dev/null | unmunge >/dev/null 2>&1 || die "munge does not round-trip 
 CPUS=$(nproc)
 MEM_MB=$(awk '/MemTotal/ {print int($2 / 1024 * 0.9)}' /proc/meminfo)
 want=$(cat <<EOF
-# Written by hammerlab scripts/slurm_setup.sh: a single-node cluster on $HOST.
+$MARK: a single-node cluster on $HOST.
 ClusterName=hammerlab
 SlurmctldHost=$HOST(127.0.0.1)
 SlurmUser=root
@@ -102,18 +116,16 @@ if [ "$(cat "$CONF" 2>/dev/null)" != "$want" ]; then
   $SUDO mkdir -p /etc/slurm
   printf '%s\n' "$want" | $SUDO tee "$CONF" >/dev/null
   # A changed config needs fresh daemons.
-  for d in slurmd slurmctld; do
-    for pid in $(pgrep -x "$d" || true); do $SUDO kill "$pid"; done
-  done
+  stop slurmd; stop slurmctld
   sleep 1
 fi
 $SUDO mkdir -p /var/spool/slurmctld /var/spool/slurmd "$LOG"
 
 # 4. Daemons (they fork into the background themselves).
-pgrep -x slurmctld >/dev/null || $SUDO /usr/sbin/slurmctld || die "slurmctld did not start (see $LOG/slurmctld.log)"
+running slurmctld || $SUDO /usr/sbin/slurmctld || die "slurmctld did not start (see $LOG/slurmctld.log)"
 for _ in $(seq 100); do timeout 5 scontrol ping 2>/dev/null | grep -q UP && break; sleep 0.2; done
 timeout 5 scontrol ping | grep -q UP || die "slurmctld does not answer (see $LOG/slurmctld.log)"
-pgrep -x slurmd >/dev/null || $SUDO /usr/sbin/slurmd || die "slurmd did not start (see $LOG/slurmd.log)"
+running slurmd || $SUDO /usr/sbin/slurmd -N "$HOST" || die "slurmd did not start (see $LOG/slurmd.log)"
 
 # 5. Wait for the node to register; a node left down/drained by an earlier run is resumed.
 for i in $(seq 150); do
