@@ -3,7 +3,7 @@
 //! running (Debian 12 slurm-wlm + munge; needs root or sudo). A 4-job
 //! gridworld sweep goes in as one `sbatch --array=0-3`; the test waits (at
 //! most 120 s) until `hammerlab sweep status` reports all 4 done, then checks
-//! each job's CSVs and markers.
+//! each job's CSVs and markers, resubmits one job and checks it alone runs.
 //!
 //! `HAMMERLAB_SKIP_SLURM_TEST=1` skips it, saying so on stderr; otherwise a
 //! machine where SLURM cannot be set up fails this test.
@@ -127,10 +127,21 @@ fn four_job_sweep_through_slurm() {
         assert_eq!(eval.lines().count(), 2, "{eval}");
     }
 
-    // Re-running a finished sweep submits nothing.
+    // A job that lost its marker is resubmitted alone; then a finished sweep submits nothing.
+    let job2 = dir.join(y["jobs"][2]["run_dir"].as_str().unwrap());
+    std::fs::remove_file(job2.join("done")).unwrap();
+    let out = bin().args(["sweep", "run", dir.to_str().unwrap()]).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("3 done before, skipped") && stdout.contains("--array=2)"), "{stdout}");
+    let t2 = Instant::now();
+    while !job2.join("done").is_file() {
+        assert!(t2.elapsed() < WAIT, "resubmitted job 2 did not finish:\n{}", diagnostics(&dir));
+        std::thread::sleep(Duration::from_millis(250));
+    }
     let out = bin().args(["sweep", "run", dir.to_str().unwrap()]).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).contains("all 4 jobs done"));
-    assert_eq!(sweep_yaml(&dir)["launcher"]["slurm"]["job_ids"].as_sequence().unwrap().len(), 1);
+    assert_eq!(sweep_yaml(&dir)["launcher"]["slurm"]["job_ids"].as_sequence().unwrap().len(), 2);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -352,6 +352,19 @@ fn unique(path: PathBuf) -> PathBuf {
 }
 
 fn launch(sweep: &mut Sweep, dir: &Path) -> Result<()> {
+    if sweep.launcher.slurm.as_ref().is_some_and(|s| !s.job_ids.is_empty()) {
+        // Never submit a job twice: refuse while earlier tasks are in the queue.
+        slurm::refresh(sweep, dir)?;
+        let queued: Vec<String> = sweep
+            .jobs
+            .iter()
+            .filter(|j| matches!(j.status, Status::Pending | Status::Running) && j.slurm_job.is_some())
+            .map(|j| j.index.to_string())
+            .collect();
+        if !queued.is_empty() {
+            bail!("jobs {} of this sweep are still in the SLURM queue; wait, or scancel them", queued.join(","));
+        }
+    }
     let skipped = sweep.mark_finished(dir);
     println!(
         "sweep: {} jobs of '{}' in {} ({} launcher{})",
@@ -379,21 +392,6 @@ pub fn command(cmd: SweepCommand) -> Result<()> {
             sweep.validate()?;
             if jobs.is_some() {
                 sweep.launcher.jobs = jobs;
-            }
-            if sweep.launcher.kind == LauncherKind::Slurm {
-                slurm::refresh(&mut sweep, &dir)?;
-                let queued: Vec<String> = sweep
-                    .jobs
-                    .iter()
-                    .filter(|j| matches!(j.status, Status::Pending | Status::Running) && j.slurm_job.is_some())
-                    .map(|j| j.index.to_string())
-                    .collect();
-                if !queued.is_empty() {
-                    bail!(
-                        "jobs {} are still queued or running in SLURM; wait, or scancel them first",
-                        queued.join(",")
-                    );
-                }
             }
             launch(&mut sweep, &dir)
         }

@@ -152,8 +152,9 @@ pub fn submit(sweep: &mut Sweep, dir: &Path) -> Result<()> {
     sweep.launcher.slurm.get_or_insert_with(Default::default).job_ids.push(id.clone());
     sweep.save(dir)?;
     println!(
-        "sweep: submitted SLURM array job {id} ({} tasks, --array={array}); follow it with `hammerlab sweep status {}`",
+        "sweep: submitted SLURM array job {id} ({} task{}, --array={array}); follow it with `hammerlab sweep status {}`",
         todo.len(),
+        if todo.len() == 1 { "" } else { "s" },
         dir.display()
     );
     Ok(())
