@@ -52,7 +52,7 @@ bench: build
 	$(BIN) bench env
 	$(BIN) bench learner
 
-# Sweeps (README "Sweeps"): make sweep CONFIG=gridworld ARGS="seed=range(1,4) alpha=0.1,0.2"
+# Sweeps (README "Sweeps"): make sweep CONFIG=gridworld ARGS="'seed=range(1,4)' alpha=0.1,0.2"
 CONFIG ?= off_policy
 .PHONY: sweep slurm
 

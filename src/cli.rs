@@ -65,7 +65,7 @@ pub fn main() -> i32 {
     let dir = config::cfgs_dir();
     let configs = config::list_configs(&dir);
     let help = format!(
-        "Configs in {}: {}\n\nExamples:\n  hammerlab --config gridworld scenario=2\n  hammerlab --config off_policy agent.num_critics=10 utd=5\n  hammerlab --config off_policy --print-config\n  hammerlab --config gridworld -m seed=range(1,4) alpha=0.1,0.2 --jobs 2",
+        "Configs in {}: {}\n\nExamples:\n  hammerlab --config gridworld scenario=2\n  hammerlab --config off_policy agent.num_critics=10 utd=5\n  hammerlab --config off_policy --print-config\n  hammerlab --config gridworld -m 'seed=range(1,4)' alpha=0.1,0.2 --jobs 2",
         dir.display(),
         configs.join(", ")
     );
