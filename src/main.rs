@@ -3,5 +3,14 @@
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
+    // candle and the fused ops read these on every matmul: at these sizes one
+    // thread per op is fastest (bench/README.md); the learner uses the second
+    // core by splitting the ensemble (`agent.learner_threads`), not inside ops.
+    for var in ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"] {
+        if std::env::var_os(var).is_none() {
+            // SAFETY: single-threaded here, before anything reads the environment.
+            unsafe { std::env::set_var(var, "1") };
+        }
+    }
     std::process::exit(hammerlab::cli::main());
 }
