@@ -1,4 +1,5 @@
-//! `hammerlab bench-learner`: the off-policy learner's cost per agent step.
+//! `hammerlab bench learner`: the off-policy learner's cost per agent step,
+//! timing `algos::ac::Agent` itself.
 //!
 //! Times, on random data shaped like the hammer task (obs 39, act 4), batch 256,
 //! hidden 256, the update of SPEC §5 exactly as the AC loop runs it:
@@ -12,14 +13,11 @@
 use std::time::Instant;
 
 use anyhow::Result;
-use candle_core::{Device, Tensor, Var, D};
+use candle_core::Device;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::buffers::{Batch, ReplayBuffer, ReplayConfig};
-use crate::nets::{
-    soft_update, Actor, ActorConfig, Adam, AdamConfig, CriticConfig, CriticEnsemble, Grad, Params,
-};
+use crate::buffers::{ReplayBuffer, ReplayConfig};
 
 const OBS: usize = 39;
 const ACT: usize = 4;
@@ -28,166 +26,23 @@ const STD: f64 = 0.1;
 const CLIP: f64 = 0.3;
 const TAU: f64 = 0.005;
 
-/// The networks and optimisers of one off-policy agent.
-pub struct Learner {
-    pub actor: Actor,
-    pub critic: CriticEnsemble,
-    pub target: CriticEnsemble,
-    actor_opt: Adam,
-    /// One Adam per critic (Adam is elementwise, so this is one Adam over all).
-    critic_opts: Vec<Adam>,
-    /// Split the critic ensemble over two threads in the critic update.
-    pub split_threads: bool,
-    rng: ChaCha8Rng,
-}
+/// The agent the `off_policy` job trains (`algos::ac::Agent`) with SPEC §5's
+/// hyperparameters: the benchmark times exactly the code that training runs.
+pub type Learner = crate::algos::ac::Agent;
 
-impl Learner {
-    pub fn new(num_critics: usize, hidden: usize, seed: u64) -> Result<Self> {
-        let dev = Device::Cpu;
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut acfg = ActorConfig::off_policy(OBS, ACT);
-        acfg.hidden = hidden;
-        let actor = Actor::new(&acfg, &dev, &mut rng)?;
-        let ccfg = CriticConfig {
-            obs_dim: OBS,
-            act_dim: ACT,
-            hidden,
-            num_critics,
-        };
-        let critic = CriticEnsemble::new(&ccfg, &dev, &mut rng)?;
-        let target = critic.deep_clone()?;
-        let actor_opt = Adam::new(actor.vars(), AdamConfig::new(1e-4));
-        let critic_opts = (0..num_critics)
-            .map(|i| Adam::new(critic.member_vars(i), AdamConfig::new(1e-4)))
-            .collect();
-        Ok(Self {
-            actor,
-            critic,
-            target,
-            actor_opt,
-            critic_opts,
-            split_threads: false,
-            rng,
-        })
-    }
-
-    /// One critic update; returns the loss.
-    pub fn update_critic(&mut self, b: &Batch) -> Result<f32> {
-        let n = self.critic.len();
-        let next_a = self
-            .actor
-            .dist_with(&b.next_obs, Some(STD), Grad::Frozen)?
-            .sample(Some(CLIP), &mut self.rng)?;
-        let [i, j] = self.target.random_pair(&mut self.rng);
-        let xn = CriticEnsemble::input(&b.next_obs, &next_a)?;
-        let target = &self.target;
-        let (qi, qj) = if self.split_threads {
-            crate::nets::join(
-                || target.forward_member(i, &xn, Grad::Frozen),
-                || target.forward_member(j, &xn, Grad::Frozen),
-            )
-        } else {
-            (
-                target.forward_member(i, &xn, Grad::Frozen),
-                target.forward_member(j, &xn, Grad::Frozen),
-            )
-        };
-        let y = (&b.rew + b.discount.mul(&qi?.minimum(&qj?)?)?)?.detach();
-        let x = CriticEnsemble::input(&b.obs, &b.act)?;
-        let (critic, target, y, x) = (&self.critic, &self.target, &y, &x);
-        // Members lo..hi: Σ MSE, one backward, each member's Adam step and EMA.
-        // Members are independent given y, so halves can run on two threads.
-        let run = move |lo: usize, opts: &mut [Adam]| -> candle_core::Result<f32> {
-            let mut total: Option<Tensor> = None;
-            for m in lo..lo + opts.len() {
-                let l = (critic.forward_member(m, x, Grad::Track)? - y)?
-                    .sqr()?
-                    .mean_all()?;
-                total = Some(match total {
-                    None => l,
-                    Some(t) => (t + l)?,
-                });
-            }
-            let Some(total) = total else { return Ok(0.0) };
-            let grads = total.backward()?;
-            for (k, opt) in opts.iter_mut().enumerate() {
-                opt.step(&grads)?;
-                soft_update(
-                    &critic.member_vars(lo + k),
-                    &target.member_vars(lo + k),
-                    TAU,
-                )?;
-            }
-            total.to_scalar::<f32>()
-        };
-        let loss = if self.split_threads && n > 1 {
-            let half = n / 2;
-            let (first, second) = self.critic_opts.split_at_mut(half);
-            let (l1, l2) = crate::nets::join(|| run(0, first), || run(half, second));
-            l1? + l2?
-        } else {
-            run(0, &mut self.critic_opts)?
-        };
-        Ok(loss)
-    }
-
-    /// One actor update: −(1/N) Σ_i Q_i(s, a), a ~ π(s) (clip 0.3); critics frozen.
-    pub fn update_actor(&mut self, obs: &Tensor) -> Result<f32> {
-        let a = self
-            .actor
-            .dist(obs, Some(STD))?
-            .sample(Some(CLIP), &mut self.rng)?;
-        let n = self.critic.len();
-        if !self.split_threads || n < 2 {
-            let all: Vec<usize> = (0..n).collect();
-            let q = self.critic.forward_members(obs, &a, &all, Grad::Frozen)?;
-            let loss = q.mean_all()?.neg()?;
-            self.actor_opt.step(&loss.backward()?)?;
-            return Ok(loss.to_scalar::<f32>()?);
-        }
-        // Two-stage backprop so the critics can run on two threads: first
-        // G = ∂loss/∂a through the frozen critics (halves in parallel), then
-        // the actor's gradient from the surrogate Σ a ⊙ sg(G).
-        let a_leaf = Var::from_tensor(&a.detach())?;
-        let x = CriticEnsemble::input(obs, a_leaf.as_tensor())?;
-        let (critic, x, a_leaf) = (&self.critic, &x, &a_leaf);
-        let half_grad = move |lo: usize, hi: usize| -> candle_core::Result<(f32, Tensor)> {
-            let mut total: Option<Tensor> = None;
-            for m in lo..hi {
-                let q = critic.forward_member(m, x, Grad::Frozen)?.sum_all()?;
-                total = Some(match total {
-                    None => q,
-                    Some(t) => (t + q)?,
-                });
-            }
-            let total = total.expect("non-empty half");
-            let g = total.backward()?;
-            let g = g
-                .get(a_leaf.as_tensor())
-                .expect("gradient reaches the action")
-                .clone();
-            Ok((total.to_scalar::<f32>()?, g))
-        };
-        let (r1, r2) = crate::nets::join(|| half_grad(0, n / 2), || half_grad(n / 2, n));
-        let ((s1, g1), (s2, g2)) = (r1?, r2?);
-        let scale = -1.0 / (n * obs.dim(0)?) as f64;
-        let g = ((g1 + g2)? * scale)?;
-        let surrogate = (&a * g)?.sum_all()?;
-        self.actor_opt.step(&surrogate.backward()?)?;
-        Ok(((s1 + s2) as f64 * scale) as f32)
-    }
-
-    /// One BC step: −mean_b Σ_d log π(a|s).
-    pub fn update_bc(&mut self, b: &Batch) -> Result<f32> {
-        let lp = self
-            .actor
-            .dist(&b.obs, Some(STD))?
-            .log_prob(&b.act)?
-            .sum(D::Minus1)?;
-        let loss = lp.mean_all()?.neg()?;
-        self.actor_opt.step(&loss.backward()?)?;
-        Ok(loss.to_scalar::<f32>()?)
-    }
+/// An off-policy agent with `n` critics of width `hidden`; `split` runs the
+/// ensemble on two threads (`agent.learner_threads=2`).
+pub fn learner(n: usize, hidden: usize, seed: u64, split: bool) -> Result<Learner> {
+    let cfg = crate::algos::ac::AgentConfig {
+        lr: 1e-4,
+        hidden_dim: hidden,
+        num_critics: n,
+        critic_target_tau: TAU,
+        stddev: STD,
+        stddev_clip: CLIP,
+        learner_threads: if split { 2 } else { 1 },
+    };
+    crate::algos::ac::Agent::new(&cfg, seed)
 }
 
 fn random_replay(seed: u64, episodes: usize) -> Result<ReplayBuffer> {
@@ -239,7 +94,7 @@ pub fn time_agent_step(
             l.update_actor(&b.obs)?;
             if s == 0 {
                 let d = demos.sample(BATCH, &dev)?;
-                l.update_bc(&d)?;
+                l.bc(&d)?;
             }
         }
         Ok(())
@@ -285,8 +140,7 @@ pub fn bench_learner(rounds: usize) -> Result<String> {
     );
     for (n, utd, steps) in [(2usize, 1usize, 20usize), (10, 5, 4)] {
         for split in [false, true] {
-            let mut l = Learner::new(n, 256, 1)?;
-            l.split_threads = split;
+            let mut l = learner(n, 256, 1, split)?;
             let t = time_agent_step(&mut l, utd, rounds, steps)?;
             out += &format!(
                 "agent step N={n:<2} UTD={utd} {:<13} {:8.2} ms\n",
@@ -295,7 +149,7 @@ pub fn bench_learner(rounds: usize) -> Result<String> {
             );
         }
     }
-    let l = Learner::new(2, 256, 1)?;
+    let l = learner(2, 256, 1, false)?;
     out += &format!(
         "actor act batch 1              {:8.2} us\n",
         time_act(&l, rounds)? * 1e6

@@ -2,7 +2,21 @@
 //! target pair, checkpoints.
 
 use candle_core::{DType, Device, Tensor, Var, D};
-use hammerlab::bench_learner::Learner;
+use hammerlab::algos::ac::{Agent, AgentConfig};
+
+/// The off-policy agent the training loop runs (SPEC §5 hyperparameters).
+fn learner(n: usize, hidden: usize, seed: u64, split: bool) -> Agent {
+    let cfg = AgentConfig {
+        lr: 1e-4,
+        hidden_dim: hidden,
+        num_critics: n,
+        critic_target_tau: 0.005,
+        stddev: 0.1,
+        stddev_clip: 0.3,
+        learner_threads: if split { 2 } else { 1 },
+    };
+    Agent::new(&cfg, seed).unwrap()
+}
 use hammerlab::buffers::Batch;
 use hammerlab::nets::linear::orthogonal;
 use hammerlab::nets::{
@@ -239,26 +253,25 @@ fn batch(seed: u64) -> Batch {
 #[test]
 fn one_critic_update_changes_all_critics_and_tracks_targets() {
     for split in [false, true] {
-        let mut l = Learner::new(4, 32, 0).unwrap();
-        l.split_threads = split;
+        let mut l = learner(4, 32, 0, split);
         let before: Vec<Vec<f32>> = l
-            .critic
+            .critics
             .vars()
             .iter()
             .map(|v| values(v.as_tensor()))
             .collect();
         let target_before: Vec<Vec<f32>> = l
-            .target
+            .targets
             .vars()
             .iter()
             .map(|v| values(v.as_tensor()))
             .collect();
         assert_eq!(before, target_before, "target starts as a copy");
-        l.update_critic(&batch(11)).unwrap();
+        l.update_critic(&batch(11)).unwrap().critic_loss;
         for m in 0..4 {
-            let changed = l.critic.member_vars(m).iter().any(|v| {
+            let changed = l.critics.member_vars(m).iter().any(|v| {
                 let i = l
-                    .critic
+                    .critics
                     .vars()
                     .iter()
                     .position(|w| w.id() == v.id())
@@ -269,10 +282,10 @@ fn one_critic_update_changes_all_critics_and_tracks_targets() {
         }
         // EMA: θ̄ = .995 θ̄₀ + .005 θ for every parameter.
         for ((t, o), t0) in l
-            .target
+            .targets
             .vars()
             .iter()
-            .zip(l.critic.vars())
+            .zip(l.critics.vars())
             .zip(&target_before)
         {
             let (t, o) = (values(t.as_tensor()), values(o.as_tensor()));
@@ -285,19 +298,15 @@ fn one_critic_update_changes_all_critics_and_tracks_targets() {
 
 #[test]
 fn split_and_single_thread_updates_agree() {
-    let (mut a, mut b) = (
-        Learner::new(4, 32, 0).unwrap(),
-        Learner::new(4, 32, 0).unwrap(),
-    );
-    b.split_threads = true;
+    let (mut a, mut b) = (learner(4, 32, 0, false), learner(4, 32, 0, true));
     for s in 0..3 {
         let (la, lb) = (
-            a.update_critic(&batch(20 + s)).unwrap(),
-            b.update_critic(&batch(20 + s)).unwrap(),
+            a.update_critic(&batch(20 + s)).unwrap().critic_loss,
+            b.update_critic(&batch(20 + s)).unwrap().critic_loss,
         );
         assert!((la - lb).abs() < 1e-4 * la.abs().max(1.0), "{la} vs {lb}");
     }
-    for (x, y) in a.critic.vars().iter().zip(b.critic.vars()) {
+    for (x, y) in a.critics.vars().iter().zip(b.critics.vars()) {
         let d = (x.as_tensor() - y.as_tensor())
             .unwrap()
             .abs()
@@ -310,11 +319,7 @@ fn split_and_single_thread_updates_agree() {
 
 #[test]
 fn split_actor_update_matches_single_thread() {
-    let (mut a, mut b) = (
-        Learner::new(4, 32, 0).unwrap(),
-        Learner::new(4, 32, 0).unwrap(),
-    );
-    b.split_threads = true;
+    let (mut a, mut b) = (learner(4, 32, 0, false), learner(4, 32, 0, true));
     for s in 0..3 {
         let obs = batch(40 + s).obs;
         let (la, lb) = (a.update_actor(&obs).unwrap(), b.update_actor(&obs).unwrap());
@@ -383,11 +388,11 @@ fn target_min_uses_two_distinct_critics() {
 
 #[test]
 fn actor_update_and_bc_step_run() {
-    let mut l = Learner::new(2, 32, 0).unwrap();
+    let mut l = learner(2, 32, 0, false);
     let b = batch(30);
     let before = values(l.actor.vars()[0].as_tensor());
     l.update_actor(&b.obs).unwrap();
-    l.update_bc(&b).unwrap();
+    l.bc(&b).unwrap();
     assert_ne!(before, values(l.actor.vars()[0].as_tensor()));
     let lp = l
         .actor
