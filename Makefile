@@ -4,10 +4,10 @@
 CARGO ?= cargo
 JOBS ?= 2
 BIN := target/release/hammerlab
-APT_PKGS := libmujoco-dev libmujoco2.2.2 libosmesa6-dev ffmpeg python3-pip
+APT_PKGS := libmujoco-dev libmujoco2.2.2 libosmesa6-dev ffmpeg python3-pip fonts-dejavu-core
 ARGS ?=
 
-.PHONY: deps apt assets build test gridworld off_policy ppo demos render bench clean-results
+.PHONY: deps apt assets build analysis test gridworld off_policy ppo demos render bench clean-results
 
 deps: apt assets
 
@@ -30,8 +30,18 @@ assets:
 build: deps
 	$(CARGO) build --release -j$(JOBS)
 
+# hammerlab-analysis (polars, plotters): `hammerlab summary` and `hammerlab plot`.
+# A separate workspace member, so `build` and the training jobs never compile polars.
+analysis: deps
+	$(CARGO) build --release -j$(JOBS) -p hammerlab-analysis
+
+# The training crate's tests, then the analysis crate's. Two invocations, not
+# --workspace: a workspace build unifies features across both crates, so its
+# artifacts would match neither `build` nor `analysis` and polars and candle
+# would each be compiled twice.
 test: deps
 	$(CARGO) test --release -j$(JOBS)
+	$(CARGO) test --release -j$(JOBS) -p hammerlab-analysis
 
 gridworld: build
 	$(BIN) --config gridworld $(ARGS)

@@ -47,6 +47,20 @@ pub enum Command {
         #[arg(long)]
         amount: Option<f64>,
     },
+    /// Table per setting of the runs below DIR: `hammerlab summary DIR [--csv OUT]`
+    /// (runs hammerlab-analysis, built by `make analysis`; `--help` lists its options).
+    #[command(disable_help_flag = true)]
+    Summary {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Learning curves of the runs below DIR: `hammerlab plot DIR [--out PNG] [--metric M]`
+    /// (runs hammerlab-analysis, built by `make analysis`; `--help` lists its options).
+    #[command(disable_help_flag = true)]
+    Plot {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Re-evaluate a run's checkpoint: `hammerlab eval RUN_DIR [num_eval_episodes=..] [save_video=true]`.
     Eval {
         run_dir: PathBuf,

@@ -1,10 +1,11 @@
-//! The subcommands besides training: demos, render, bench, eval.
+//! The subcommands besides training: demos, render, bench, eval, and
+//! summary/plot, which hand over to the separate `hammerlab-analysis` binary.
 
 use crate::cli::Command;
 use crate::config::{self, ConfigError};
 use crate::envs::hammer::HammerConfig;
 use crate::sim::render::RenderConfig;
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -61,7 +62,22 @@ pub fn run(cmd: Command, dir: &Path) -> Result<()> {
             Ok(())
         }
         Command::Eval { run_dir, overrides } => eval(&run_dir, dir, &overrides),
+        Command::Summary { args } => analysis("summary", &args),
+        Command::Plot { args } => analysis("plot", &args),
     }
+}
+
+/// Replace this process with `hammerlab-analysis SUB ARGS..`, found next to
+/// this binary. It is a separate crate so that polars stays out of the
+/// training build.
+fn analysis(sub: &str, args: &[String]) -> Result<()> {
+    use std::os::unix::process::CommandExt;
+    let exe = std::env::current_exe().context("cannot locate the hammerlab binary")?.with_file_name("hammerlab-analysis");
+    if !exe.is_file() {
+        bail!("{} is not built: run `make analysis` (cargo build --release -p hammerlab-analysis)", exe.display());
+    }
+    let err = std::process::Command::new(&exe).arg(sub).args(args).exec();
+    Err(err).with_context(|| format!("cannot run {}", exe.display()))
 }
 
 fn eval(run_dir: &Path, dir: &Path, overrides: &[String]) -> Result<()> {

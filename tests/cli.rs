@@ -118,3 +118,18 @@ fn default_run_dir_carries_the_overrides() {
     assert_eq!(name.len(), "YYYYmmdd-HHMMSS".len() + "_num_episodes=10,scenario=1".len());
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+#[test]
+fn summary_without_analysis_binary_says_how_to_build_it() {
+    // A copy of the binary in a folder without hammerlab-analysis beside it.
+    let dir = tmp("no-analysis");
+    std::fs::create_dir_all(&dir).unwrap();
+    let exe = dir.join("hammerlab");
+    std::fs::copy(env!("CARGO_BIN_EXE_hammerlab"), &exe).unwrap();
+    let out = Command::new(&exe).args(["summary", "results"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("make analysis") && err.contains("hammerlab-analysis"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,284 @@
+//! Finding run directories, reading their files, and grouping runs into
+//! settings.
+//!
+//! A run directory is any folder below the root holding both `config.yaml`
+//! and `eval.csv` (`results/<config>/<time>_<overrides>/` and
+//! `results/<config>/multirun/<time>/<job>_<overrides>/` alike). Runs are
+//! grouped by the flattened config keys whose values differ between them,
+//! except keys named `seed`, so the seeds of one setting fall together.
+
+use anyhow::{Context, Result};
+use polars::prelude::{CsvReadOptions, DataFrame, DataType, SerReader};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// One finished or running run, with its eval curve for one metric.
+#[derive(Debug, Clone)]
+pub struct Run {
+    pub path: PathBuf,
+    /// `config.yaml` flattened to dotted keys, values as YAML text.
+    pub config: BTreeMap<String, String>,
+    /// `frame` and the metric column of `eval.csv`, as f64, in file order.
+    pub frames: Vec<f64>,
+    pub values: Vec<f64>,
+    /// From `done` when the run finished, else the last `total_time` of
+    /// `train.csv` or `eval_total_time` of `eval.csv`, whichever is larger.
+    pub wall_time_s: Option<f64>,
+    pub finished: bool,
+}
+
+/// The runs of one setting (its seeds).
+#[derive(Debug, Clone)]
+pub struct Setting {
+    /// The differing keys and their values, `agent.num_critics=10,utd=5`;
+    /// `all` when the runs differ in their seeds only.
+    pub name: String,
+    pub runs: Vec<Run>,
+}
+
+/// What [`load`] found: the runs, and the run directories it passed over with why.
+#[derive(Debug, Default)]
+pub struct Loaded {
+    pub runs: Vec<Run>,
+    pub skipped: Vec<(PathBuf, String)>,
+}
+
+/// Every directory below `root` (itself included) with `config.yaml` and
+/// `eval.csv`, sorted by path.
+pub fn find_run_dirs(root: &Path) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        if dir.join("config.yaml").is_file() && dir.join("eval.csv").is_file() {
+            out.push(dir.clone());
+        }
+        let entries = std::fs::read_dir(&dir).with_context(|| format!("cannot read {}", dir.display()))?;
+        for entry in entries {
+            let entry = entry?;
+            // Not following symlinks keeps a `latest -> ...` link from counting a run twice.
+            if entry.file_type()?.is_dir() {
+                stack.push(entry.path());
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// Read every run below `root` for `metric` (an `eval.csv` column). Runs
+/// whose `eval.csv` lacks the column (gridworld runs) or has no rows yet are
+/// skipped and listed in [`Loaded::skipped`].
+pub fn load(root: &Path, metric: &str) -> Result<Loaded> {
+    let mut loaded = Loaded::default();
+    for dir in find_run_dirs(root)? {
+        match load_run(&dir, metric)? {
+            Ok(run) => loaded.runs.push(run),
+            Err(why) => loaded.skipped.push((dir, why)),
+        }
+    }
+    Ok(loaded)
+}
+
+/// `Ok(Err(why))` for a run directory to pass over, `Err` for an unreadable file.
+fn load_run(dir: &Path, metric: &str) -> Result<std::result::Result<Run, String>> {
+    let cfg_path = dir.join("config.yaml");
+    let text = std::fs::read_to_string(&cfg_path).with_context(|| format!("cannot read {}", cfg_path.display()))?;
+    let yaml: serde_yaml::Value =
+        serde_yaml::from_str(&text).with_context(|| format!("{} is not valid YAML", cfg_path.display()))?;
+    let config = flatten(&yaml);
+
+    let eval = read_csv(&dir.join("eval.csv"))?;
+    let names = column_names(&eval);
+    if !names.iter().any(|n| n == "frame") || !names.iter().any(|n| n == metric) {
+        return Ok(Err(format!("eval.csv has no 'frame' and '{metric}' columns (columns: {})", names.join(","))));
+    }
+    if eval.height() == 0 {
+        return Ok(Err("eval.csv has no rows yet".into()));
+    }
+    let frames = f64_column(&eval, "frame")?;
+    let values = f64_column(&eval, metric)?;
+
+    let done = dir.join("done");
+    let (wall_time_s, finished) = if done.is_file() {
+        (read_done(&done)?, true)
+    } else {
+        let mut last = last_value(&eval, "eval_total_time")?;
+        let train = dir.join("train.csv");
+        if train.is_file() {
+            let t = last_value(&read_csv(&train)?, "total_time")?;
+            last = match (last, t) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                (a, b) => a.or(b),
+            };
+        }
+        (last, false)
+    };
+    Ok(Ok(Run { path: dir.to_path_buf(), config, frames, values, wall_time_s, finished }))
+}
+
+/// A CSV with a header row, read by polars.
+pub fn read_csv(path: &Path) -> Result<DataFrame> {
+    CsvReadOptions::default()
+        .with_has_header(true)
+        .try_into_reader_with_file_path(Some(path.to_path_buf()))
+        .and_then(|r| r.finish())
+        .with_context(|| format!("cannot read {}", path.display()))
+}
+
+/// The column names of a frame.
+pub fn column_names(df: &DataFrame) -> Vec<String> {
+    df.get_column_names().into_iter().map(|n| n.to_string()).collect()
+}
+
+/// A numeric column as f64; nulls (empty cells) become NaN.
+fn f64_column(df: &DataFrame, name: &str) -> Result<Vec<f64>> {
+    let col = df.column(name)?.cast(&DataType::Float64)?;
+    Ok(col.f64()?.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+}
+
+/// The last non-null value of a column, if the column exists.
+fn last_value(df: &DataFrame, name: &str) -> Result<Option<f64>> {
+    if !column_names(df).iter().any(|n| n == name) {
+        return Ok(None);
+    }
+    Ok(f64_column(df, name)?.into_iter().rev().find(|v| v.is_finite()))
+}
+
+/// `done` holds `wall_time_s: 123.456`.
+fn read_done(path: &Path) -> Result<Option<f64>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let yaml: serde_yaml::Value = serde_yaml::from_str(&text).unwrap_or(serde_yaml::Value::Null);
+    Ok(yaml.get("wall_time_s").and_then(serde_yaml::Value::as_f64))
+}
+
+/// Flatten a YAML tree to dotted keys (`agent.num_critics`). Leaves are
+/// written as YAML text; sequences stay one value in flow style (`[0, 0.4]`).
+pub fn flatten(value: &serde_yaml::Value) -> BTreeMap<String, String> {
+    let mut out = BTreeMap::new();
+    flatten_into(value, String::new(), &mut out);
+    out
+}
+
+fn flatten_into(value: &serde_yaml::Value, prefix: String, out: &mut BTreeMap<String, String>) {
+    match value {
+        serde_yaml::Value::Mapping(map) if !map.is_empty() => {
+            for (k, v) in map {
+                let k = scalar_text(k);
+                let key = if prefix.is_empty() { k } else { format!("{prefix}.{k}") };
+                flatten_into(v, key, out);
+            }
+        }
+        _ if prefix.is_empty() => {}
+        leaf => {
+            out.insert(prefix, scalar_text(leaf));
+        }
+    }
+}
+
+fn scalar_text(v: &serde_yaml::Value) -> String {
+    use serde_yaml::Value::*;
+    match v {
+        Null => "null".into(),
+        Bool(b) => b.to_string(),
+        Number(n) => n.to_string(),
+        String(s) => s.clone(),
+        Sequence(items) => format!("[{}]", items.iter().map(scalar_text).collect::<Vec<_>>().join(", ")),
+        Mapping(m) => format!(
+            "{{{}}}",
+            m.iter().map(|(k, v)| format!("{}: {}", scalar_text(k), scalar_text(v))).collect::<Vec<_>>().join(", ")
+        ),
+        Tagged(t) => format!("!{} {}", t.tag, scalar_text(&t.value)),
+    }
+}
+
+/// Whether a flattened key is a seed (excluded from grouping): `seed` or `*.seed`.
+fn is_seed_key(key: &str) -> bool {
+    key.rsplit('.').next() == Some("seed")
+}
+
+/// The keys whose values differ between runs (a key absent from some run
+/// differs), seeds excluded, sorted.
+pub fn differing_keys(runs: &[Run]) -> Vec<String> {
+    let keys: BTreeSet<&String> = runs.iter().flat_map(|r| r.config.keys()).collect();
+    keys.into_iter()
+        .filter(|k| !is_seed_key(k))
+        .filter(|k| {
+            let first = runs.first().and_then(|r| r.config.get(*k));
+            runs.iter().any(|r| r.config.get(*k) != first)
+        })
+        .cloned()
+        .collect()
+}
+
+/// Group runs into settings by [`differing_keys`]; settings in natural
+/// order of their names (`n=2` before `n=10`), runs in path order.
+pub fn group(runs: Vec<Run>) -> (Vec<String>, Vec<Setting>) {
+    let keys = differing_keys(&runs);
+    let mut by_name: BTreeMap<String, Vec<Run>> = BTreeMap::new();
+    for run in runs {
+        let name = if keys.is_empty() {
+            "all".to_string()
+        } else {
+            keys.iter()
+                .map(|k| format!("{k}={}", run.config.get(k).map(String::as_str).unwrap_or("<unset>")))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        by_name.entry(name).or_default().push(run);
+    }
+    let mut settings: Vec<Setting> = by_name.into_iter().map(|(name, runs)| Setting { name, runs }).collect();
+    settings.sort_by(|a, b| natural_cmp(&a.name, &b.name));
+    (keys, settings)
+}
+
+/// Compare strings with digit runs compared as numbers.
+pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
+    fn chunks(s: &str) -> Vec<(bool, &str)> {
+        let mut out = Vec::new();
+        let mut start = 0;
+        let bytes = s.as_bytes();
+        for i in 1..=bytes.len() {
+            if i == bytes.len() || bytes[i].is_ascii_digit() != bytes[start].is_ascii_digit() {
+                out.push((bytes[start].is_ascii_digit(), &s[start..i]));
+                start = i;
+            }
+        }
+        out
+    }
+    let (ca, cb) = (chunks(a), chunks(b));
+    for ((da, xa), (db, xb)) in ca.iter().zip(cb.iter()) {
+        let ord = if *da && *db {
+            let (ta, tb) = (xa.trim_start_matches('0'), xb.trim_start_matches('0'));
+            ta.len().cmp(&tb.len()).then_with(|| ta.cmp(tb))
+        } else {
+            xa.cmp(xb)
+        };
+        if ord != std::cmp::Ordering::Equal {
+            return ord;
+        }
+    }
+    ca.len().cmp(&cb.len()).then_with(|| a.cmp(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flatten_nested() {
+        let y: serde_yaml::Value =
+            serde_yaml::from_str("seed: 1\nagent:\n  num_critics: 10\n  lr: 1.0e-4\nenv:\n  pos: [0, 0.4]\nutd: 5\n").unwrap();
+        let f = flatten(&y);
+        assert_eq!(f["agent.num_critics"], "10");
+        assert_eq!(f["agent.lr"], "0.0001");
+        assert_eq!(f["env.pos"], "[0, 0.4]");
+        assert_eq!(f["seed"], "1");
+    }
+
+    #[test]
+    fn natural_order() {
+        let mut v = vec!["n=10", "n=2", "m=1", "n=1"];
+        v.sort_by(|a, b| natural_cmp(a, b));
+        assert_eq!(v, ["m=1", "n=1", "n=2", "n=10"]);
+    }
+}

@@ -1,0 +1,146 @@
+//! The summary table: one row per setting, statistics over its seeds.
+
+use crate::runs::Setting;
+use crate::stats::iqm;
+use anyhow::{Context, Result};
+use polars::prelude::{
+    ChunkAgg, ChunkVar, Column, CsvWriter, DataFrame, Float64Chunked, PolarsResult, SerWriter,
+};
+use std::path::Path;
+
+/// One setting's row. "Final" is each run's last eval row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SummaryRow {
+    pub setting: String,
+    /// Runs (seeds) in the setting.
+    pub seeds: usize,
+    /// Mean over seeds of the frame of the last eval row.
+    pub final_frame: f64,
+    /// Mean over seeds of the final metric value.
+    pub final_mean: f64,
+    /// Sample standard deviation (ddof 1) over seeds; `None` for one seed.
+    pub final_std: Option<f64>,
+    /// Interquartile mean over seeds ([`iqm`]: scipy's `trim_mean(x, 0.25)`, as rliable).
+    pub final_iqm: f64,
+    /// Mean over the seeds that reached the threshold of the first eval frame
+    /// with metric ≥ threshold; `None` when no seed reached it.
+    pub frames_to_threshold: Option<f64>,
+    /// How many seeds reached the threshold.
+    pub reached: usize,
+    /// Mean wall time over seeds with a known one (see [`crate::runs::Run::wall_time_s`]).
+    pub wall_time_s: Option<f64>,
+    /// How many seeds have a `done` file.
+    pub finished: usize,
+}
+
+/// Summarise each setting; `threshold` is the "reached" level (0.9 for success).
+pub fn summarize(settings: &[Setting], threshold: f64) -> Vec<SummaryRow> {
+    settings
+        .iter()
+        .map(|s| {
+            let finals: Vec<f64> = s.runs.iter().map(|r| *r.values.last().unwrap_or(&f64::NAN)).collect();
+            let final_frames: Vec<f64> = s.runs.iter().map(|r| *r.frames.last().unwrap_or(&f64::NAN)).collect();
+            let first_hits: Vec<f64> = s
+                .runs
+                .iter()
+                .filter_map(|r| r.frames.iter().zip(&r.values).find(|(_, v)| **v >= threshold).map(|(f, _)| *f))
+                .collect();
+            let walls: Vec<f64> = s.runs.iter().filter_map(|r| r.wall_time_s).collect();
+            let final_values = Float64Chunked::from_vec("final".into(), finals.clone());
+            SummaryRow {
+                setting: s.name.clone(),
+                seeds: s.runs.len(),
+                final_frame: mean(&final_frames).unwrap_or(f64::NAN),
+                final_mean: final_values.mean().unwrap_or(f64::NAN),
+                final_std: final_values.std(1),
+                final_iqm: iqm(&finals),
+                frames_to_threshold: mean(&first_hits),
+                reached: first_hits.len(),
+                wall_time_s: mean(&walls),
+                finished: s.runs.iter().filter(|r| r.finished).count(),
+            }
+        })
+        .collect()
+}
+
+fn mean(v: &[f64]) -> Option<f64> {
+    Float64Chunked::from_vec("x".into(), v.to_vec()).mean()
+}
+
+/// The rows as a polars DataFrame; column names as in `--csv` output.
+pub fn to_frame(rows: &[SummaryRow], metric: &str) -> PolarsResult<DataFrame> {
+    let col = |f: &dyn Fn(&SummaryRow) -> Option<f64>| rows.iter().map(f).collect::<Vec<Option<f64>>>();
+    let int = |f: &dyn Fn(&SummaryRow) -> usize| rows.iter().map(|r| f(r) as u32).collect::<Vec<u32>>();
+    DataFrame::new_infer_height(vec![
+        Column::new("setting".into(), rows.iter().map(|r| r.setting.clone()).collect::<Vec<_>>()),
+        Column::new("seeds".into(), int(&|r| r.seeds)),
+        Column::new("final_frame".into(), col(&|r| Some(r.final_frame))),
+        Column::new(format!("final_{metric}_mean").into(), col(&|r| Some(r.final_mean))),
+        Column::new(format!("final_{metric}_std").into(), col(&|r| r.final_std)),
+        Column::new(format!("final_{metric}_iqm").into(), col(&|r| Some(r.final_iqm))),
+        Column::new("frames_to_threshold".into(), col(&|r| r.frames_to_threshold)),
+        Column::new("reached_threshold".into(), int(&|r| r.reached)),
+        Column::new("wall_time_s".into(), col(&|r| r.wall_time_s)),
+        Column::new("finished".into(), int(&|r| r.finished)),
+    ])
+}
+
+/// Write the table as CSV (empty cells for missing values).
+pub fn write_csv(rows: &[SummaryRow], metric: &str, path: &Path) -> Result<()> {
+    let mut df = to_frame(rows, metric)?;
+    let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    CsvWriter::new(file).include_header(true).finish(&mut df).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// The table as aligned text for the terminal.
+pub fn format_table(rows: &[SummaryRow], metric: &str, threshold: f64) -> String {
+    let header = vec![
+        "setting".to_string(),
+        "seeds".into(),
+        "frames".into(),
+        format!("final {metric}"),
+        "IQM".into(),
+        format!("frames to ≥{threshold}"),
+        "wall time".into(),
+    ];
+    let mut table = vec![header];
+    for r in rows {
+        let std = r.final_std.map(|s| format!(" ± {s:.3}")).unwrap_or_default();
+        let hit = match r.frames_to_threshold {
+            Some(f) => format!("{} ({}/{})", frames_text(f), r.reached, r.seeds),
+            None => format!("- (0/{})", r.seeds),
+        };
+        let wall = match r.wall_time_s {
+            Some(w) => format!("{w:.0} s ({}/{} done)", r.finished, r.seeds),
+            None => format!("- ({}/{} done)", r.finished, r.seeds),
+        };
+        table.push(vec![
+            r.setting.clone(),
+            r.seeds.to_string(),
+            frames_text(r.final_frame),
+            format!("{:.3}{std}", r.final_mean),
+            format!("{:.3}", r.final_iqm),
+            hit,
+            wall,
+        ]);
+    }
+    let widths: Vec<usize> =
+        (0..table[0].len()).map(|c| table.iter().map(|row| row[c].chars().count()).max().unwrap_or(0)).collect();
+    let mut out = String::new();
+    for row in &table {
+        let cells: Vec<String> =
+            row.iter().zip(&widths).map(|(cell, w)| format!("{cell}{}", " ".repeat(w - cell.chars().count()))).collect();
+        out.push_str(cells.join("  ").trim_end());
+        out.push('\n');
+    }
+    out
+}
+
+/// Frames as a whole number (they count environment steps).
+fn frames_text(f: f64) -> String {
+    if f.is_finite() {
+        format!("{f:.0}")
+    } else {
+        "-".into()
+    }
+}

@@ -1,0 +1,213 @@
+//! Summary and plot on synthetic run directories with hand-computed numbers.
+//!
+//! Two settings differ in `agent.num_critics` (and in their seeds):
+//! num_critics=2 has 3 finished seeds, num_critics=10 has 4 seeds of which
+//! one is still running. A gridworld run (another eval.csv schema) and a
+//! folder without eval.csv sit beside them and must be passed over.
+
+use hammerlab_analysis::{runs, summary};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A fresh folder under the system temp dir, removed on drop. (Not the
+/// tempfile crate: as a dev-dependency it switches on `bitflags/std`, which
+/// would make `cargo test` rebuild polars-core and everything above it.)
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("hl-analysis-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        TempDir(p)
+    }
+    fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+const EVAL_HEADER: &str = "frame,step,episode,episode_reward,episode_success,episode_length,eval_total_time";
+
+struct Seed {
+    seed: u64,
+    success: &'static [f64],
+    done: Option<f64>,
+}
+
+/// num_critics=2: finals 1.0, 0.8, 0.9 (mean 0.9, std 0.1, IQM 0.9); ≥ 0.9 first
+/// at 20000 and 10000 (mean 15000, 2 of 3); wall 100, 110, 120 s (mean 110).
+const TWO: &[Seed] = &[
+    Seed { seed: 0, success: &[0.0, 0.5, 0.9, 1.0], done: Some(100.0) },
+    Seed { seed: 1, success: &[0.0, 0.3, 0.6, 0.8], done: Some(110.0) },
+    Seed { seed: 2, success: &[0.0, 0.9, 0.9, 0.9], done: Some(120.0) },
+];
+
+/// num_critics=10: finals 0.4, 0.6, 1.0, 0.2: mean 0.55, std sqrt(0.35/3),
+/// IQM (scipy trim_mean 0.25: drop 0.2 and 1.0) 0.5; ≥ 0.9 first at 10000
+/// (1 of 4); wall 200, 210, 220 and, unfinished, max(train total_time 55.5,
+/// eval_total_time 30) = 55.5, mean 171.375.
+const TEN: &[Seed] = &[
+    Seed { seed: 0, success: &[0.0, 0.2, 0.4], done: Some(200.0) },
+    Seed { seed: 1, success: &[0.1, 0.5, 0.6], done: Some(210.0) },
+    Seed { seed: 2, success: &[0.0, 0.95, 1.0], done: Some(220.0) },
+    Seed { seed: 3, success: &[0.0, 0.1, 0.2], done: None },
+];
+
+fn write_run(root: &Path, job: usize, critics: u32, s: &Seed) {
+    let dir = root.join(format!("off_policy/multirun/20260101-000000/{job}_agent.num_critics={critics},seed={}", s.seed));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = format!(
+        "job: off_policy\nseed: {}\nutd: 1\nagent:\n  num_critics: {critics}\n  lr: 0.0003\nenv:\n  name: hammer\n  seed: {}\n",
+        s.seed,
+        s.seed + 100
+    );
+    std::fs::write(dir.join("config.yaml"), config).unwrap();
+    let mut eval = format!("{EVAL_HEADER}\n");
+    for (i, v) in s.success.iter().enumerate() {
+        let frame = i * 10_000;
+        eval.push_str(&format!("{frame},{},{},{},{v},100,{}\n", frame / 2, i * 10, v * 10.0, 10 * (i + 1)));
+    }
+    std::fs::write(dir.join("eval.csv"), eval).unwrap();
+    std::fs::write(
+        dir.join("train.csv"),
+        "frame,step,episode,episode_reward,episode_length,fps,total_time,buffer_size\n0,0,0,0.0,100,0,1.0,0\n20000,10000,200,3.0,100,400,55.5,20000\n",
+    )
+    .unwrap();
+    if let Some(w) = s.done {
+        std::fs::write(dir.join("done"), format!("wall_time_s: {w:.3}\n")).unwrap();
+    }
+}
+
+fn fixture(name: &str) -> TempDir {
+    let tmp = TempDir::new(name);
+    let root = tmp.path();
+    let mut job = 0;
+    for (critics, seeds) in [(2, TWO), (10, TEN)] {
+        for s in seeds {
+            write_run(root, job, critics, s);
+            job += 1;
+        }
+    }
+    let grid = root.join("gridworld/20260101-000000");
+    std::fs::create_dir_all(&grid).unwrap();
+    std::fs::write(grid.join("config.yaml"), "job: gridworld\nseed: 0\nscenario: all\n").unwrap();
+    std::fs::write(grid.join("eval.csv"), "scenario,frame,step,outcome,episode_reward\n1,0,0,goal_1,3\n").unwrap();
+    let not_a_run = root.join("off_policy/20260101-000001_utd=5");
+    std::fs::create_dir_all(&not_a_run).unwrap();
+    std::fs::write(not_a_run.join("config.yaml"), "job: off_policy\nutd: 5\n").unwrap();
+    tmp
+}
+
+fn close(a: f64, b: f64) {
+    assert!((a - b).abs() < 1e-9, "{a} != {b}");
+}
+
+#[test]
+fn summary_values() {
+    let tmp = fixture("values");
+    let loaded = runs::load(tmp.path(), "episode_success").unwrap();
+    assert_eq!(loaded.runs.len(), 7);
+    assert_eq!(loaded.skipped.len(), 1, "{:?}", loaded.skipped);
+    assert!(loaded.skipped[0].0.ends_with("gridworld/20260101-000000"));
+
+    let (keys, settings) = runs::group(loaded.runs);
+    // `seed` and `env.seed` differ too, but seeds never form settings.
+    assert_eq!(keys, ["agent.num_critics"]);
+    let names: Vec<&str> = settings.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(names, ["agent.num_critics=2", "agent.num_critics=10"]);
+
+    let rows = summary::summarize(&settings, 0.9);
+    let (a, b) = (&rows[0], &rows[1]);
+    assert_eq!((a.seeds, a.reached, a.finished), (3, 2, 3));
+    close(a.final_frame, 30_000.0);
+    close(a.final_mean, 0.9);
+    close(a.final_std.unwrap(), 0.1);
+    close(a.final_iqm, 0.9);
+    close(a.frames_to_threshold.unwrap(), 15_000.0);
+    close(a.wall_time_s.unwrap(), 110.0);
+
+    assert_eq!((b.seeds, b.reached, b.finished), (4, 1, 3));
+    close(b.final_frame, 20_000.0);
+    close(b.final_mean, 0.55);
+    close(b.final_std.unwrap(), (0.35f64 / 3.0).sqrt());
+    close(b.final_iqm, 0.5);
+    close(b.frames_to_threshold.unwrap(), 10_000.0);
+    close(b.wall_time_s.unwrap(), 171.375);
+
+    // A threshold nobody reaches.
+    let none = summary::summarize(&settings, 1.5);
+    assert_eq!((none[0].frames_to_threshold, none[0].reached), (None, 0));
+}
+
+#[test]
+fn summary_cli_writes_csv() {
+    let tmp = fixture("csv");
+    let out = tmp.path().join("summary.csv");
+    let res = Command::new(env!("CARGO_BIN_EXE_hammerlab-analysis"))
+        .args(["summary".as_ref(), tmp.path().as_os_str(), "--csv".as_ref(), out.as_os_str()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert!(res.status.success(), "{stdout}{}", String::from_utf8_lossy(&res.stderr));
+    assert!(stdout.contains("7 runs in 2 settings"), "{stdout}");
+    assert!(stdout.contains("0.900 ± 0.100"), "{stdout}");
+    assert!(String::from_utf8_lossy(&res.stderr).contains("skipped"));
+
+    let df = runs::read_csv(&out).unwrap();
+    assert_eq!(df.height(), 2);
+    let names = runs::column_names(&df);
+    assert_eq!(
+        names,
+        [
+            "setting",
+            "seeds",
+            "final_frame",
+            "final_episode_success_mean",
+            "final_episode_success_std",
+            "final_episode_success_iqm",
+            "frames_to_threshold",
+            "reached_threshold",
+            "wall_time_s",
+            "finished"
+        ]
+    );
+    let iqm = df.column("final_episode_success_iqm").unwrap().f64().unwrap().get(1).unwrap();
+    close(iqm, 0.5);
+    let setting = df.column("setting").unwrap().str().unwrap().get(1).unwrap().to_string();
+    assert_eq!(setting, "agent.num_critics=10");
+}
+
+#[test]
+fn plot_writes_a_drawn_png() {
+    let tmp = fixture("plot");
+    let res = Command::new(env!("CARGO_BIN_EXE_hammerlab-analysis"))
+        .args(["plot".as_ref(), tmp.path().as_os_str(), "--size".as_ref(), "800".as_ref(), "500".as_ref()])
+        .output()
+        .unwrap();
+    assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
+    let path = tmp.path().join("curves.png");
+    if let Ok(keep) = std::env::var("HAMMERLAB_KEEP_PLOT") {
+        std::fs::copy(&path, keep).unwrap();
+    }
+
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!((info.width, info.height), (800, 500));
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    let pixels: Vec<&[u8]> = buf[..info.buffer_size()].chunks(3).collect();
+    let white = pixels.iter().filter(|p| p == &&[255u8, 255, 255]).count();
+    assert!(white < pixels.len() * 98 / 100, "almost blank: {white} of {} white", pixels.len());
+    // Both settings' line colours (tableau blue and orange) are drawn.
+    for rgb in [[31u8, 119, 180], [255, 127, 14]] {
+        let n = pixels.iter().filter(|p| **p == rgb).count();
+        assert!(n > 200, "colour {rgb:?}: {n} pixels");
+    }
+}
