@@ -29,6 +29,9 @@ enum Command {
         /// Level for "frames to first reach".
         #[arg(long, default_value_t = 0.9)]
         threshold: f64,
+        /// Config keys not to group by, besides seeds (repeatable), e.g. `--ignore eval_workers`.
+        #[arg(long, value_name = "KEY")]
+        ignore: Vec<String>,
     },
     /// Learning curves: mean over seeds per setting with a 95 % bootstrap band.
     Plot {
@@ -49,6 +52,9 @@ enum Command {
         /// Image width and height in pixels.
         #[arg(long, num_args = 2, value_names = ["W", "H"], default_values_t = [1200, 750])]
         size: Vec<u32>,
+        /// Config keys not to group by, besides seeds (repeatable).
+        #[arg(long, value_name = "KEY")]
+        ignore: Vec<String>,
     },
 }
 
@@ -62,7 +68,7 @@ fn main() {
 }
 
 /// Load and group the runs below `dir`, reporting skipped directories on stderr.
-fn settings(dir: &Path, metric: &str) -> Result<(Vec<String>, Vec<runs::Setting>)> {
+fn settings(dir: &Path, metric: &str, ignore: &[String]) -> Result<(Vec<String>, Vec<runs::Setting>)> {
     if !dir.is_dir() {
         bail!("{} is not a directory", dir.display());
     }
@@ -73,13 +79,13 @@ fn settings(dir: &Path, metric: &str) -> Result<(Vec<String>, Vec<runs::Setting>
     if loaded.runs.is_empty() {
         bail!("no runs with '{metric}' in eval.csv below {}", dir.display());
     }
-    Ok(runs::group(loaded.runs))
+    Ok(runs::group(loaded.runs, ignore))
 }
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Summary { dir, csv, metric, threshold } => {
-            let (keys, settings) = settings(&dir, &metric)?;
+        Command::Summary { dir, csv, metric, threshold, ignore } => {
+            let (keys, settings) = settings(&dir, &metric, &ignore)?;
             let n: usize = settings.iter().map(|s| s.runs.len()).sum();
             let by = if keys.is_empty() { "nothing but seeds".to_string() } else { keys.join(", ") };
             println!("{n} runs in {} settings below {} (grouped by {by})", settings.len(), dir.display());
@@ -90,13 +96,13 @@ fn run(cli: Cli) -> Result<()> {
                 println!("table: {}", path.display());
             }
         }
-        Command::Plot { dir, out, metric, resamples, seed, size } => {
-            let (_, settings) = settings(&dir, &metric)?;
+        Command::Plot { dir, out, metric, resamples, seed, size, ignore } => {
+            let (_, settings) = settings(&dir, &metric, &ignore)?;
             let out = out.unwrap_or_else(|| dir.join("curves.png"));
             let name = dir.canonicalize().unwrap_or(dir.clone());
             let name = name.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             let opts = plot::PlotOptions {
-                title: format!("{name}: {metric} (mean over seeds, 95% bootstrap CI)"),
+                title: format!("{name}: {metric}, mean over seeds with 95% bootstrap CI"),
                 metric,
                 out: out.clone(),
                 size: (size[0], size[1]),

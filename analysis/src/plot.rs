@@ -129,37 +129,59 @@ pub fn draw(curves: &[Curve], opts: &PlotOptions) -> Result<()> {
     let root = BitMapBackend::new(&opts.out, opts.size).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| anyhow!("cannot draw {}: {e}", opts.out.display());
     root.fill(&WHITE).map_err(|e| err(&e))?;
+    // The largest title size (26 px down to 12) that fits the width.
+    let mut title_size = 26.0;
+    while title_size > 12.0 {
+        let (w, _) = root
+            .estimate_text_size(&opts.title, &("sans-serif", title_size).into_text_style(&root))
+            .map_err(|e| err(&e))?;
+        if w + 40 <= opts.size.0 {
+            break;
+        }
+        title_size -= 1.0;
+    }
     let mut chart = ChartBuilder::on(&root)
-        .caption(&opts.title, ("sans-serif", 26))
+        .caption(&opts.title, ("sans-serif", title_size))
         .margin(20)
         .x_label_area_size(55)
         .y_label_area_size(70)
         .build_cartesian_2d(0f64..x_hi, y_lo..y_hi)
         .map_err(|e| err(&e))?;
+    let unit_range = (y_lo, y_hi) == (0.0, 1.0);
     chart
         .configure_mesh()
         .x_desc("frames")
         .y_desc(&opts.metric)
         .x_label_formatter(&|x| frames_label(*x))
-        .y_label_formatter(&|y| format!("{y:.2}"))
+        .y_label_formatter(&|y| if unit_range { format!("{y:.1}") } else { format!("{y}") })
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 20))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(210, 210, 210))
+        .light_line_style(WHITE)
+        .bold_line_style(RGBColor(225, 225, 225))
         .draw()
         .map_err(|e| err(&e))?;
 
+    // Bands first, so that no band covers another setting's line.
     for (k, c) in curves.iter().enumerate() {
         let color = COLORS[k % COLORS.len()];
         let mut band: Vec<(f64, f64)> = c.points.iter().map(|p| (p.frame, p.hi)).collect();
         band.extend(c.points.iter().rev().map(|p| (p.frame, p.lo)));
         chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.18).filled()))).map_err(|e| err(&e))?;
+    }
+    for (k, c) in curves.iter().enumerate() {
+        let color = COLORS[k % COLORS.len()];
         let line = c.points.iter().map(|p| (p.frame, p.mean));
         chart
             .draw_series(LineSeries::new(line, color.stroke_width(2)))
             .map_err(|e| err(&e))?
             .label(format!("{} (n={})", c.setting, c.seeds))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3)));
+        // Markers at the eval points while they are few enough to tell apart
+        // (a curve of one eval is only its marker).
+        if c.points.len() <= 40 {
+            let marks = c.points.iter().map(|p| Circle::new((p.frame, p.mean), 3, color.filled()));
+            chart.draw_series(marks).map_err(|e| err(&e))?;
+        }
     }
     chart
         .configure_series_labels()

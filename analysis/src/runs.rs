@@ -4,8 +4,9 @@
 //! A run directory is any folder below the root holding both `config.yaml`
 //! and `eval.csv` (`results/<config>/<time>_<overrides>/` and
 //! `results/<config>/multirun/<time>/<job>_<overrides>/` alike). Runs are
-//! grouped by the flattened config keys whose values differ between them,
-//! except keys named `seed`, so the seeds of one setting fall together.
+//! grouped by the flattened config keys whose values differ between them
+//! (within each `job`), except keys named `seed`, so the seeds of one
+//! setting fall together.
 
 use anyhow::{Context, Result};
 use polars::prelude::{CsvReadOptions, DataFrame, DataType, SerReader};
@@ -191,17 +192,18 @@ fn scalar_text(v: &serde_yaml::Value) -> String {
     }
 }
 
-/// Whether a flattened key is a seed (excluded from grouping): `seed` or `*.seed`.
-fn is_seed_key(key: &str) -> bool {
-    key.rsplit('.').next() == Some("seed")
+/// Whether a flattened key is left out of grouping: a seed (`seed`,
+/// `*.seed`) or one of `ignore`.
+fn is_ignored(key: &str, ignore: &[String]) -> bool {
+    key.rsplit('.').next() == Some("seed") || ignore.iter().any(|k| k == key)
 }
 
 /// The keys whose values differ between runs (a key absent from some run
-/// differs), seeds excluded, sorted.
-pub fn differing_keys(runs: &[Run]) -> Vec<String> {
+/// differs), seeds and `ignore` excluded, sorted.
+pub fn differing_keys(runs: &[Run], ignore: &[String]) -> Vec<String> {
     let keys: BTreeSet<&String> = runs.iter().flat_map(|r| r.config.keys()).collect();
     keys.into_iter()
-        .filter(|k| !is_seed_key(k))
+        .filter(|k| !is_ignored(k, ignore))
         .filter(|k| {
             let first = runs.first().and_then(|r| r.config.get(*k));
             runs.iter().any(|r| r.config.get(*k) != first)
@@ -210,25 +212,41 @@ pub fn differing_keys(runs: &[Run]) -> Vec<String> {
         .collect()
 }
 
-/// Group runs into settings by [`differing_keys`]; settings in natural
-/// order of their names (`n=2` before `n=10`), runs in path order.
-pub fn group(runs: Vec<Run>) -> (Vec<String>, Vec<Setting>) {
-    let keys = differing_keys(&runs);
-    let mut by_name: BTreeMap<String, Vec<Run>> = BTreeMap::new();
+/// Group runs into settings. Runs of different jobs (`job: off_policy`,
+/// `on_policy`) are grouped apart, each job by its own [`differing_keys`],
+/// and their names start with `job=...`; otherwise a name is the differing
+/// keys with their values, or `all` when only seeds differ. Settings come in
+/// natural order of their names (`n=2` before `n=10`), runs in path order.
+/// Returns the keys grouped by (over all jobs) and the settings.
+pub fn group(runs: Vec<Run>, ignore: &[String]) -> (Vec<String>, Vec<Setting>) {
+    let mut by_job: BTreeMap<String, Vec<Run>> = BTreeMap::new();
     for run in runs {
-        let name = if keys.is_empty() {
-            "all".to_string()
-        } else {
-            keys.iter()
-                .map(|k| format!("{k}={}", run.config.get(k).map(String::as_str).unwrap_or("<unset>")))
-                .collect::<Vec<_>>()
-                .join(",")
-        };
-        by_name.entry(name).or_default().push(run);
+        by_job.entry(run.config.get("job").cloned().unwrap_or_default()).or_default().push(run);
+    }
+    let several_jobs = by_job.len() > 1;
+    let mut all_keys: BTreeSet<String> = BTreeSet::new();
+    let mut by_name: BTreeMap<String, Vec<Run>> = BTreeMap::new();
+    for (job, runs) in by_job {
+        let keys = differing_keys(&runs, ignore);
+        for run in runs {
+            let mut parts: Vec<String> = Vec::new();
+            if several_jobs {
+                parts.push(format!("job={job}"));
+            }
+            for k in &keys {
+                parts.push(format!("{k}={}", run.config.get(k).map(String::as_str).unwrap_or("<unset>")));
+            }
+            let name = if parts.is_empty() { "all".to_string() } else { parts.join(",") };
+            by_name.entry(name).or_default().push(run);
+        }
+        all_keys.extend(keys);
+    }
+    if several_jobs {
+        all_keys.insert("job".into());
     }
     let mut settings: Vec<Setting> = by_name.into_iter().map(|(name, runs)| Setting { name, runs }).collect();
     settings.sort_by(|a, b| natural_cmp(&a.name, &b.name));
-    (keys, settings)
+    (all_keys.into_iter().collect(), settings)
 }
 
 /// Compare strings with digit runs compared as numbers.
@@ -267,7 +285,8 @@ mod tests {
     #[test]
     fn flatten_nested() {
         let y: serde_yaml::Value =
-            serde_yaml::from_str("seed: 1\nagent:\n  num_critics: 10\n  lr: 1.0e-4\nenv:\n  pos: [0, 0.4]\nutd: 5\n").unwrap();
+            serde_yaml::from_str("seed: 1\nagent:\n  num_critics: 10\n  lr: 1.0e-4\nenv:\n  pos: [0, 0.4]\nutd: 5\n")
+                .unwrap();
         let f = flatten(&y);
         assert_eq!(f["agent.num_critics"], "10");
         assert_eq!(f["agent.lr"], "0.0001");

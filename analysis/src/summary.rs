@@ -3,9 +3,7 @@
 use crate::runs::Setting;
 use crate::stats::iqm;
 use anyhow::{Context, Result};
-use polars::prelude::{
-    ChunkAgg, ChunkVar, Column, CsvWriter, DataFrame, Float64Chunked, PolarsResult, SerWriter,
-};
+use polars::prelude::{ChunkAgg, ChunkVar, Column, CsvWriter, DataFrame, Float64Chunked, PolarsResult, SerWriter};
 use std::path::Path;
 
 /// One setting's row. "Final" is each run's last eval row.
@@ -89,7 +87,10 @@ pub fn to_frame(rows: &[SummaryRow], metric: &str) -> PolarsResult<DataFrame> {
 pub fn write_csv(rows: &[SummaryRow], metric: &str, path: &Path) -> Result<()> {
     let mut df = to_frame(rows, metric)?;
     let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    CsvWriter::new(file).include_header(true).finish(&mut df).with_context(|| format!("cannot write {}", path.display()))
+    CsvWriter::new(file)
+        .include_header(true)
+        .finish(&mut df)
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// The table as aligned text for the terminal.
@@ -128,8 +129,11 @@ pub fn format_table(rows: &[SummaryRow], metric: &str, threshold: f64) -> String
         (0..table[0].len()).map(|c| table.iter().map(|row| row[c].chars().count()).max().unwrap_or(0)).collect();
     let mut out = String::new();
     for row in &table {
-        let cells: Vec<String> =
-            row.iter().zip(&widths).map(|(cell, w)| format!("{cell}{}", " ".repeat(w - cell.chars().count()))).collect();
+        let cells: Vec<String> = row
+            .iter()
+            .zip(&widths)
+            .map(|(cell, w)| format!("{cell}{}", " ".repeat(w - cell.chars().count())))
+            .collect();
         out.push_str(cells.join("  ").trim_end());
         out.push('\n');
     }

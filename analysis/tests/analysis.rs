@@ -60,7 +60,8 @@ const TEN: &[Seed] = &[
 ];
 
 fn write_run(root: &Path, job: usize, critics: u32, s: &Seed) {
-    let dir = root.join(format!("off_policy/multirun/20260101-000000/{job}_agent.num_critics={critics},seed={}", s.seed));
+    let dir =
+        root.join(format!("off_policy/multirun/20260101-000000/{job}_agent.num_critics={critics},seed={}", s.seed));
     std::fs::create_dir_all(&dir).unwrap();
     let config = format!(
         "job: off_policy\nseed: {}\nutd: 1\nagent:\n  num_critics: {critics}\n  lr: 0.0003\nenv:\n  name: hammer\n  seed: {}\n",
@@ -116,7 +117,7 @@ fn summary_values() {
     assert_eq!(loaded.skipped.len(), 1, "{:?}", loaded.skipped);
     assert!(loaded.skipped[0].0.ends_with("gridworld/20260101-000000"));
 
-    let (keys, settings) = runs::group(loaded.runs);
+    let (keys, settings) = runs::group(loaded.runs, &[]);
     // `seed` and `env.seed` differ too, but seeds never form settings.
     assert_eq!(keys, ["agent.num_critics"]);
     let names: Vec<&str> = settings.iter().map(|s| s.name.as_str()).collect();
