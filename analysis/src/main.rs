@@ -88,7 +88,8 @@ fn run(cli: Cli) -> Result<()> {
             let (keys, settings) = settings(&dir, &metric, &ignore)?;
             let n: usize = settings.iter().map(|s| s.runs.len()).sum();
             let by = if keys.is_empty() { "nothing but seeds".to_string() } else { keys.join(", ") };
-            println!("{n} runs in {} settings below {} (grouped by {by})", settings.len(), dir.display());
+            let plural = if settings.len() == 1 { "setting" } else { "settings" };
+            println!("{n} runs in {} {plural} below {} (grouped by {by})", settings.len(), dir.display());
             let rows = summary::summarize(&settings, threshold);
             print!("{}", summary::format_table(&rows, &metric, threshold));
             if let Some(path) = csv {

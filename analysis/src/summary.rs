@@ -98,7 +98,7 @@ pub fn format_table(rows: &[SummaryRow], metric: &str, threshold: f64) -> String
     let header = vec![
         "setting".to_string(),
         "seeds".into(),
-        "frames".into(),
+        "final frame".into(),
         format!("final {metric}"),
         "IQM".into(),
         format!("frames to ≥{threshold}"),
