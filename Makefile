@@ -62,6 +62,7 @@ render: build
 bench: build
 	$(BIN) bench env
 	$(BIN) bench learner
+	$(BIN) bench rollout
 
 # Sweeps (README "Sweeps"): make sweep CONFIG=gridworld ARGS="'seed=range(1,4)' alpha=0.1,0.2"
 CONFIG ?= off_policy

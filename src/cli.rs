@@ -41,11 +41,11 @@ pub enum Command {
         /// Overrides of cfgs/render.yaml.
         overrides: Vec<String>,
     },
-    /// Benchmarks: `env` (hammer env vs raw mj_step, rendering) or `learner`.
+    /// Benchmarks: `env` (hammer env vs raw mj_step, rendering), `learner`, `rollout` (PPO collection vs env).
     Bench {
-        #[arg(value_parser = ["env", "learner"])]
+        #[arg(value_parser = ["env", "learner", "rollout"])]
         what: String,
-        /// Seconds per case (env) or rounds (learner).
+        /// Seconds per case (env), rounds (learner) or agent steps per case (rollout).
         #[arg(long)]
         amount: Option<f64>,
     },

@@ -56,6 +56,10 @@ pub fn run(cmd: Command, dir: &Path) -> Result<()> {
         Command::Bench { what, amount } => {
             let report = match what.as_str() {
                 "env" => crate::bench_env::bench_env(&HammerConfig::default(), amount.unwrap_or(3.0))?,
+                "rollout" => {
+                    let cfg: crate::algos::ppo::OnPolicyConfig = config::compose(dir, "on_policy", &[])?.typed()?;
+                    crate::bench_rollout::bench_rollout(&cfg.env, &cfg.agent, amount.map(|a| a as usize).unwrap_or(4000))?
+                }
                 _ => crate::bench_learner::bench_learner(amount.map(|a| a as usize).unwrap_or(20))?,
             };
             println!("{report}");

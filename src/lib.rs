@@ -5,6 +5,7 @@
 pub mod algos;
 pub mod bench_env;
 pub mod bench_learner;
+pub mod bench_rollout;
 pub mod buffers;
 pub mod cli;
 pub mod commands;
