@@ -1,6 +1,6 @@
-// mimalloc: candle's large temporaries page-fault under glibc malloc (SPEC §11).
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+// The system allocator: with the fused ops (src/nets/fused.rs) glibc malloc
+// measured as fast as mimalloc on one thread and faster with the two-thread
+// learner (bench/README.md), so no global allocator is installed.
 
 fn main() {
     // candle and the fused ops read these on every matmul: at these sizes one
