@@ -246,3 +246,37 @@ fn two_learner_threads_match_one() {
         assert!(d < 1e-5, "parameters differ by {d}");
     }
 }
+
+#[test]
+fn ctrl_c_stops_with_130_and_valid_rows() {
+    let dir = tmp("sigint");
+    let mut child = bin()
+        .args(["--config", "off_policy", "num_eval_episodes=1", "pretrain_steps=2", "batch_size=16", "agent.hidden_dim=16", "eval_every_frames=100000"])
+        .arg(format!("run_dir={}", dir.display()))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until training has written a few episodes, then interrupt.
+    let t0 = std::time::Instant::now();
+    while csv_rows(&dir.join("train.csv")) < 3 {
+        assert!(t0.elapsed().as_secs() < 120, "no training rows after 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("interrupted"), "{err}");
+    let (_, rows) = csv(&dir.join("train.csv"));
+    assert!(rows.len() >= 3);
+    csv(&dir.join("eval.csv"));
+    csv(&dir.join("learner.csv"));
+    assert!(!dir.join("done").exists(), "an interrupted run is not marked done");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn csv_rows(path: &Path) -> usize {
+    std::fs::read_to_string(path).map(|t| t.lines().count().saturating_sub(1)).unwrap_or(0)
+}
