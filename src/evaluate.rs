@@ -4,9 +4,36 @@
 //! of workers.
 
 use crate::envs::hammer::{HammerConfig, HammerEnv};
+use crate::nets::Actor;
 use crate::sim::Model;
 use anyhow::Result;
+use rand::SeedableRng;
 use std::sync::Arc;
+
+/// Seeds of `n` evaluation episodes: the same start states at every evaluation.
+pub fn eval_seeds(seed: u64, n: usize) -> Vec<u64> {
+    (0..n as u64).map(|k| crate::seeding::derive(seed, "eval", k)).collect()
+}
+
+/// Worker threads for evaluation: `n`, or every core when `n` is 0.
+pub fn workers(n: usize) -> usize {
+    if n > 0 {
+        n
+    } else {
+        std::thread::available_parallelism().map(|p| p.get()).unwrap_or(1)
+    }
+}
+
+/// The actor's mean action as a policy (`std`: the fixed σ, or `None` for a
+/// learned one; the mean does not depend on it).
+pub fn mean_action(actor: &Actor, std: Option<f64>) -> impl Fn(&[f32; 39]) -> Result<[f32; 4]> + Sync + '_ {
+    move |obs| {
+        // The mean draws nothing; the RNG only satisfies the signature.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let a = actor.act(obs, std, true, &mut rng)?;
+        Ok([a[0], a[1], a[2], a[3]])
+    }
+}
 
 /// One evaluation episode.
 #[derive(Debug, Clone, PartialEq)]

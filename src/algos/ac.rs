@@ -13,7 +13,7 @@
 
 use crate::buffers::replay::{Batch, ReplayBuffer, ReplayConfig};
 use crate::envs::hammer::{HammerConfig, HammerEnv};
-use crate::evaluate::{evaluate, EvalResult};
+use crate::evaluate::{evaluate, mean_action, workers, EvalResult};
 use crate::logging::{check_interrupt, Cell, CsvLog, Progress, RunDir};
 use crate::nets::{join, load_checkpoint, save_checkpoint, soft_update, Actor, ActorConfig, Adam, AdamConfig, CriticConfig, CriticEnsemble, Grad, Params};
 use crate::seeding::derive;
@@ -22,7 +22,7 @@ use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -276,38 +276,14 @@ fn finite(t: &Tensor, name: &str) -> Result<f64> {
     Ok(v)
 }
 
-/// Seeds of the evaluation episodes: the same start states at every evaluation.
-pub fn eval_seeds(seed: u64, n: usize) -> Vec<u64> {
-    (0..n as u64).map(|k| derive(seed, "eval", k)).collect()
-}
-
-pub fn workers(n: usize) -> usize {
-    if n > 0 {
-        n
-    } else {
-        std::thread::available_parallelism().map(|p| p.get()).unwrap_or(1)
-    }
-}
-
 /// Evaluate the agent's mean action.
 pub fn evaluate_agent(agent: &Agent, model: &Arc<crate::sim::Model>, cfg: &OffPolicyConfig, seeds: &[u64]) -> Result<EvalResult> {
-    let actor = &agent.actor;
-    let std = cfg.agent.stddev;
-    let policy = |obs: &[f32; OBS]| -> Result<[f32; ACT]> {
-        // The mean action needs no randomness; a throwaway RNG satisfies the API.
-        let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let a = actor.act(obs, Some(std), true, &mut rng)?;
-        let mut out = [0f32; ACT];
-        out.copy_from_slice(&a);
-        Ok(out)
-    };
+    let policy = mean_action(&agent.actor, Some(cfg.agent.stddev));
     evaluate(model, &cfg.env, seeds, workers(cfg.eval_workers), &policy)
 }
 
-pub const TRAIN_COLUMNS: &[&str] =
-    &["frame", "step", "episode", "episode_reward", "episode_length", "fps", "total_time", "buffer_size"];
-pub const EVAL_COLUMNS: &[&str] =
-    &["frame", "step", "episode", "episode_reward", "episode_success", "episode_length", "eval_total_time"];
+pub const TRAIN_COLUMNS: &[&str] = crate::logging::HAMMER_TRAIN_COLUMNS;
+pub const EVAL_COLUMNS: &[&str] = crate::logging::HAMMER_EVAL_COLUMNS;
 pub const LEARNER_COLUMNS: &[&str] =
     &["frame", "step", "critic_loss", "critic_q_mean", "target_q_mean", "actor_loss", "bc_loss"];
 pub const PRETRAIN_COLUMNS: &[&str] = &["frame", "step", "bc_loss"];
@@ -361,17 +337,6 @@ fn add_demo(buf: &mut ReplayBuffer, d: &crate::npz::Demo) -> Result<()> {
     Ok(())
 }
 
-fn resolve(path: &str) -> PathBuf {
-    let p = PathBuf::from(path);
-    if p.is_relative() && !p.exists() {
-        let alt = Path::new(env!("CARGO_MANIFEST_DIR")).join(&p);
-        if alt.exists() {
-            return alt;
-        }
-    }
-    p
-}
-
 /// The `off_policy` job.
 pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     let start = Instant::now();
@@ -380,7 +345,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     let env_cfg = cfg.env.clone();
     let model = HammerEnv::load_model(&env_cfg)?;
     let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
-    let demos_dir = resolve(&cfg.demos);
+    let demos_dir = crate::sim::resolve_path(Path::new(&cfg.demos));
     let replay_cfg = |stream: &str| ReplayConfig {
         obs_dim: OBS,
         act_dim: ACT,
@@ -423,7 +388,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     // 2. RL with the replay buffer.
     let repeat = cfg.env.action_repeat.max(1) as u64;
     let total_steps = cfg.num_train_frames / repeat;
-    let seeds = eval_seeds(cfg.seed, cfg.num_eval_episodes);
+    let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
     let mut env = HammerEnv::with_model(model.clone(), &env_cfg, derive(cfg.seed, "train_env", 0))?;
     let mut obs = env.reset()?;
     replay.start_episode(&obs)?;
@@ -526,14 +491,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
 
 /// Render one evaluation episode (mean action) to an MP4.
 pub fn record_video(agent: &Agent, model: &Arc<crate::sim::Model>, env_cfg: &HammerConfig, std: f64, seed: u64, path: &Path) -> Result<()> {
-    let actor = &agent.actor;
-    let policy = |obs: &[f32; OBS]| -> Result<[f32; ACT]> {
-        let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let a = actor.act(obs, Some(std), true, &mut rng)?;
-        let mut out = [0f32; ACT];
-        out.copy_from_slice(&a);
-        Ok(out)
-    };
+    let policy = mean_action(&agent.actor, Some(std));
     crate::evaluate::record_episode(model, env_cfg, &crate::sim::render::RenderConfig::default(), seed, &policy, path).map(|_| ())
 }
 
@@ -543,7 +501,7 @@ pub fn eval_checkpoint(cfg: &OffPolicyConfig, run_dir: &Path) -> Result<EvalResu
     let model = HammerEnv::load_model(&env_cfg)?;
     let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
     agent.load(&run_dir.join("checkpoint.safetensors"))?;
-    let seeds = eval_seeds(cfg.seed, cfg.num_eval_episodes);
+    let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
     let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
     if cfg.save_video {
         for (k, s) in seeds.iter().enumerate().take(3) {

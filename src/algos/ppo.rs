@@ -18,7 +18,7 @@
 
 use crate::buffers::rollout::{ppo_clip_loss, RolloutBuffer, RolloutStep};
 use crate::envs::hammer::{HammerConfig, HammerEnv};
-use crate::evaluate::{evaluate, EvalResult};
+use crate::evaluate::{evaluate, mean_action, workers, EvalResult};
 use crate::logging::{check_interrupt, Cell, CsvLog, Progress, RunDir};
 use crate::nets::{clip_grad_norm, load_checkpoint, save_checkpoint, Actor, ActorConfig, Adam, AdamConfig, Grad, Params, Std, ValueNet};
 use crate::seeding::derive;
@@ -27,7 +27,7 @@ use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -282,10 +282,8 @@ impl Agent {
     }
 }
 
-pub const TRAIN_COLUMNS: &[&str] =
-    &["frame", "step", "episode", "episode_reward", "episode_length", "fps", "total_time", "buffer_size"];
-pub const EVAL_COLUMNS: &[&str] =
-    &["frame", "step", "episode", "episode_reward", "episode_success", "episode_length", "eval_total_time"];
+pub const TRAIN_COLUMNS: &[&str] = crate::logging::HAMMER_TRAIN_COLUMNS;
+pub const EVAL_COLUMNS: &[&str] = crate::logging::HAMMER_EVAL_COLUMNS;
 pub const UPDATE_COLUMNS: &[&str] = &[
     "frame",
     "step",
@@ -330,38 +328,10 @@ fn demo_pairs(dir: &Path) -> Result<(Vec<f32>, Vec<f32>)> {
     Ok((obs, act))
 }
 
-fn resolve(path: &str) -> PathBuf {
-    let p = PathBuf::from(path);
-    if p.is_relative() && !p.exists() {
-        let alt = Path::new(env!("CARGO_MANIFEST_DIR")).join(&p);
-        if alt.exists() {
-            return alt;
-        }
-    }
-    p
-}
-
 /// Evaluate the actor's mean action.
 pub fn evaluate_agent(agent: &Agent, model: &Arc<crate::sim::Model>, cfg: &OnPolicyConfig, seeds: &[u64]) -> Result<EvalResult> {
-    let actor = &agent.actor;
-    let policy = |obs: &[f32; OBS]| -> Result<[f32; ACT]> {
-        let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let a = actor.act(obs, None, true, &mut rng)?;
-        let mut out = [0f32; ACT];
-        out.copy_from_slice(&a);
-        Ok(out)
-    };
-    let workers = if cfg.eval_workers > 0 {
-        cfg.eval_workers
-    } else {
-        std::thread::available_parallelism().map(|p| p.get()).unwrap_or(1)
-    };
-    evaluate(model, &cfg.env, seeds, workers, &policy)
-}
-
-/// Seeds of the evaluation episodes: the same start states at every evaluation.
-pub fn eval_seeds(seed: u64, n: usize) -> Vec<u64> {
-    (0..n as u64).map(|k| derive(seed, "eval", k)).collect()
+    let policy = mean_action(&agent.actor, None);
+    evaluate(model, &cfg.env, seeds, workers(cfg.eval_workers), &policy)
 }
 
 /// The `on_policy` job.
@@ -371,7 +341,7 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     let model = HammerEnv::load_model(&cfg.env)?;
     let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
     let device = Device::Cpu;
-    let (demo_obs, demo_act) = demo_pairs(&resolve(&cfg.demos))?;
+    let (demo_obs, demo_act) = demo_pairs(&crate::sim::resolve_path(Path::new(&cfg.demos)))?;
     let n_demo = demo_act.len() / ACT;
     let mut train_csv = CsvLog::create(run.file("train.csv"), TRAIN_COLUMNS)?;
     let mut eval_csv = CsvLog::create(run.file("eval.csv"), EVAL_COLUMNS)?;
@@ -401,7 +371,7 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     // 2. PPO.
     let repeat = cfg.env.action_repeat.max(1) as u64;
     let total_steps = cfg.num_train_frames / repeat;
-    let seeds = eval_seeds(cfg.seed, cfg.num_eval_episodes);
+    let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
     let mut env = HammerEnv::with_model(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
     let mut obs = env.reset()?;
     let mut roll = RolloutBuffer::new(OBS, ACT, cfg.rollout_length);
@@ -434,12 +404,7 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
             bar.message(format!("eval success {:.2}", r.success_rate));
             agent.save(&run.file("checkpoint.safetensors"))?;
             if cfg.save_video {
-                let actor = &agent.actor;
-                let policy = |o: &[f32; OBS]| -> Result<[f32; ACT]> {
-                    let mut rng = ChaCha8Rng::seed_from_u64(0);
-                    let a = actor.act(o, None, true, &mut rng)?;
-                    Ok([a[0], a[1], a[2], a[3]])
-                };
+                let policy = mean_action(&agent.actor, None);
                 let path = run.file(&format!("videos/eval_{frame}.mp4"));
                 crate::evaluate::record_episode(&model, &cfg.env, &Default::default(), seeds.first().copied().unwrap_or(0), &policy, &path)?;
             }
@@ -551,15 +516,10 @@ pub fn eval_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path) -> Result<EvalResul
     let model = HammerEnv::load_model(&cfg.env)?;
     let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
     agent.load(&run_dir.join("checkpoint.safetensors"))?;
-    let seeds = eval_seeds(cfg.seed, cfg.num_eval_episodes);
+    let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
     let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
     if cfg.save_video {
-        let actor = &agent.actor;
-        let policy = |o: &[f32; OBS]| -> Result<[f32; ACT]> {
-            let mut rng = ChaCha8Rng::seed_from_u64(0);
-            let a = actor.act(o, None, true, &mut rng)?;
-            Ok([a[0], a[1], a[2], a[3]])
-        };
+        let policy = mean_action(&agent.actor, None);
         for (k, s) in seeds.iter().enumerate().take(3) {
             let path = run_dir.join(format!("videos/reeval_{k}.mp4"));
             crate::evaluate::record_episode(&model, &cfg.env, &Default::default(), *s, &policy, &path)?;

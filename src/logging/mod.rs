@@ -11,6 +11,13 @@ pub use rundir::RunDir;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
+/// `train.csv` of the hammer jobs: one row per training episode.
+pub const HAMMER_TRAIN_COLUMNS: &[&str] =
+    &["frame", "step", "episode", "episode_reward", "episode_length", "fps", "total_time", "buffer_size"];
+/// `eval.csv` of the hammer jobs: one row per evaluation (means over its episodes).
+pub const HAMMER_EVAL_COLUMNS: &[&str] =
+    &["frame", "step", "episode", "episode_reward", "episode_success", "episode_length", "eval_total_time"];
+
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 /// Install the Ctrl-C handler (once); loops then see `interrupted()`.
