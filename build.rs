@@ -7,12 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-const LIB_DIRS: &[&str] = &[
-    "/usr/lib/x86_64-linux-gnu",
-    "/usr/lib/aarch64-linux-gnu",
-    "/usr/lib",
-    "/usr/local/lib",
-];
+const LIB_DIRS: &[&str] = &["/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib", "/usr/local/lib"];
 
 fn fail(msg: &str) -> ! {
     println!("cargo:warning={msg}");
@@ -30,10 +25,7 @@ fn find_lib(name: &str, override_dir: Option<&Path>) -> Option<PathBuf> {
 }
 
 fn main() {
-
-    let inc = std::env::var_os("MUJOCO_INCLUDE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/usr/include"));
+    let inc = std::env::var_os("MUJOCO_INCLUDE").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/usr/include"));
     let header = inc.join("mujoco/mujoco.h");
     let text = std::fs::read_to_string(&header).unwrap_or_else(|_| {
         fail(&format!(
@@ -49,15 +41,16 @@ fn main() {
     }
     let osmesa_h = Path::new("/usr/include/GL/osmesa.h");
     if !osmesa_h.exists() {
-        fail("hammerlab: OSMesa not found (/usr/include/GL/osmesa.h): run 'make deps' (apt-get install libosmesa6-dev)");
+        fail(
+            "hammerlab: OSMesa not found (/usr/include/GL/osmesa.h): run 'make deps' (apt-get install libosmesa6-dev)",
+        );
     }
     let mj_override = std::env::var_os("MUJOCO_LIB").map(PathBuf::from);
     let mj_dir = find_lib("mujoco", mj_override.as_deref()).unwrap_or_else(|| {
         fail("hammerlab: libmujoco.so not found (MuJoCo 2.2.2): run 'make deps' (apt-get install libmujoco-dev)")
     });
-    let osmesa_dir = find_lib("OSMesa", None).unwrap_or_else(|| {
-        fail("hammerlab: libOSMesa.so not found: run 'make deps' (apt-get install libosmesa6-dev)")
-    });
+    let osmesa_dir = find_lib("OSMesa", None)
+        .unwrap_or_else(|| fail("hammerlab: libOSMesa.so not found: run 'make deps' (apt-get install libosmesa6-dev)"));
 
     // After the checks, so that a failure prints only the one-line reason.
     println!("cargo:rerun-if-changed=src/sim/shim.c");
@@ -65,12 +58,7 @@ fn main() {
     println!("cargo:rerun-if-env-changed=MUJOCO_INCLUDE");
     println!("cargo:rerun-if-env-changed=MUJOCO_LIB");
 
-    cc::Build::new()
-        .file("src/sim/shim.c")
-        .include(&inc)
-        .opt_level(2)
-        .warnings(true)
-        .compile("hammerlab_shim");
+    cc::Build::new().file("src/sim/shim.c").include(&inc).opt_level(2).warnings(true).compile("hammerlab_shim");
 
     println!("cargo:rustc-link-search=native={}", mj_dir.display());
     if osmesa_dir != mj_dir {

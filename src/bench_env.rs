@@ -46,12 +46,7 @@ pub fn bench_env(cfg: &HammerConfig, seconds_per_case: f64) -> Result<String> {
         Ok(100)
     })?;
     let mj_step_s = t / n as f64;
-    writeln!(
-        report,
-        "  raw mj_step:            {:>9.0} steps/s  ({:.1} µs/step)",
-        n as f64 / t,
-        mj_step_s * 1e6
-    )?;
+    writeln!(report, "  raw mj_step:            {:>9.0} steps/s  ({:.1} µs/step)", n as f64 / t, mj_step_s * 1e6)?;
     drop(data);
 
     // Env cases. The ratio uses the time spent inside the env's own mj_step
@@ -63,21 +58,15 @@ pub fn bench_env(cfg: &HammerConfig, seconds_per_case: f64) -> Result<String> {
         ("expert actions", true, true),
         ("expert, forward_after_step=false", true, false),
     ] {
-        let case_cfg = HammerConfig {
-            forward_after_step: full && cfg.forward_after_step,
-            ..cfg.clone()
-        };
+        let case_cfg = HammerConfig { forward_after_step: full && cfg.forward_after_step, ..cfg.clone() };
         let mut env = HammerEnv::with_model(model.clone(), &case_cfg, 0)?;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let mut obs = env.reset()?;
         let mut resets = 0u64;
         let mut reset_time = 0.0;
         let (n, t) = timed(seconds_per_case, || {
-            let a: [f32; 4] = if expert {
-                expert_action(&obs)
-            } else {
-                std::array::from_fn(|_| rng.gen_range(-1.0..1.0))
-            };
+            let a: [f32; 4] =
+                if expert { expert_action(&obs) } else { std::array::from_fn(|_| rng.gen_range(-1.0..1.0)) };
             let out = env.step(&a)?;
             obs = out.obs;
             if out.done {
@@ -91,11 +80,7 @@ pub fn bench_env(cfg: &HammerConfig, seconds_per_case: f64) -> Result<String> {
         let env_steps = n as f64 * r;
         let step_t = (t - reset_time) / env_steps;
         let phys_t = env.physics_time().as_secs_f64() / env_steps;
-        ratios.push((
-            name,
-            step_t / phys_t,
-            step_t / (cfg.frame_skip as f64 * mj_step_s),
-        ));
+        ratios.push((name, step_t / phys_t, step_t / (cfg.frame_skip as f64 * mj_step_s)));
         writeln!(
             report,
             "  env, {name}: {:.0} agent steps/s, {:.0} env steps/s (resets included); {:.1} µs/env step, of which {:.1} µs in {} mj_step; reset {:.2} ms",

@@ -56,12 +56,8 @@ fn random_replay(seed: u64, episodes: usize) -> Result<ReplayBuffer> {
         seed,
     });
     for _ in 0..episodes {
-        let obs: Vec<Vec<f32>> = (0..51)
-            .map(|_| (0..OBS).map(|_| rng.gen_range(-1.0..1.0)).collect())
-            .collect();
-        let act: Vec<Vec<f32>> = (0..50)
-            .map(|_| (0..ACT).map(|_| rng.gen_range(-1.0..1.0)).collect())
-            .collect();
+        let obs: Vec<Vec<f32>> = (0..51).map(|_| (0..OBS).map(|_| rng.gen_range(-1.0..1.0)).collect()).collect();
+        let act: Vec<Vec<f32>> = (0..50).map(|_| (0..ACT).map(|_| rng.gen_range(-1.0..1.0)).collect()).collect();
         let rew: Vec<f32> = (0..50).map(|_| rng.gen_range(0.0..1.0)).collect();
         rb.add_episode(&obs, &act, &rew, &[1.0; 50])?;
     }
@@ -75,12 +71,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Median seconds of one agent step (utd critic updates, one actor update,
 /// half a BC step), from `rounds` rounds of `steps` pairs of agent steps.
-pub fn time_agent_step(
-    learner: &mut Learner,
-    utd: usize,
-    rounds: usize,
-    steps: usize,
-) -> Result<f64> {
+pub fn time_agent_step(learner: &mut Learner, utd: usize, rounds: usize, steps: usize) -> Result<f64> {
     let dev = Device::Cpu;
     let mut replay = random_replay(1, 200)?;
     let mut demos = random_replay(2, 20)?;
@@ -150,9 +141,6 @@ pub fn bench_learner(rounds: usize) -> Result<String> {
         }
     }
     let l = learner(2, 256, 1, false)?;
-    out += &format!(
-        "actor act batch 1              {:8.2} us\n",
-        time_act(&l, rounds)? * 1e6
-    );
+    out += &format!("actor act batch 1              {:8.2} us\n", time_act(&l, rounds)? * 1e6);
     Ok(out)
 }

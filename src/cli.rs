@@ -9,7 +9,12 @@ use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
-#[command(name = "hammerlab", version, about = "Headless MuJoCo experiment runner for online RL", args_conflicts_with_subcommands = true)]
+#[command(
+    name = "hammerlab",
+    version,
+    about = "Headless MuJoCo experiment runner for online RL",
+    args_conflicts_with_subcommands = true
+)]
 pub struct Cli {
     /// Config to run: a name in cfgs/ (without .yaml) or a path to a YAML file.
     #[arg(long, short = 'c')]
@@ -199,7 +204,10 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
         "gridworld" => job!(crate::algos::q_learning::QLearningConfig, crate::algos::q_learning::run),
         "off_policy" => job!(crate::algos::ac::OffPolicyConfig, crate::algos::ac::run),
         "on_policy" => job!(crate::algos::ppo::OnPolicyConfig, crate::algos::ppo::run),
-        other => bail!(ConfigError(format!("config '{}': unknown job '{other}' (gridworld, off_policy, on_policy)", composed.name))),
+        other => bail!(ConfigError(format!(
+            "config '{}': unknown job '{other}' (gridworld, off_policy, on_policy)",
+            composed.name
+        ))),
     }
 }
 
@@ -211,14 +219,17 @@ pub fn validate(composed: &Composed) -> Result<(), ConfigError> {
         "gridworld" => composed.typed::<QLearningConfig>().map(drop),
         "off_policy" => composed.typed::<OffPolicyConfig>().map(drop),
         "on_policy" => composed.typed::<OnPolicyConfig>().map(drop),
-        other => Err(ConfigError(format!("config '{}': unknown job '{other}' (gridworld, off_policy, on_policy)", composed.name))),
+        other => Err(ConfigError(format!(
+            "config '{}': unknown job '{other}' (gridworld, off_policy, on_policy)",
+            composed.name
+        ))),
     }
 }
 
 /// Create the run directory (default `results/<config>/<time>_<overrides>/`).
 pub fn open_run_dir(composed: &Composed, explicit: Option<PathBuf>) -> Result<RunDir> {
-    let path = explicit
-        .unwrap_or_else(|| RunDir::default_path(Path::new("results"), &composed.name, &composed.overrides));
+    let path =
+        explicit.unwrap_or_else(|| RunDir::default_path(Path::new("results"), &composed.name, &composed.overrides));
     let mut run = RunDir::create(path, &composed.to_yaml())?;
     run.say(&format!("run directory: {}", run.path.display()))?;
     run.log(&format!("command: {}", std::env::args().collect::<Vec<_>>().join(" ")))?;

@@ -37,10 +37,8 @@ pub fn run(cmd: Command, dir: &Path) -> Result<()> {
         Command::Demos { overrides } => {
             let cfg: DemosConfig = config::compose(dir, "demos", &overrides)?.typed()?;
             let files = crate::envs::expert::write_demos(&cfg.env, cfg.num_demos, cfg.seed, &cfg.out_dir)?;
-            let lens: Vec<String> = files
-                .iter()
-                .filter_map(|p| p.file_stem()?.to_str()?.rsplit('_').next().map(String::from))
-                .collect();
+            let lens: Vec<String> =
+                files.iter().filter_map(|p| p.file_stem()?.to_str()?.rsplit('_').next().map(String::from)).collect();
             println!("wrote {} demos to {} (lengths {})", files.len(), cfg.out_dir.display(), lens.join(" "));
             Ok(())
         }
@@ -58,7 +56,11 @@ pub fn run(cmd: Command, dir: &Path) -> Result<()> {
                 "env" => crate::bench_env::bench_env(&HammerConfig::default(), amount.unwrap_or(3.0))?,
                 "rollout" => {
                     let cfg: crate::algos::ppo::OnPolicyConfig = config::compose(dir, "on_policy", &[])?.typed()?;
-                    crate::bench_rollout::bench_rollout(&cfg.env, &cfg.agent, amount.map(|a| a as usize).unwrap_or(4000))?
+                    crate::bench_rollout::bench_rollout(
+                        &cfg.env,
+                        &cfg.agent,
+                        amount.map(|a| a as usize).unwrap_or(4000),
+                    )?
                 }
                 _ => crate::bench_learner::bench_learner(amount.map(|a| a as usize).unwrap_or(20))?,
             };
@@ -77,7 +79,8 @@ pub fn run(cmd: Command, dir: &Path) -> Result<()> {
 /// training build.
 fn analysis(sub: &str, args: &[String]) -> Result<()> {
     use std::os::unix::process::CommandExt;
-    let exe = std::env::current_exe().context("cannot locate the hammerlab binary")?.with_file_name("hammerlab-analysis");
+    let exe =
+        std::env::current_exe().context("cannot locate the hammerlab binary")?.with_file_name("hammerlab-analysis");
     if !exe.is_file() {
         bail!("{} is not built: run `make analysis` (cargo build --release -p hammerlab-analysis)", exe.display());
     }

@@ -123,10 +123,7 @@ pub fn compose(dir: &Path, name: &str, overrides: &[String]) -> Result<Composed,
                 };
                 if !dir.join(key).join(format!("{option}.yaml")).is_file() {
                     let opts = list_configs(&dir.join(key));
-                    return err(format!(
-                        "no option '{option}' in config group '{key}' (have: {})",
-                        opts.join(", ")
-                    ));
+                    return err(format!("no option '{option}' in config group '{key}' (have: {})", opts.join(", ")));
                 }
                 choices.push((key.clone(), option));
             }
@@ -143,11 +140,7 @@ pub fn compose(dir: &Path, name: &str, overrides: &[String]) -> Result<Composed,
 
 fn resolve_name(dir: &Path, name: &str) -> Result<(PathBuf, String), ConfigError> {
     let as_path = PathBuf::from(name);
-    let path = if name.ends_with(".yaml") || name.contains('/') {
-        as_path
-    } else {
-        dir.join(format!("{name}.yaml"))
-    };
+    let path = if name.ends_with(".yaml") || name.contains('/') { as_path } else { dir.join(format!("{name}.yaml")) };
     if !path.is_file() {
         let have = list_configs(dir);
         return err(format!(
@@ -162,10 +155,10 @@ fn resolve_name(dir: &Path, name: &str) -> Result<(PathBuf, String), ConfigError
 }
 
 fn read_yaml(path: &Path) -> Result<Value, ConfigError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ConfigError(format!("cannot read {}: {e}", path.display())))?;
-    let v: Value = serde_yaml::from_str(&text)
-        .map_err(|e| ConfigError(format!("{}: invalid YAML: {e}", path.display())))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| ConfigError(format!("cannot read {}: {e}", path.display())))?;
+    let v: Value =
+        serde_yaml::from_str(&text).map_err(|e| ConfigError(format!("{}: invalid YAML: {e}", path.display())))?;
     match v {
         Value::Null => Ok(Value::Mapping(Mapping::new())),
         Value::Mapping(_) => Ok(v),
@@ -190,12 +183,7 @@ fn default_groups(raw: &Value) -> Vec<String> {
     out
 }
 
-fn compose_file(
-    dir: &Path,
-    path: &Path,
-    choices: &[(String, String)],
-    depth: usize,
-) -> Result<Value, ConfigError> {
+fn compose_file(dir: &Path, path: &Path, choices: &[(String, String)], depth: usize) -> Result<Value, ConfigError> {
     if depth > 16 {
         return err(format!("{}: defaults nest too deep (a cycle?)", path.display()));
     }
@@ -381,7 +369,9 @@ fn check_type(key: &str, old: &Value, new: &Value) -> Result<(), ConfigError> {
     let ok = match (old, new) {
         (Value::Null, _) | (_, Value::Null) => true,
         (Value::Bool(_), Value::Bool(_)) => true,
-        (Value::Number(o), Value::Number(n)) => o.is_f64() || !n.is_f64() || n.as_f64().is_some_and(|x| x.fract() == 0.0),
+        (Value::Number(o), Value::Number(n)) => {
+            o.is_f64() || !n.is_f64() || n.as_f64().is_some_and(|x| x.fract() == 0.0)
+        }
         (Value::String(_), Value::String(_) | Value::Number(_) | Value::Bool(_)) => true,
         (Value::Sequence(_), Value::Sequence(_)) => true,
         (Value::Mapping(_), Value::Mapping(_)) => true,
@@ -390,12 +380,7 @@ fn check_type(key: &str, old: &Value, new: &Value) -> Result<(), ConfigError> {
     if ok {
         Ok(())
     } else {
-        err(format!(
-            "key '{key}' expects {}, got {} ({})",
-            type_name(old),
-            type_name(new),
-            scalar_text(new)
-        ))
+        err(format!("key '{key}' expects {}, got {} ({})", type_name(old), type_name(new), scalar_text(new)))
     }
 }
 
@@ -523,7 +508,8 @@ fn suggest(tree: &Value, key: &str) -> String {
         .collect();
     scored.sort();
     let limit = (key.len() / 3).max(2);
-    let close: Vec<String> = scored.iter().filter(|(d, _)| *d <= limit).take(3).map(|(_, k)| format!("'{k}'")).collect();
+    let close: Vec<String> =
+        scored.iter().filter(|(d, _)| *d <= limit).take(3).map(|(_, k)| format!("'{k}'")).collect();
     if close.is_empty() {
         String::new()
     } else {

@@ -86,7 +86,13 @@ where
 }
 
 /// Evaluate `policy` on one episode per seed, over `workers` threads.
-pub fn evaluate<P>(model: &Arc<Model>, cfg: &HammerConfig, seeds: &[u64], workers: usize, policy: &P) -> Result<EvalResult>
+pub fn evaluate<P>(
+    model: &Arc<Model>,
+    cfg: &HammerConfig,
+    seeds: &[u64],
+    workers: usize,
+    policy: &P,
+) -> Result<EvalResult>
 where
     P: Fn(&[f32; 39]) -> Result<[f32; 4]> + Sync,
 {

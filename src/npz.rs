@@ -23,39 +23,21 @@ fn crc32(bytes: &[u8]) -> u32 {
         for (i, e) in t.iter_mut().enumerate() {
             let mut c = i as u32;
             for _ in 0..8 {
-                c = if c & 1 != 0 {
-                    0xEDB8_8320 ^ (c >> 1)
-                } else {
-                    c >> 1
-                };
+                c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
             }
             *e = c;
         }
         t
     });
-    !bytes.iter().fold(!0u32, |c, &b| {
-        t[((c ^ b as u32) & 0xff) as usize] ^ (c >> 8)
-    })
+    !bytes.iter().fold(!0u32, |c, &b| t[((c ^ b as u32) & 0xff) as usize] ^ (c >> 8))
 }
 
 /// Serialises one array as `.npy` format version 1.0.
 pub fn npy_bytes(shape: &[usize], data: &[f32]) -> Vec<u8> {
-    assert_eq!(
-        shape.iter().product::<usize>(),
-        data.len(),
-        "shape {shape:?} vs {} values",
-        data.len()
-    );
+    assert_eq!(shape.iter().product::<usize>(), data.len(), "shape {shape:?} vs {} values", data.len());
     let dims = match shape.len() {
         1 => format!("({},)", shape[0]),
-        _ => format!(
-            "({})",
-            shape
-                .iter()
-                .map(|d| d.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
+        _ => format!("({})", shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
     };
     let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {dims}, }}");
     // magic(6) + version(2) + len(2) + header + '\n' is a multiple of 64.
@@ -75,59 +57,31 @@ pub fn npy_bytes(shape: &[usize], data: &[f32]) -> Vec<u8> {
 
 /// Parses a `.npy` holding little-endian f32 in C order.
 pub fn parse_npy(bytes: &[u8]) -> Result<Array> {
-    ensure!(
-        bytes.len() >= 10 && &bytes[..6] == b"\x93NUMPY",
-        "not a .npy array"
-    );
+    ensure!(bytes.len() >= 10 && &bytes[..6] == b"\x93NUMPY", "not a .npy array");
     let (hlen, start) = match bytes[6] {
         1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
         2 | 3 => {
             ensure!(bytes.len() >= 12, "truncated .npy header");
-            (
-                u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
-                12,
-            )
+            (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12)
         }
         v => bail!(".npy version {v} not supported"),
     };
     ensure!(bytes.len() >= start + hlen, "truncated .npy header");
-    let header =
-        std::str::from_utf8(&bytes[start..start + hlen]).context(".npy header is not text")?;
-    ensure!(
-        header.contains("'descr': '<f4'"),
-        "only '<f4' arrays are supported, header: {}",
-        header.trim()
-    );
-    ensure!(
-        header.contains("'fortran_order': False"),
-        "only C-order arrays are supported"
-    );
-    let s = header
-        .find("'shape': (")
-        .context(".npy header has no shape")?
-        + "'shape': (".len();
+    let header = std::str::from_utf8(&bytes[start..start + hlen]).context(".npy header is not text")?;
+    ensure!(header.contains("'descr': '<f4'"), "only '<f4' arrays are supported, header: {}", header.trim());
+    ensure!(header.contains("'fortran_order': False"), "only C-order arrays are supported");
+    let s = header.find("'shape': (").context(".npy header has no shape")? + "'shape': (".len();
     let e = s + header[s..].find(')').context("bad .npy shape")?;
     let shape = header[s..e]
         .split(',')
         .map(str::trim)
         .filter(|t| !t.is_empty())
-        .map(|t| {
-            t.parse::<usize>()
-                .with_context(|| format!("bad .npy dimension {t:?}"))
-        })
+        .map(|t| t.parse::<usize>().with_context(|| format!("bad .npy dimension {t:?}")))
         .collect::<Result<Vec<_>>>()?;
     let n: usize = shape.iter().product();
     let body = &bytes[start + hlen..];
-    ensure!(
-        body.len() == 4 * n,
-        ".npy body has {} bytes, shape {shape:?} needs {}",
-        body.len(),
-        4 * n
-    );
-    let data = body
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
+    ensure!(body.len() == 4 * n, ".npy body has {} bytes, shape {shape:?} needs {}", body.len(), 4 * n);
+    let data = body.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
     Ok(Array { shape, data })
 }
 
@@ -139,10 +93,7 @@ pub fn write_npz(path: &Path, arrays: &[(&str, &[usize], &[f32])]) -> Result<()>
         let member = format!("{name}.npy");
         let body = npy_bytes(shape, data);
         let crc = crc32(&body);
-        ensure!(
-            body.len() < u32::MAX as usize,
-            "array {name} too large for a zip32 member"
-        );
+        ensure!(body.len() < u32::MAX as usize, "array {name} too large for a zip32 member");
         let offset = out.len() as u32;
         // Local file header: version 2.0, no flags, stored, DOS date 1980-01-01.
         let mut common = Vec::new();
@@ -188,16 +139,10 @@ pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let ctx = || format!("{} is not a readable .npz", path.display());
     let u16_at = |i: usize| -> Result<usize> {
-        bytes
-            .get(i..i + 2)
-            .map(|b| u16::from_le_bytes([b[0], b[1]]) as usize)
-            .context("truncated zip")
+        bytes.get(i..i + 2).map(|b| u16::from_le_bytes([b[0], b[1]]) as usize).context("truncated zip")
     };
     let u32_at = |i: usize| -> Result<usize> {
-        bytes
-            .get(i..i + 4)
-            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
-            .context("truncated zip")
+        bytes.get(i..i + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize).context("truncated zip")
     };
     // End of central directory: last 22 bytes when there is no comment.
     let eocd = (0..=bytes.len().saturating_sub(22))
@@ -209,11 +154,7 @@ pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>> {
     let mut p = u32_at(eocd + 16)?;
     let mut out = BTreeMap::new();
     for _ in 0..entries {
-        ensure!(
-            u32_at(p)? == 0x0201_4b50,
-            "{}: bad central directory",
-            path.display()
-        );
+        ensure!(u32_at(p)? == 0x0201_4b50, "{}: bad central directory", path.display());
         let method = u16_at(p + 10)?;
         let crc = u32_at(p + 16)? as u32;
         let csize = u32_at(p + 20)?;
@@ -221,30 +162,17 @@ pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>> {
         let elen = u16_at(p + 30)?;
         let clen = u16_at(p + 32)?;
         let local = u32_at(p + 42)?;
-        let name =
-            String::from_utf8_lossy(bytes.get(p + 46..p + 46 + nlen).context("truncated zip")?)
-                .into_owned();
+        let name = String::from_utf8_lossy(bytes.get(p + 46..p + 46 + nlen).context("truncated zip")?).into_owned();
         p += 46 + nlen + elen + clen;
         ensure!(
             method == 0,
             "{}: member {name} is compressed (method {method}); only stored members are read",
             path.display()
         );
-        ensure!(
-            u32_at(local)? == 0x0403_4b50,
-            "{}: bad local header for {name}",
-            path.display()
-        );
+        ensure!(u32_at(local)? == 0x0403_4b50, "{}: bad local header for {name}", path.display());
         let start = local + 30 + u16_at(local + 26)? + u16_at(local + 28)?;
-        let body = bytes
-            .get(start..start + csize)
-            .context("truncated zip member")
-            .with_context(ctx)?;
-        ensure!(
-            crc32(body) == crc,
-            "{}: CRC mismatch in {name}",
-            path.display()
-        );
+        let body = bytes.get(start..start + csize).context("truncated zip member").with_context(ctx)?;
+        ensure!(crc32(body) == crc, "{}: CRC mismatch in {name}", path.display());
         let key = name.strip_suffix(".npy").unwrap_or(&name).to_string();
         let arr = parse_npy(body).with_context(|| format!("{}: member {name}", path.display()))?;
         out.insert(key, arr);
@@ -288,10 +216,7 @@ pub fn demo_transitions(d: &Demo) -> Vec<([f32; 39], [f32; 4])> {
 /// `reward` (L,1), `discount` (L,1), float32.
 pub fn save_demo(path: &Path, demo: &Demo) -> Result<()> {
     let l = demo.len();
-    ensure!(
-        demo.act.len() == l && demo.rew.len() == l && demo.discount.len() == l,
-        "demo columns differ in length"
-    );
+    ensure!(demo.act.len() == l && demo.rew.len() == l && demo.discount.len() == l, "demo columns differ in length");
     let obs: Vec<f32> = demo.obs.iter().flatten().copied().collect();
     let act: Vec<f32> = demo.act.iter().flatten().copied().collect();
     write_npz(
@@ -311,20 +236,10 @@ fn rows<const N: usize>(
     l: Option<usize>,
     path: &Path,
 ) -> Result<Vec<[f32; N]>> {
-    let a = arrays
-        .get(key)
-        .with_context(|| format!("{}: no key {key:?}", path.display()))?;
+    let a = arrays.get(key).with_context(|| format!("{}: no key {key:?}", path.display()))?;
     let ok = a.shape.len() == 2 && a.shape[1] == N && l.is_none_or(|l| a.shape[0] == l);
-    ensure!(
-        ok,
-        "{}: {key} has shape {:?}, expected (L, {N})",
-        path.display(),
-        a.shape
-    );
-    Ok(a.data
-        .chunks_exact(N)
-        .map(|c| std::array::from_fn(|i| c[i]))
-        .collect())
+    ensure!(ok, "{}: {key} has shape {:?}, expected (L, {N})", path.display(), a.shape);
+    Ok(a.data.chunks_exact(N).map(|c| std::array::from_fn(|i| c[i])).collect())
 }
 
 /// Reads one demo file written by [`save_demo`] (or by the course's code).
@@ -333,20 +248,9 @@ pub fn load_demo(path: &Path) -> Result<Demo> {
     let obs = rows::<39>(&a, "observation", None, path)?;
     let l = Some(obs.len());
     let act = rows::<4>(&a, "action", l, path)?;
-    let rew = rows::<1>(&a, "reward", l, path)?
-        .into_iter()
-        .map(|r| r[0])
-        .collect();
-    let discount = rows::<1>(&a, "discount", l, path)?
-        .into_iter()
-        .map(|r| r[0])
-        .collect();
-    Ok(Demo {
-        obs,
-        act,
-        rew,
-        discount,
-    })
+    let rew = rows::<1>(&a, "reward", l, path)?.into_iter().map(|r| r[0]).collect();
+    let discount = rows::<1>(&a, "discount", l, path)?.into_iter().map(|r| r[0]).collect();
+    Ok(Demo { obs, act, rew, discount })
 }
 
 /// Every `*.npz` in `dir`, sorted by file name (demo_0_…, demo_1_…, …
@@ -358,14 +262,8 @@ pub fn demo_files(dir: &Path) -> Result<Vec<PathBuf>> {
         .filter(|p| p.extension().is_some_and(|e| e == "npz"))
         .collect();
     let key = |p: &PathBuf| {
-        let stem = p
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let k = stem
-            .strip_prefix("demo_")
-            .and_then(|r| r.split('_').next())
-            .and_then(|k| k.parse::<u64>().ok());
+        let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let k = stem.strip_prefix("demo_").and_then(|r| r.split('_').next()).and_then(|k| k.parse::<u64>().ok());
         (k.unwrap_or(u64::MAX), stem)
     };
     files.sort_by_key(key);

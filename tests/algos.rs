@@ -27,7 +27,15 @@ fn batch(b: usize, seed: u64) -> Batch {
 }
 
 fn ac_cfg(n: usize) -> ac::AgentConfig {
-    ac::AgentConfig { lr: 1e-4, hidden_dim: 32, num_critics: n, critic_target_tau: 0.005, stddev: 0.1, stddev_clip: 0.3, learner_threads: 1 }
+    ac::AgentConfig {
+        lr: 1e-4,
+        hidden_dim: 32,
+        num_critics: n,
+        critic_target_tau: 0.005,
+        stddev: 0.1,
+        stddev_clip: 0.3,
+        learner_threads: 1,
+    }
 }
 
 fn flat(net: &dyn Params) -> Vec<f32> {
@@ -37,7 +45,16 @@ fn flat(net: &dyn Params) -> Vec<f32> {
 #[test]
 fn critic_update_uses_two_distinct_targets_and_moves_every_critic() {
     let mut agent = ac::Agent::new(&ac_cfg(5), 3).unwrap();
-    let before: Vec<Vec<f32>> = (0..5).map(|i| agent.critics.member_vars(i).iter().flat_map(|v| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()).collect()).collect();
+    let before: Vec<Vec<f32>> = (0..5)
+        .map(|i| {
+            agent
+                .critics
+                .member_vars(i)
+                .iter()
+                .flat_map(|v| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap())
+                .collect()
+        })
+        .collect();
     let targets_before = flat(&agent.targets);
     let mut pairs = std::collections::HashSet::new();
     for k in 0..40 {
@@ -49,7 +66,12 @@ fn critic_update_uses_two_distinct_targets_and_moves_every_critic() {
     }
     assert!(pairs.len() > 3, "pairs are drawn at random: {pairs:?}");
     for (i, b) in before.iter().enumerate() {
-        let after: Vec<f32> = agent.critics.member_vars(i).iter().flat_map(|v| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()).collect();
+        let after: Vec<f32> = agent
+            .critics
+            .member_vars(i)
+            .iter()
+            .flat_map(|v| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap())
+            .collect();
         assert_ne!(b, &after, "critic {i} did not change");
     }
     // Targets move, but slowly (EMA τ = 0.005).
@@ -101,7 +123,14 @@ fn reverse_kl_is_zero_at_the_reference_and_positive_after_a_change() {
     let act = ref_dist.sample(None, &mut rng).unwrap();
     let old = ref_dist.log_prob(&act).unwrap().sum_keepdim(D::Minus1).unwrap();
     let kl_now = |agent: &ppo::Agent| -> f32 {
-        let logp = agent.actor.dist_with(&obs, None, Grad::Frozen).unwrap().log_prob(&act).unwrap().sum_keepdim(D::Minus1).unwrap();
+        let logp = agent
+            .actor
+            .dist_with(&obs, None, Grad::Frozen)
+            .unwrap()
+            .log_prob(&act)
+            .unwrap()
+            .sum_keepdim(D::Minus1)
+            .unwrap();
         let ratio = (&logp - &old).unwrap().exp().unwrap();
         ppo::reverse_kl(&ratio, &logp, &old).unwrap().to_scalar::<f32>().unwrap()
     };
@@ -148,8 +177,18 @@ fn off_policy_smoke_run_then_eval() {
     let dir = tmp("ac");
     let out = bin()
         .args([
-            "--config", "off_policy", "num_train_frames=200", "eval_every_frames=100", "num_eval_episodes=2",
-            "pretrain_steps=5", "warmup=100", "batch_size=32", "agent.hidden_dim=32", "log_every_frames=50", "agent.num_critics=3", "utd=2",
+            "--config",
+            "off_policy",
+            "num_train_frames=200",
+            "eval_every_frames=100",
+            "num_eval_episodes=2",
+            "pretrain_steps=5",
+            "warmup=100",
+            "batch_size=32",
+            "agent.hidden_dim=32",
+            "log_every_frames=50",
+            "agent.num_critics=3",
+            "utd=2",
         ])
         .arg(format!("run_dir={}", dir.display()))
         .output()
@@ -178,8 +217,14 @@ fn on_policy_smoke_run_then_eval() {
     let dir = tmp("ppo");
     let out = bin()
         .args([
-            "--config", "on_policy", "num_train_frames=400", "rollout_length=100", "eval_every_frames=200",
-            "num_eval_episodes=2", "pretrain_steps=5", "batch_size=32",
+            "--config",
+            "on_policy",
+            "num_train_frames=400",
+            "rollout_length=100",
+            "eval_every_frames=200",
+            "num_eval_episodes=2",
+            "pretrain_steps=5",
+            "batch_size=32",
         ])
         .arg(format!("run_dir={}", dir.display()))
         .output()
@@ -200,7 +245,18 @@ fn on_policy_smoke_run_then_eval() {
 fn a_diverging_loss_stops_with_one_line_and_valid_rows() {
     let dir = tmp("nan");
     let out = bin()
-        .args(["--config", "off_policy", "num_train_frames=2000", "eval_every_frames=100000", "num_eval_episodes=1", "pretrain_steps=3", "agent.lr=1e30", "batch_size=16", "agent.hidden_dim=16", "warmup=0"])
+        .args([
+            "--config",
+            "off_policy",
+            "num_train_frames=2000",
+            "eval_every_frames=100000",
+            "num_eval_episodes=1",
+            "pretrain_steps=3",
+            "agent.lr=1e30",
+            "batch_size=16",
+            "agent.hidden_dim=16",
+            "warmup=0",
+        ])
         .arg(format!("run_dir={}", dir.display()))
         .output()
         .unwrap();
@@ -241,7 +297,11 @@ fn two_learner_threads_match_one() {
         let l2 = two.update_actor(&b.obs).unwrap();
         assert!((l1 - l2).abs() < 1e-5 * l1.abs().max(1.0), "{l1} vs {l2}");
     }
-    for (a, b) in [(flat(&one.actor), flat(&two.actor)), (flat(&one.critics), flat(&two.critics)), (flat(&one.targets), flat(&two.targets))] {
+    for (a, b) in [
+        (flat(&one.actor), flat(&two.actor)),
+        (flat(&one.critics), flat(&two.critics)),
+        (flat(&one.targets), flat(&two.targets)),
+    ] {
         let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
         assert!(d < 1e-5, "parameters differ by {d}");
     }
@@ -251,7 +311,15 @@ fn two_learner_threads_match_one() {
 fn ctrl_c_stops_with_130_and_valid_rows() {
     let dir = tmp("sigint");
     let mut child = bin()
-        .args(["--config", "off_policy", "num_eval_episodes=1", "pretrain_steps=2", "batch_size=16", "agent.hidden_dim=16", "eval_every_frames=100000"])
+        .args([
+            "--config",
+            "off_policy",
+            "num_eval_episodes=1",
+            "pretrain_steps=2",
+            "batch_size=16",
+            "agent.hidden_dim=16",
+            "eval_every_frames=100000",
+        ])
         .arg(format!("run_dir={}", dir.display()))
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())

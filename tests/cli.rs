@@ -68,10 +68,8 @@ fn print_config_prints_resolved_yaml() {
 #[test]
 fn gridworld_run_writes_config_and_csvs() {
     let dir = tmp("grid");
-    let out = bin()
-        .args(["--config", "gridworld", "scenario=2", &format!("run_dir={}", dir.display())])
-        .output()
-        .unwrap();
+    let out =
+        bin().args(["--config", "gridworld", "scenario=2", &format!("run_dir={}", dir.display())]).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("outcome goal_2 in 4 steps"), "{stdout}");
@@ -94,7 +92,8 @@ fn gridworld_run_writes_config_and_csvs() {
     let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
     assert_eq!(eval.lines().count(), 2);
     assert!(eval.contains("goal_2"));
-    let cfg: serde_yaml::Value = serde_yaml::from_str(&std::fs::read_to_string(dir.join("config.yaml")).unwrap()).unwrap();
+    let cfg: serde_yaml::Value =
+        serde_yaml::from_str(&std::fs::read_to_string(dir.join("config.yaml")).unwrap()).unwrap();
     assert_eq!(cfg["scenario"], serde_yaml::Value::from("2"));
     assert!(dir.join("log.txt").is_file());
     std::fs::remove_dir_all(&dir).unwrap();

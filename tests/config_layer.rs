@@ -9,8 +9,13 @@ fn fixture() -> PathBuf {
     let dir = std::env::temp_dir().join(format!("hl-cfg-{}-{:?}", std::process::id(), std::thread::current().id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(dir.join("env")).unwrap();
-    std::fs::write(dir.join("env/hammer.yaml"), "action_repeat: 2\nepisode_length: 50\nhand_init: [0.1, 0.5, 0.3]\n").unwrap();
-    std::fs::write(dir.join("env/metaworld.yaml"), "action_repeat: 1\nepisode_length: 500\nhand_init: [0.0, 0.4, 0.2]\n").unwrap();
+    std::fs::write(dir.join("env/hammer.yaml"), "action_repeat: 2\nepisode_length: 50\nhand_init: [0.1, 0.5, 0.3]\n")
+        .unwrap();
+    std::fs::write(
+        dir.join("env/metaworld.yaml"),
+        "action_repeat: 1\nepisode_length: 500\nhand_init: [0.0, 0.4, 0.2]\n",
+    )
+    .unwrap();
     std::fs::write(dir.join("common.yaml"), "seed: 1\nagent: {lr: 0.001, hidden_dim: 256}\n").unwrap();
     std::fs::write(
         dir.join("job.yaml"),
@@ -48,7 +53,8 @@ fn group_choice_override_swaps_the_file() {
 #[test]
 fn nested_override_and_yaml_values() {
     let dir = fixture();
-    let c = compose(&dir, "job", &ov(&["agent.num_critics=10", "utd=5", "env.hand_init=[0, 0.4, 0.2]", "name=7"])).unwrap();
+    let c =
+        compose(&dir, "job", &ov(&["agent.num_critics=10", "utd=5", "env.hand_init=[0, 0.4, 0.2]", "name=7"])).unwrap();
     assert_eq!(lookup(&c.tree, "agent.num_critics"), Some(&Value::from(10)));
     assert_eq!(lookup(&c.tree, "utd"), Some(&Value::from(5)));
     assert_eq!(lookup(&c.tree, "env.hand_init.1"), Some(&Value::from(0.4)));

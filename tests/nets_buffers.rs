@@ -1,27 +1,16 @@
 //! Replay n-step windows, GAE and PPO clip-loss vectors (SPEC §5, §6).
 
 use candle_core::{Device, Tensor};
-use hammerlab::buffers::{
-    compute_gae, compute_gae_split, ppo_clip_loss, ReplayBuffer, ReplayConfig,
-};
+use hammerlab::buffers::{compute_gae, compute_gae_split, ppo_clip_loss, ReplayBuffer, ReplayConfig};
 
 fn buffer(nstep: usize, capacity: usize) -> ReplayBuffer {
-    ReplayBuffer::new(ReplayConfig {
-        obs_dim: 2,
-        act_dim: 1,
-        capacity,
-        nstep,
-        gamma: 0.9,
-        seed: 0,
-    })
+    ReplayBuffer::new(ReplayConfig { obs_dim: 2, act_dim: 1, capacity, nstep, gamma: 0.9, seed: 0 })
 }
 
 /// Episode of T = 5 transitions, obs o_t = [t, −t], a_t = [10 t], r_t = t + 1.
 fn add_episode(rb: &mut ReplayBuffer, offset: f32, disc: &[f32]) {
     let t = disc.len();
-    let obs: Vec<[f32; 2]> = (0..=t)
-        .map(|i| [offset + i as f32, -(offset + i as f32)])
-        .collect();
+    let obs: Vec<[f32; 2]> = (0..=t).map(|i| [offset + i as f32, -(offset + i as f32)]).collect();
     let act: Vec<[f32; 1]> = (0..t).map(|i| [10.0 * i as f32]).collect();
     let rew: Vec<f32> = (0..t).map(|i| i as f32 + 1.0).collect();
     rb.add_episode(&obs, &act, &rew, disc).unwrap();
@@ -70,11 +59,7 @@ fn sampling_never_crosses_episodes_and_evicts_whole_episodes() {
     let obs = b.obs.to_vec2::<f32>().unwrap();
     let next = b.next_obs.to_vec2::<f32>().unwrap();
     for (o, n) in obs.iter().zip(&next) {
-        assert_eq!(
-            (o[0] >= 100.0),
-            (n[0] >= 100.0),
-            "window crossed an episode"
-        );
+        assert_eq!((o[0] >= 100.0), (n[0] >= 100.0), "window crossed an episode");
         let k = n[0] - o[0];
         assert!((1.0..=3.0).contains(&k));
     }
@@ -96,11 +81,7 @@ fn online_push_commits_at_episode_end() {
     let w = rb.window(0, 0);
     assert!((w.rew - (1.0 + 0.9 * 2.0)).abs() < 1e-6);
     assert_eq!(w.next_obs, vec![2.0, 2.0]);
-    assert!(
-        rb.add_episode(&[[0.0f32; 2]], &[[0.0f32; 1]], &[0.0], &[1.0])
-            .is_err(),
-        "obs must have T+1 rows"
-    );
+    assert!(rb.add_episode(&[[0.0f32; 2]], &[[0.0f32; 1]], &[0.0], &[1.0]).is_err(), "obs must have T+1 rows");
 }
 
 #[test]
@@ -113,23 +94,10 @@ fn gae_matches_the_handout_vector() {
         0.99,
         0.95,
     );
-    let (wa, wr) = (
-        [0.5129f32, -0.2, 1.848162, 0.804],
-        [0.9129f32, -0.3, 2.048162, 1.604],
-    );
+    let (wa, wr) = ([0.5129f32, -0.2, 1.848162, 0.804], [0.9129f32, -0.3, 2.048162, 1.604]);
     for i in 0..4 {
-        assert!(
-            (adv[i] - wa[i]).abs() < 1e-5,
-            "A[{i}] = {} vs {}",
-            adv[i],
-            wa[i]
-        );
-        assert!(
-            (ret[i] - wr[i]).abs() < 1e-5,
-            "R[{i}] = {} vs {}",
-            ret[i],
-            wr[i]
-        );
+        assert!((adv[i] - wa[i]).abs() < 1e-5, "A[{i}] = {} vs {}", adv[i], wa[i]);
+        assert!((ret[i] - wr[i]).abs() < 1e-5, "R[{i}] = {} vs {}", ret[i], wr[i]);
     }
     // Split form, time limit at t = 1 instead of a terminal: δ_1 bootstraps, recursion still cut.
     let (adv2, _) = compute_gae_split(
@@ -150,10 +118,7 @@ fn clip_loss_matches_the_handout_vector() {
     let dev = Device::Cpu;
     let ratio = Tensor::new(&[1.5f32, 0.7, 1.1], &dev).unwrap();
     let adv = Tensor::new(&[1.0f32, 1.0, -1.0], &dev).unwrap();
-    let l = ppo_clip_loss(&ratio, &adv, 0.2)
-        .unwrap()
-        .to_scalar::<f32>()
-        .unwrap();
+    let l = ppo_clip_loss(&ratio, &adv, 0.2).unwrap().to_scalar::<f32>().unwrap();
     assert!((l - -0.266_666_68).abs() < 1e-6, "{l}");
 }
 
@@ -162,11 +127,7 @@ fn rollout_buffer_gae_spans_episodes_and_minibatches_cover_it() {
     use hammerlab::buffers::{RolloutBuffer, RolloutStep};
     use rand::SeedableRng;
     let mut rb = RolloutBuffer::new(2, 1, 4);
-    let (r, v, nv) = (
-        [1.2f32, -0.3, 0.5, 2.0],
-        [0.4f32, -0.1, 0.2, 0.8],
-        [-0.1f32, 0.2, 0.8, -0.4],
-    );
+    let (r, v, nv) = ([1.2f32, -0.3, 0.5, 2.0], [0.4f32, -0.1, 0.2, 0.8], [-0.1f32, 0.2, 0.8, -0.4]);
     for t in 0..4 {
         rb.push(RolloutStep {
             obs: &[t as f32, 0.0],
@@ -190,22 +151,11 @@ fn rollout_buffer_gae_spans_episodes_and_minibatches_cover_it() {
     rb.normalize_advantages();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let mbs = rb.minibatches(3, &mut rng, &Device::Cpu).unwrap();
-    assert_eq!(
-        mbs.iter()
-            .map(|b| b.obs.dim(0).unwrap())
-            .collect::<Vec<_>>(),
-        vec![3, 1]
-    );
-    let mut seen: Vec<f32> = mbs
-        .iter()
-        .flat_map(|b| b.act.flatten_all().unwrap().to_vec1::<f32>().unwrap())
-        .collect();
+    assert_eq!(mbs.iter().map(|b| b.obs.dim(0).unwrap()).collect::<Vec<_>>(), vec![3, 1]);
+    let mut seen: Vec<f32> = mbs.iter().flat_map(|b| b.act.flatten_all().unwrap().to_vec1::<f32>().unwrap()).collect();
     seen.sort_by(|a, b| a.partial_cmp(b).unwrap());
     assert_eq!(seen, vec![0.0, 1.0, 2.0, 3.0]);
-    let a: Vec<f32> = mbs
-        .iter()
-        .flat_map(|b| b.adv.flatten_all().unwrap().to_vec1::<f32>().unwrap())
-        .collect();
+    let a: Vec<f32> = mbs.iter().flat_map(|b| b.adv.flatten_all().unwrap().to_vec1::<f32>().unwrap()).collect();
     let mean = a.iter().sum::<f32>() / 4.0;
     let var = a.iter().map(|x| (x - mean) * (x - mean)).sum::<f32>() / 3.0;
     assert!(mean.abs() < 1e-5 && (var - 1.0).abs() < 1e-4);

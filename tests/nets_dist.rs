@@ -15,49 +15,18 @@ fn log_prob_and_entropy_match_closed_forms() {
     let value = Tensor::new(&[x], &dev).unwrap();
     for sigma in [0.1f64, 0.5, 1.3] {
         let d = TruncatedNormal::new(mean.clone(), Std::Fixed(sigma));
-        let lp: Vec<f32> = d
-            .log_prob(&value)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1()
-            .unwrap();
-        let h: Vec<f32> = d
-            .entropy()
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1()
-            .unwrap();
+        let lp: Vec<f32> = d.log_prob(&value).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        let h: Vec<f32> = d.entropy().unwrap().flatten_all().unwrap().to_vec1().unwrap();
         // Same numbers through the tensor-σ path.
         let st = Tensor::full(sigma as f32, (1, 4), &dev).unwrap();
         let dt = TruncatedNormal::new(mean.clone(), Std::Tensor(st));
-        let lpt: Vec<f32> = dt
-            .log_prob(&value)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1()
-            .unwrap();
-        let ht: Vec<f32> = dt
-            .entropy()
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1()
-            .unwrap();
+        let lpt: Vec<f32> = dt.log_prob(&value).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        let ht: Vec<f32> = dt.entropy().unwrap().flatten_all().unwrap().to_vec1().unwrap();
         for i in 0..4 {
             let z = (x[i] as f64 - mu[i] as f64) / sigma;
             let want = -0.5 * z * z - sigma.ln() - HALF_LN_2PI;
-            assert!(
-                (lp[i] as f64 - want).abs() < 1e-4,
-                "log_prob σ={sigma}: {} vs {want}",
-                lp[i]
-            );
-            assert!(
-                (lpt[i] as f64 - want).abs() < 1e-4,
-                "tensor log_prob σ={sigma}"
-            );
+            assert!((lp[i] as f64 - want).abs() < 1e-4, "log_prob σ={sigma}: {} vs {want}", lp[i]);
+            assert!((lpt[i] as f64 - want).abs() < 1e-4, "tensor log_prob σ={sigma}");
             let hw = 0.5 + HALF_LN_2PI + sigma.ln();
             assert!((h[i] as f64 - hw).abs() < 1e-5 && (ht[i] as f64 - hw).abs() < 1e-5);
         }
@@ -69,45 +38,18 @@ fn samples_are_clamped_and_noise_is_clipped() {
     let dev = Device::Cpu;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     // Means at and beyond the box edges, large σ.
-    let mean = Tensor::new(&[[0.99f32, -0.99, 0.0, 0.5]], &dev)
-        .unwrap()
-        .repeat((512, 1))
-        .unwrap();
+    let mean = Tensor::new(&[[0.99f32, -0.99, 0.0, 0.5]], &dev).unwrap().repeat((512, 1)).unwrap();
     let d = TruncatedNormal::new(mean.clone(), Std::Fixed(2.0));
-    let s: Vec<f32> = d
-        .sample(None, &mut rng)
-        .unwrap()
-        .flatten_all()
-        .unwrap()
-        .to_vec1()
-        .unwrap();
+    let s: Vec<f32> = d.sample(None, &mut rng).unwrap().flatten_all().unwrap().to_vec1().unwrap();
     let (lo, hi) = ((-1.0f64 + 1e-6) as f32, (1.0f64 - 1e-6) as f32);
-    assert!(
-        s.iter().all(|&v| (lo..=hi).contains(&v)),
-        "sample outside [−1+1e-6, 1−1e-6]"
-    );
+    assert!(s.iter().all(|&v| (lo..=hi).contains(&v)), "sample outside [−1+1e-6, 1−1e-6]");
     assert!(s.iter().all(|&v| v.abs() < 1.0), "sample outside (-1, 1)");
-    assert!(
-        s.iter().any(|&v| v > 0.999_99),
-        "large σ should hit the upper clamp"
-    );
+    assert!(s.iter().any(|&v| v > 0.999_99), "large σ should hit the upper clamp");
     // With clip 0.3 the noise about a central mean stays within ±0.3.
-    let d = TruncatedNormal::new(
-        Tensor::zeros((512, 4), candle_core::DType::F32, &dev).unwrap(),
-        Std::Fixed(2.0),
-    );
-    let s: Vec<f32> = d
-        .sample(Some(0.3), &mut rng)
-        .unwrap()
-        .flatten_all()
-        .unwrap()
-        .to_vec1()
-        .unwrap();
+    let d = TruncatedNormal::new(Tensor::zeros((512, 4), candle_core::DType::F32, &dev).unwrap(), Std::Fixed(2.0));
+    let s: Vec<f32> = d.sample(Some(0.3), &mut rng).unwrap().flatten_all().unwrap().to_vec1().unwrap();
     assert!(s.iter().all(|&v| v.abs() <= 0.3 + 1e-6));
-    assert!(
-        s.iter().any(|&v| (v.abs() - 0.3).abs() < 1e-6),
-        "clip should bind at σ = 2"
-    );
+    assert!(s.iter().any(|&v| (v.abs() - 0.3).abs() < 1e-6), "clip should bind at σ = 2");
 }
 
 #[test]
@@ -121,13 +63,7 @@ fn sample_gradient_is_straight_through() {
     let v: Vec<f32> = s.flatten_all().unwrap().to_vec1().unwrap();
     assert!((v[0] as f64 - (1.0 - 1e-6)).abs() < 1e-6 && (v[1] as f64 + (1.0 - 1e-6)).abs() < 1e-6);
     let g = s.sum_all().unwrap().backward().unwrap();
-    let gm: Vec<f32> = g
-        .get(mean.as_tensor())
-        .unwrap()
-        .flatten_all()
-        .unwrap()
-        .to_vec1()
-        .unwrap();
+    let gm: Vec<f32> = g.get(mean.as_tensor()).unwrap().flatten_all().unwrap().to_vec1().unwrap();
     assert_eq!(gm, vec![1.0; 4]);
 }
 
@@ -136,8 +72,5 @@ fn mean_is_the_untruncated_mean() {
     let dev = Device::Cpu;
     let m = Tensor::new(&[[0.25f32, -0.75]], &dev).unwrap();
     let d = TruncatedNormal::new(m.clone(), Std::Fixed(0.3));
-    assert_eq!(
-        d.mean().to_vec2::<f32>().unwrap(),
-        m.to_vec2::<f32>().unwrap()
-    );
+    assert_eq!(d.mean().to_vec2::<f32>().unwrap(), m.to_vec2::<f32>().unwrap());
 }

@@ -20,8 +20,8 @@ fn learner(n: usize, hidden: usize, seed: u64, split: bool) -> Agent {
 use hammerlab::buffers::Batch;
 use hammerlab::nets::linear::orthogonal;
 use hammerlab::nets::{
-    load_checkpoint, save_checkpoint, soft_update, Actor, ActorConfig, Adam, AdamConfig,
-    CriticConfig, CriticEnsemble, Grad, Params, ValueNet,
+    load_checkpoint, save_checkpoint, soft_update, Actor, ActorConfig, Adam, AdamConfig, CriticConfig, CriticEnsemble,
+    Grad, Params, ValueNet,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -31,8 +31,7 @@ fn rng(seed: u64) -> ChaCha8Rng {
 }
 
 fn randn(shape: (usize, usize), seed: u64) -> Tensor {
-    hammerlab::nets::dist::standard_normal(&[shape.0, shape.1], &Device::Cpu, &mut rng(seed))
-        .unwrap()
+    hammerlab::nets::dist::standard_normal(&[shape.0, shape.1], &Device::Cpu, &mut rng(seed)).unwrap()
 }
 
 fn values(t: &Tensor) -> Vec<f32> {
@@ -45,60 +44,28 @@ fn orthogonal_init_is_orthogonal() {
         let w = orthogonal(rows, cols, 1.0, &mut rng(7));
         let w = Tensor::from_vec(w, (rows, cols), &Device::Cpu).unwrap();
         // The smaller Gram matrix is the identity.
-        let g = if rows >= cols {
-            w.t().unwrap().matmul(&w).unwrap()
-        } else {
-            w.matmul(&w.t().unwrap()).unwrap()
-        };
+        let g = if rows >= cols { w.t().unwrap().matmul(&w).unwrap() } else { w.matmul(&w.t().unwrap()).unwrap() };
         let k = rows.min(cols);
         let eye = Tensor::eye(k, DType::F32, &Device::Cpu).unwrap();
-        let err = (g - eye)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
+        let err = (g - eye).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
         assert!(err < 1e-4, "{rows}x{cols}: max |WᵀW − I| = {err}");
     }
     // Seeded: the same seed gives the same matrix, another seed another.
-    assert_eq!(
-        orthogonal(8, 8, 1.0, &mut rng(1)),
-        orthogonal(8, 8, 1.0, &mut rng(1))
-    );
-    assert_ne!(
-        orthogonal(8, 8, 1.0, &mut rng(1)),
-        orthogonal(8, 8, 1.0, &mut rng(2))
-    );
+    assert_eq!(orthogonal(8, 8, 1.0, &mut rng(1)), orthogonal(8, 8, 1.0, &mut rng(1)));
+    assert_ne!(orthogonal(8, 8, 1.0, &mut rng(1)), orthogonal(8, 8, 1.0, &mut rng(2)));
     // Networks start with zero biases.
     let a = Actor::new(&ActorConfig::off_policy(39, 4), &Device::Cpu, &mut rng(0)).unwrap();
     for (name, v) in a.named_vars() {
         if name.ends_with("bias") {
-            assert!(
-                values(v.as_tensor()).iter().all(|&x| x == 0.0),
-                "{name} not zero"
-            );
+            assert!(values(v.as_tensor()).iter().all(|&x| x == 0.0), "{name} not zero");
         }
     }
 }
 
-fn assert_all_grads_nonzero(
-    net: &dyn Params,
-    grads: &candle_core::backprop::GradStore,
-    what: &str,
-) {
+fn assert_all_grads_nonzero(net: &dyn Params, grads: &candle_core::backprop::GradStore, what: &str) {
     for (name, v) in net.named_vars() {
-        let g = grads
-            .get(v.as_tensor())
-            .unwrap_or_else(|| panic!("{what}: {name} has no gradient"));
-        let norm = g
-            .sqr()
-            .unwrap()
-            .sum_all()
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
+        let g = grads.get(v.as_tensor()).unwrap_or_else(|| panic!("{what}: {name} has no gradient"));
+        let norm = g.sqr().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap();
         assert!(norm > 0.0, "{what}: {name} has a zero gradient");
     }
 }
@@ -111,79 +78,34 @@ fn every_parameter_gets_a_gradient() {
 
     let actor = Actor::new(&ActorConfig::off_policy(39, 4), &dev, &mut rng(0)).unwrap();
     let lp = actor.dist(&obs, Some(0.1)).unwrap().log_prob(&act).unwrap();
-    assert_all_grads_nonzero(
-        &actor,
-        &lp.mean_all().unwrap().backward().unwrap(),
-        "actor (BC)",
-    );
-    let a = actor
-        .dist(&obs, Some(0.1))
-        .unwrap()
-        .sample(Some(0.3), &mut rng(3))
-        .unwrap();
-    assert_all_grads_nonzero(
-        &actor,
-        &a.sqr().unwrap().mean_all().unwrap().backward().unwrap(),
-        "actor (sample)",
-    );
+    assert_all_grads_nonzero(&actor, &lp.mean_all().unwrap().backward().unwrap(), "actor (BC)");
+    let a = actor.dist(&obs, Some(0.1)).unwrap().sample(Some(0.3), &mut rng(3)).unwrap();
+    assert_all_grads_nonzero(&actor, &a.sqr().unwrap().mean_all().unwrap().backward().unwrap(), "actor (sample)");
 
     let ppo = Actor::new(&ActorConfig::ppo(39, 4), &dev, &mut rng(0)).unwrap();
     let d = ppo.dist(&obs, None).unwrap();
-    let loss = (d.log_prob(&act).unwrap().mean_all().unwrap()
-        + d.entropy().unwrap().mean_all().unwrap())
-    .unwrap();
+    let loss = (d.log_prob(&act).unwrap().mean_all().unwrap() + d.entropy().unwrap().mean_all().unwrap()).unwrap();
     assert_all_grads_nonzero(&ppo, &loss.backward().unwrap(), "ppo actor");
 
-    let critic = CriticEnsemble::new(
-        &CriticConfig {
-            obs_dim: 39,
-            act_dim: 4,
-            hidden: 256,
-            num_critics: 3,
-        },
-        &dev,
-        &mut rng(4),
-    )
-    .unwrap();
+    let critic =
+        CriticEnsemble::new(&CriticConfig { obs_dim: 39, act_dim: 4, hidden: 256, num_critics: 3 }, &dev, &mut rng(4))
+            .unwrap();
     let q = critic.forward(&obs, &act).unwrap();
     assert_eq!(q.dims(), &[3, 32, 1]);
-    let loss = q
-        .broadcast_sub(&randn((32, 1), 9).unsqueeze(0).unwrap())
-        .unwrap()
-        .sqr()
-        .unwrap()
-        .mean_all()
-        .unwrap();
+    let loss = q.broadcast_sub(&randn((32, 1), 9).unsqueeze(0).unwrap()).unwrap().sqr().unwrap().mean_all().unwrap();
     assert_all_grads_nonzero(&critic, &loss.backward().unwrap(), "critic ensemble");
 
     let value = ValueNet::new(39, 64, &dev, &mut rng(5)).unwrap();
     let v = value.forward(&obs, Grad::Track).unwrap();
-    let loss = (v - randn((32, 1), 10))
-        .unwrap()
-        .sqr()
-        .unwrap()
-        .mean_all()
-        .unwrap();
+    let loss = (v - randn((32, 1), 10)).unwrap().sqr().unwrap().mean_all().unwrap();
     assert_all_grads_nonzero(&value, &loss.backward().unwrap(), "value net");
 
     // Frozen critics pass gradient to the actor only.
-    let a = actor
-        .dist(&obs, Some(0.1))
-        .unwrap()
-        .sample(Some(0.3), &mut rng(6))
-        .unwrap();
-    let q = critic
-        .forward_members(&obs, &a, &[0, 1, 2], Grad::Frozen)
-        .unwrap();
+    let a = actor.dist(&obs, Some(0.1)).unwrap().sample(Some(0.3), &mut rng(6)).unwrap();
+    let q = critic.forward_members(&obs, &a, &[0, 1, 2], Grad::Frozen).unwrap();
     let grads = q.mean_all().unwrap().backward().unwrap();
     assert_all_grads_nonzero(&actor, &grads, "actor through frozen critic");
-    assert!(
-        critic
-            .vars()
-            .iter()
-            .all(|v| grads.get(v.as_tensor()).is_none()),
-        "frozen critic got gradients"
-    );
+    assert!(critic.vars().iter().all(|v| grads.get(v.as_tensor()).is_none()), "frozen critic got gradients");
 }
 
 #[test]
@@ -191,20 +113,10 @@ fn ema_update_math() {
     let dev = Device::Cpu;
     let online = Var::new(&[1.0f32, 2.0, -4.0], &dev).unwrap();
     let target = Var::new(&[0.0f32, 10.0, 4.0], &dev).unwrap();
-    soft_update(
-        std::slice::from_ref(&online),
-        std::slice::from_ref(&target),
-        0.25,
-    )
-    .unwrap();
+    soft_update(std::slice::from_ref(&online), std::slice::from_ref(&target), 0.25).unwrap();
     assert_eq!(values(target.as_tensor()), vec![0.25, 8.0, 2.0]);
     assert_eq!(values(online.as_tensor()), vec![1.0, 2.0, -4.0]);
-    soft_update(
-        std::slice::from_ref(&online),
-        std::slice::from_ref(&target),
-        1.0,
-    )
-    .unwrap();
+    soft_update(std::slice::from_ref(&online), std::slice::from_ref(&target), 1.0).unwrap();
     assert_eq!(values(target.as_tensor()), vec![1.0, 2.0, -4.0]);
 }
 
@@ -214,16 +126,10 @@ fn adam_first_steps_match_pytorch() {
     let dev = Device::Cpu;
     let p = Var::new(&[1.0f32, -2.0, 3.0], &dev).unwrap();
     let mut opt = Adam::new(vec![p.clone()], AdamConfig::new(0.1));
-    let loss = (p.as_tensor() * Tensor::new(&[2.0f32, -0.5, 0.0], &dev).unwrap())
-        .unwrap()
-        .sum_all()
-        .unwrap();
+    let loss = (p.as_tensor() * Tensor::new(&[2.0f32, -0.5, 0.0], &dev).unwrap()).unwrap().sum_all().unwrap();
     opt.step(&loss.backward().unwrap()).unwrap();
     let v = values(p.as_tensor());
-    assert!(
-        (v[0] - 0.9).abs() < 1e-6 && (v[1] + 1.9).abs() < 1e-6 && v[2] == 3.0,
-        "{v:?}"
-    );
+    assert!((v[0] - 0.9).abs() < 1e-6 && (v[1] + 1.9).abs() < 1e-6 && v[2] == 3.0, "{v:?}");
     // Step 2 with gradient g2 = 1 on a 1-D parameter, lr 1, after g1 = 2:
     // m = .1·(.9·2)+... computed in f64 here.
     let q = Var::new(&[0.0f32], &dev).unwrap();
@@ -254,40 +160,19 @@ fn batch(seed: u64) -> Batch {
 fn one_critic_update_changes_all_critics_and_tracks_targets() {
     for split in [false, true] {
         let mut l = learner(4, 32, 0, split);
-        let before: Vec<Vec<f32>> = l
-            .critics
-            .vars()
-            .iter()
-            .map(|v| values(v.as_tensor()))
-            .collect();
-        let target_before: Vec<Vec<f32>> = l
-            .targets
-            .vars()
-            .iter()
-            .map(|v| values(v.as_tensor()))
-            .collect();
+        let before: Vec<Vec<f32>> = l.critics.vars().iter().map(|v| values(v.as_tensor())).collect();
+        let target_before: Vec<Vec<f32>> = l.targets.vars().iter().map(|v| values(v.as_tensor())).collect();
         assert_eq!(before, target_before, "target starts as a copy");
         l.update_critic(&batch(11)).unwrap().critic_loss;
         for m in 0..4 {
             let changed = l.critics.member_vars(m).iter().any(|v| {
-                let i = l
-                    .critics
-                    .vars()
-                    .iter()
-                    .position(|w| w.id() == v.id())
-                    .unwrap();
+                let i = l.critics.vars().iter().position(|w| w.id() == v.id()).unwrap();
                 values(v.as_tensor()) != before[i]
             });
             assert!(changed, "critic {m} did not change (split={split})");
         }
         // EMA: θ̄ = .995 θ̄₀ + .005 θ for every parameter.
-        for ((t, o), t0) in l
-            .targets
-            .vars()
-            .iter()
-            .zip(l.critics.vars())
-            .zip(&target_before)
-        {
+        for ((t, o), t0) in l.targets.vars().iter().zip(l.critics.vars()).zip(&target_before) {
             let (t, o) = (values(t.as_tensor()), values(o.as_tensor()));
             for k in 0..t.len() {
                 assert!((t[k] - (0.995 * t0[k] + 0.005 * o[k])).abs() < 1e-6);
@@ -307,12 +192,7 @@ fn split_and_single_thread_updates_agree() {
         assert!((la - lb).abs() < 1e-4 * la.abs().max(1.0), "{la} vs {lb}");
     }
     for (x, y) in a.critics.vars().iter().zip(b.critics.vars()) {
-        let d = (x.as_tensor() - y.as_tensor())
-            .unwrap()
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap();
+        let d = (x.as_tensor() - y.as_tensor()).unwrap().abs().unwrap().max_all().unwrap();
         assert!(d.to_scalar::<f32>().unwrap() < 1e-5);
     }
 }
@@ -326,12 +206,7 @@ fn split_actor_update_matches_single_thread() {
         assert!((la - lb).abs() < 1e-4 * la.abs().max(1.0), "{la} vs {lb}");
     }
     for (x, y) in a.actor.vars().iter().zip(b.actor.vars()) {
-        let d = (x.as_tensor() - y.as_tensor())
-            .unwrap()
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap();
+        let d = (x.as_tensor() - y.as_tensor()).unwrap().abs().unwrap().max_all().unwrap();
         assert!(d.to_scalar::<f32>().unwrap() < 1e-5);
     }
 }
@@ -339,21 +214,11 @@ fn split_actor_update_matches_single_thread() {
 #[test]
 fn target_min_uses_two_distinct_critics() {
     let dev = Device::Cpu;
-    let c = CriticEnsemble::new(
-        &CriticConfig {
-            obs_dim: 39,
-            act_dim: 4,
-            hidden: 16,
-            num_critics: 5,
-        },
-        &dev,
-        &mut rng(0),
-    )
-    .unwrap();
+    let c =
+        CriticEnsemble::new(&CriticConfig { obs_dim: 39, act_dim: 4, hidden: 16, num_critics: 5 }, &dev, &mut rng(0))
+            .unwrap();
     let (obs, act) = (randn((8, 39), 1), randn((8, 4), 2));
-    let all = c
-        .forward_members(&obs, &act, &[0, 1, 2, 3, 4], Grad::Frozen)
-        .unwrap();
+    let all = c.forward_members(&obs, &act, &[0, 1, 2, 3, 4], Grad::Frozen).unwrap();
     let mut r = rng(3);
     let mut seen = std::collections::HashSet::new();
     for _ in 0..200 {
@@ -363,23 +228,11 @@ fn target_min_uses_two_distinct_critics() {
         let want = all.get(i).unwrap().minimum(&all.get(j).unwrap()).unwrap();
         assert_eq!(values(&m), values(&want));
     }
-    assert_eq!(
-        seen.len(),
-        20,
-        "every ordered pair of distinct critics is drawn"
-    );
+    assert_eq!(seen.len(), 20, "every ordered pair of distinct critics is drawn");
     // Two critics: always both.
-    let c2 = CriticEnsemble::new(
-        &CriticConfig {
-            obs_dim: 39,
-            act_dim: 4,
-            hidden: 16,
-            num_critics: 2,
-        },
-        &dev,
-        &mut rng(0),
-    )
-    .unwrap();
+    let c2 =
+        CriticEnsemble::new(&CriticConfig { obs_dim: 39, act_dim: 4, hidden: 16, num_critics: 2 }, &dev, &mut rng(0))
+            .unwrap();
     for _ in 0..10 {
         let [i, j] = c2.random_pair(&mut r);
         assert_eq!(i + j, 1);
@@ -394,14 +247,7 @@ fn actor_update_and_bc_step_run() {
     l.update_actor(&b.obs).unwrap();
     l.bc(&b).unwrap();
     assert_ne!(before, values(l.actor.vars()[0].as_tensor()));
-    let lp = l
-        .actor
-        .dist(&b.obs, Some(0.1))
-        .unwrap()
-        .log_prob(&b.act)
-        .unwrap()
-        .sum(D::Minus1)
-        .unwrap();
+    let lp = l.actor.dist(&b.obs, Some(0.1)).unwrap().log_prob(&b.act).unwrap().sum(D::Minus1).unwrap();
     assert_eq!(lp.dims(), &[256]);
 }
 
@@ -411,52 +257,29 @@ fn checkpoint_round_trip_gives_identical_outputs() {
     let dir = std::env::temp_dir().join(format!("hammerlab-ckpt-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("agent.safetensors");
-    let ccfg = CriticConfig {
-        obs_dim: 39,
-        act_dim: 4,
-        hidden: 64,
-        num_critics: 3,
-    };
+    let ccfg = CriticConfig { obs_dim: 39, act_dim: 4, hidden: 64, num_critics: 3 };
     let actor = Actor::new(&ActorConfig::ppo(39, 4), &dev, &mut rng(1)).unwrap();
     let critic = CriticEnsemble::new(&ccfg, &dev, &mut rng(2)).unwrap();
     let value = ValueNet::new(39, 64, &dev, &mut rng(3)).unwrap();
-    save_checkpoint(
-        &path,
-        &[("actor", &actor), ("critic", &critic), ("value", &value)],
-    )
-    .unwrap();
+    save_checkpoint(&path, &[("actor", &actor), ("critic", &critic), ("value", &value)]).unwrap();
     // Fresh networks from other seeds, then loaded.
     let actor2 = Actor::new(&ActorConfig::ppo(39, 4), &dev, &mut rng(11)).unwrap();
     let critic2 = CriticEnsemble::new(&ccfg, &dev, &mut rng(12)).unwrap();
     let value2 = ValueNet::new(39, 64, &dev, &mut rng(13)).unwrap();
     let (obs, act) = (randn((16, 39), 5), randn((16, 4), 6));
-    assert_ne!(
-        values(&critic.forward(&obs, &act).unwrap()),
-        values(&critic2.forward(&obs, &act).unwrap())
-    );
-    load_checkpoint(
-        &path,
-        &[("actor", &actor2), ("critic", &critic2), ("value", &value2)],
-    )
-    .unwrap();
+    assert_ne!(values(&critic.forward(&obs, &act).unwrap()), values(&critic2.forward(&obs, &act).unwrap()));
+    load_checkpoint(&path, &[("actor", &actor2), ("critic", &critic2), ("value", &value2)]).unwrap();
     let d1 = actor.dist(&obs, None).unwrap();
     let d2 = actor2.dist(&obs, None).unwrap();
     assert_eq!(values(d1.mean()), values(d2.mean()));
-    assert_eq!(
-        values(&d1.entropy().unwrap()),
-        values(&d2.entropy().unwrap())
-    );
-    assert_eq!(
-        values(&critic.forward(&obs, &act).unwrap()),
-        values(&critic2.forward(&obs, &act).unwrap())
-    );
+    assert_eq!(values(&d1.entropy().unwrap()), values(&d2.entropy().unwrap()));
+    assert_eq!(values(&critic.forward(&obs, &act).unwrap()), values(&critic2.forward(&obs, &act).unwrap()));
     assert_eq!(
         values(&value.forward(&obs, Grad::Frozen).unwrap()),
         values(&value2.forward(&obs, Grad::Frozen).unwrap())
     );
     // A mismatched network is refused.
-    let wrong =
-        CriticEnsemble::new(&CriticConfig { hidden: 32, ..ccfg }, &dev, &mut rng(2)).unwrap();
+    let wrong = CriticEnsemble::new(&CriticConfig { hidden: 32, ..ccfg }, &dev, &mut rng(2)).unwrap();
     assert!(load_checkpoint(&path, &[("critic", &wrong)]).is_err());
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -15,10 +15,7 @@ fn time(name: &str, reps: usize, mut f: impl FnMut()) {
     for _ in 0..reps {
         f();
     }
-    println!(
-        "{name:<40} {:9.1} us",
-        t0.elapsed().as_secs_f64() / reps as f64 * 1e6
-    );
+    println!("{name:<40} {:9.1} us", t0.elapsed().as_secs_f64() / reps as f64 * 1e6);
 }
 
 #[test]
@@ -26,17 +23,8 @@ fn time(name: &str, reps: usize, mut f: impl FnMut()) {
 fn profile_pieces() {
     let dev = Device::Cpu;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let c = CriticEnsemble::new(
-        &CriticConfig {
-            obs_dim: 39,
-            act_dim: 4,
-            hidden: 256,
-            num_critics: 1,
-        },
-        &dev,
-        &mut rng,
-    )
-    .unwrap();
+    let c = CriticEnsemble::new(&CriticConfig { obs_dim: 39, act_dim: 4, hidden: 256, num_critics: 1 }, &dev, &mut rng)
+        .unwrap();
     let obs = Tensor::randn(0f32, 1., (256, 39), &dev).unwrap();
     let act = Tensor::randn(0f32, 1., (256, 4), &dev).unwrap();
     let x = CriticEnsemble::input(&obs, &act).unwrap();
@@ -70,31 +58,16 @@ fn profile_pieces() {
         c.forward_member(0, &x, Grad::Track).unwrap();
     });
     time("critic member fwd+bwd", 100, || {
-        c.forward_member(0, &x, Grad::Track)
-            .unwrap()
-            .mean_all()
-            .unwrap()
-            .backward()
-            .unwrap();
+        c.forward_member(0, &x, Grad::Track).unwrap().mean_all().unwrap().backward().unwrap();
     });
     let mut opt = Adam::new(c.vars(), AdamConfig::new(1e-4));
-    let g = c
-        .forward_member(0, &x, Grad::Track)
-        .unwrap()
-        .mean_all()
-        .unwrap()
-        .backward()
-        .unwrap();
+    let g = c.forward_member(0, &x, Grad::Track).unwrap().mean_all().unwrap().backward().unwrap();
     time("adam step (1 critic)", 100, || {
         opt.step(&g).unwrap();
     });
 
     // candle-nn's AdamW (weight decay 0) on the same parameters.
-    let params = candle_nn::ParamsAdamW {
-        lr: 1e-4,
-        weight_decay: 0.0,
-        ..Default::default()
-    };
+    let params = candle_nn::ParamsAdamW { lr: 1e-4, weight_decay: 0.0, ..Default::default() };
     let mut adamw = <candle_nn::AdamW as candle_nn::Optimizer>::new(c.vars(), params).unwrap();
     time("candle-nn AdamW step (1 critic)", 100, || {
         candle_nn::Optimizer::step(&mut adamw, &g).unwrap();
@@ -110,9 +83,7 @@ fn profile_pieces() {
     });
     let xv: Vec<Tensor> = (0..n).map(|i| xs.get(i).unwrap()).collect();
     let wv: Vec<Tensor> = (0..n).map(|i| ws.get(i).unwrap()).collect();
-    let bv: Vec<Tensor> = (0..n)
-        .map(|i| bs.get(i).unwrap().squeeze(0).unwrap())
-        .collect();
+    let bv: Vec<Tensor> = (0..n).map(|i| bs.get(i).unwrap().squeeze(0).unwrap()).collect();
     time("10 separate matmul+bias", 50, || {
         for i in 0..n {
             xv[i].matmul(&wv[i]).unwrap().broadcast_add(&bv[i]).unwrap();

@@ -14,9 +14,7 @@ fn npz_round_trip() {
     let dir = std::env::temp_dir().join(format!("hammerlab-npz-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let demo = Demo {
-        obs: (0..3)
-            .map(|i| std::array::from_fn(|j| (i * 39 + j) as f32 * 0.5))
-            .collect(),
+        obs: (0..3).map(|i| std::array::from_fn(|j| (i * 39 + j) as f32 * 0.5)).collect(),
         act: (0..3).map(|i| [i as f32, -1.5, 2.0, 0.8]).collect(),
         rew: vec![0.0, 0.0, 1.0],
         discount: vec![1.0; 3],

@@ -9,27 +9,14 @@ use std::sync::Arc;
 
 fn scene() -> std::path::PathBuf {
     let p = sim::asset_path();
-    assert!(
-        p.exists(),
-        "hammer scene missing at {}: run 'make assets' (assets/fetch.sh)",
-        p.display()
-    );
+    assert!(p.exists(), "hammer scene missing at {}: run 'make assets' (assets/fetch.sh)", p.display());
     p
 }
 
 #[test]
 fn scene_loads_and_steps_without_warnings() {
     let model = Arc::new(Model::from_xml(scene()).expect("load scene"));
-    assert_eq!(
-        (
-            model.nq(),
-            model.nv(),
-            model.nu(),
-            model.nmocap(),
-            model.ncam()
-        ),
-        (17, 16, 2, 1, 7)
-    );
+    assert_eq!((model.nq(), model.nv(), model.nu(), model.nmocap(), model.ncam()), (17, 16, 2, 1, 7));
     assert!((model.timestep() - 0.0025).abs() < 1e-12);
     let mut data = Data::new(&model).unwrap();
     data.forward().unwrap();
@@ -49,11 +36,7 @@ fn scene_loads_and_steps_without_warnings() {
         data.step().unwrap();
     }
     assert!((data.time() - 1.0).abs() < 1e-9);
-    assert_eq!(
-        data.warnings(),
-        vec![],
-        "MuJoCo warnings during 1 s of random actions"
-    );
+    assert_eq!(data.warnings(), vec![], "MuJoCo warnings during 1 s of random actions");
 
     // The env too: 1 s = 80 env steps = 40 agent steps of random actions.
     drop(data); // releases its model handle so the env may prepare the welds
@@ -68,33 +51,17 @@ fn scene_loads_and_steps_without_warnings() {
 
 #[test]
 fn missing_and_invalid_xml_carry_mujoco_message() {
-    let err = Model::from_xml("/nonexistent/hammer.xml")
-        .err()
-        .expect("missing file must fail")
-        .to_string();
+    let err = Model::from_xml("/nonexistent/hammer.xml").err().expect("missing file must fail").to_string();
     assert!(err.contains("/nonexistent/hammer.xml"), "{err}");
-    assert!(
-        err.to_lowercase().contains("file"),
-        "expected MuJoCo's message, got: {err}"
-    );
+    assert!(err.to_lowercase().contains("file"), "expected MuJoCo's message, got: {err}");
 
     let dir = std::env::temp_dir().join(format!("hammerlab-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.xml");
-    std::fs::write(
-        &bad,
-        "<mujoco><worldbody><geom type=\"sphere\" size=\"oops\"/></worldbody></mujoco>",
-    )
-    .unwrap();
-    let err = Model::from_xml(&bad)
-        .err()
-        .expect("bad MJCF must fail")
-        .to_string();
+    std::fs::write(&bad, "<mujoco><worldbody><geom type=\"sphere\" size=\"oops\"/></worldbody></mujoco>").unwrap();
+    let err = Model::from_xml(&bad).err().expect("bad MJCF must fail").to_string();
     assert!(err.contains("MuJoCo could not load"), "{err}");
-    assert!(
-        err.to_lowercase().contains("size") || err.to_lowercase().contains("attribute"),
-        "{err}"
-    );
+    assert!(err.to_lowercase().contains("size") || err.to_lowercase().contains("attribute"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 
     let m = Model::from_xml(scene()).unwrap();
@@ -109,24 +76,12 @@ fn observation_layout() {
         let obs = env.reset().unwrap();
         assert_eq!(obs.len(), HammerEnv::OBS_DIM);
         for k in 0..3 {
-            assert!(
-                (obs[36 + k] as f64 - GOAL[k]).abs() < 1e-6,
-                "goal {:?}",
-                &obs[36..]
-            );
+            assert!((obs[36 + k] as f64 - GOAL[k]).abs() < 1e-6, "goal {:?}", &obs[36..]);
         }
-        assert_eq!(
-            obs[0..18],
-            obs[18..36],
-            "previous-frame block right after reset"
-        );
+        assert_eq!(obs[0..18], obs[18..36], "previous-frame block right after reset");
         let nail = [0.24, 0.64, 0.11];
         for k in 0..3 {
-            assert!(
-                (obs[11 + k] as f64 - nail[k]).abs() < 1e-3,
-                "nail at rest {:?}",
-                &obs[11..14]
-            );
+            assert!((obs[11 + k] as f64 - nail[k]).abs() < 1e-3, "nail at rest {:?}", &obs[11..14]);
         }
         assert!((0.0..=1.0).contains(&obs[3]));
         let out = env.step(&[0.0; 4]).unwrap();
@@ -191,11 +146,7 @@ fn stream(seed: u64) -> Vec<[f32; 39]> {
 #[test]
 fn same_seed_same_stream_different_seed_differs() {
     let (a, b, c) = (stream(5), stream(5), stream(6));
-    let bits = |s: &Vec<[f32; 39]>| {
-        s.iter()
-            .flat_map(|o| o.map(f32::to_bits))
-            .collect::<Vec<_>>()
-    };
+    let bits = |s: &Vec<[f32; 39]>| s.iter().flat_map(|o| o.map(f32::to_bits)).collect::<Vec<_>>();
     assert_eq!(bits(&a), bits(&b));
     assert_ne!(bits(&a), bits(&c));
     // Successive resets continue the stream: the second episode starts elsewhere.
@@ -229,10 +180,7 @@ fn kinematics_only_mode_tracks_full_forward() {
     // but the trajectories must agree closely and give the same outcomes.
     for base in [HammerConfig::default(), HammerConfig::metaworld()] {
         let model = HammerEnv::load_model(&base).unwrap();
-        let fast_cfg = HammerConfig {
-            forward_after_step: false,
-            ..base.clone()
-        };
+        let fast_cfg = HammerConfig { forward_after_step: false, ..base.clone() };
         let mut fast = HammerEnv::with_model(model.clone(), &fast_cfg, 11).unwrap();
         let mut full = HammerEnv::with_model(model, &base, 11).unwrap();
         let mut worst = 0.0f32;
@@ -240,17 +188,10 @@ fn kinematics_only_mode_tracks_full_forward() {
             let (mut a, mut b) = (fast.reset().unwrap(), full.reset().unwrap());
             let mut outcome = (false, false);
             for _ in 0..base.episode_length.min(150) {
-                let (x, y) = (
-                    fast.step(&expert_action(&a)).unwrap(),
-                    full.step(&expert_action(&b)).unwrap(),
-                );
+                let (x, y) = (fast.step(&expert_action(&a)).unwrap(), full.step(&expert_action(&b)).unwrap());
                 a = x.obs;
                 b = y.obs;
-                worst = a
-                    .iter()
-                    .zip(&b)
-                    .map(|(p, q)| (p - q).abs())
-                    .fold(worst, f32::max);
+                worst = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(worst, f32::max);
                 outcome = (x.success, y.success);
             }
             assert_eq!(outcome.0, outcome.1);
@@ -263,24 +204,13 @@ fn kinematics_only_mode_tracks_full_forward() {
 #[test]
 fn hammer_config_keys_and_presets() {
     let c: HammerConfig = serde_yaml::from_str("action_repeat: 1\nepisode_length: 500\n").unwrap();
-    assert_eq!(
-        (c.action_repeat, c.episode_length, c.frame_skip),
-        (1, 500, 5)
-    );
+    assert_eq!((c.action_repeat, c.episode_length, c.frame_skip), (1, 500, 5));
     assert_eq!(c.hand_init, [0.1, 0.5, 0.30]);
-    let e = serde_yaml::from_str::<HammerConfig>("action_reapet: 1\n")
-        .unwrap_err()
-        .to_string();
+    let e = serde_yaml::from_str::<HammerConfig>("action_reapet: 1\n").unwrap_err().to_string();
     assert!(e.contains("action_reapet"), "{e}");
     let mw = HammerConfig::metaworld();
-    assert_eq!(
-        (mw.hand_init, mw.hand_init_noise, mw.zero_steps_after_reset),
-        ([0.0, 0.4, 0.2], 0.0, 0)
-    );
-    let bad = HammerConfig {
-        xml: "/nonexistent/scene.xml".into(),
-        ..Default::default()
-    };
+    assert_eq!((mw.hand_init, mw.hand_init_noise, mw.zero_steps_after_reset), ([0.0, 0.4, 0.2], 0.0, 0));
+    let bad = HammerConfig { xml: "/nonexistent/scene.xml".into(), ..Default::default() };
     let e = HammerEnv::new(&bad, 0).err().unwrap().to_string();
     assert!(e.contains("make assets"), "{e}");
 }

@@ -14,23 +14,11 @@ fn variance(rgb: &[u8]) -> f64 {
 
 fn ffprobe(path: &std::path::Path) -> String {
     let out = Command::new("ffprobe")
-        .args([
-            "-v",
-            "error",
-            "-count_frames",
-            "-show_entries",
-            "stream=nb_read_frames,width,height",
-            "-of",
-            "csv=p=0",
-        ])
+        .args(["-v", "error", "-count_frames", "-show_entries", "stream=nb_read_frames,width,height", "-of", "csv=p=0"])
         .arg(path)
         .output()
         .expect("ffprobe (apt-get install ffmpeg)");
-    assert!(
-        out.status.success(),
-        "ffprobe: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "ffprobe: {}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8_lossy(&out.stdout).trim().to_string()
 }
 
@@ -38,11 +26,7 @@ fn ffprobe(path: &std::path::Path) -> String {
 fn frame_is_not_blank_and_mp4_is_valid() {
     let mut env = HammerEnv::new(&HammerConfig::default(), 0).unwrap();
     env.reset().unwrap();
-    let rcfg = RenderConfig {
-        width: 160,
-        height: 120,
-        ..Default::default()
-    };
+    let rcfg = RenderConfig { width: 160, height: 120, ..Default::default() };
     let mut r = Renderer::new(env.model(), &rcfg).unwrap();
     let f = r.render(env.data_mut()).unwrap();
     assert_eq!(f.rgb.len(), 160 * 120 * 3);
@@ -50,25 +34,16 @@ fn frame_is_not_blank_and_mp4_is_valid() {
     assert!(v > 100.0, "rendered frame looks blank (variance {v})");
 
     // A named model camera renders too, and differs from the free camera.
-    let named = RenderConfig {
-        camera: "corner".into(),
-        ..rcfg.clone()
-    };
+    let named = RenderConfig { camera: "corner".into(), ..rcfg.clone() };
     let mut r2 = Renderer::new(env.model(), &named).unwrap();
     let g = r2.render(env.data_mut()).unwrap();
     assert!(variance(&g.rgb) > 100.0);
     assert_ne!(f.rgb, g.rgb);
-    assert!(Renderer::new(
-        env.model(),
-        &RenderConfig {
-            camera: "nope".into(),
-            ..rcfg.clone()
-        }
-    )
-    .err()
-    .unwrap()
-    .to_string()
-    .contains("nope"));
+    assert!(Renderer::new(env.model(), &RenderConfig { camera: "nope".into(), ..rcfg.clone() })
+        .err()
+        .unwrap()
+        .to_string()
+        .contains("nope"));
 
     let dir = std::env::temp_dir().join(format!("hammerlab-video-{}", std::process::id()));
     let path = dir.join("t.mp4");
@@ -81,10 +56,7 @@ fn frame_is_not_blank_and_mp4_is_valid() {
     w.finish().unwrap();
     assert_eq!(ffprobe(&path), "160,120,12");
 
-    let cfg = HammerConfig {
-        episode_length: 5,
-        ..Default::default()
-    };
+    let cfg = HammerConfig { episode_length: 5, ..Default::default() };
     let out = dir.join("expert.mp4");
     render_expert_video(&cfg, &rcfg, 2, 0, &out).unwrap();
     assert_eq!(ffprobe(&out), "160,120,12");

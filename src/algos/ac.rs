@@ -15,7 +15,10 @@ use crate::buffers::replay::{Batch, ReplayBuffer, ReplayConfig};
 use crate::envs::hammer::{HammerConfig, HammerEnv};
 use crate::evaluate::{evaluate, mean_action, workers, EvalResult};
 use crate::logging::{check_interrupt, Cell, CsvLog, Progress, RunDir};
-use crate::nets::{join, load_checkpoint, save_checkpoint, soft_update, Actor, ActorConfig, Adam, AdamConfig, CriticConfig, CriticEnsemble, Grad, Params};
+use crate::nets::{
+    join, load_checkpoint, save_checkpoint, soft_update, Actor, ActorConfig, Adam, AdamConfig, CriticConfig,
+    CriticEnsemble, Grad, Params,
+};
 use crate::seeding::derive;
 use anyhow::{bail, Context, Result};
 use candle_core::{Device, Tensor, Var, D};
@@ -118,11 +121,13 @@ impl Agent {
         let mut init = ChaCha8Rng::seed_from_u64(derive(seed, "init", 0));
         let actor_cfg = ActorConfig { hidden: cfg.hidden_dim, ..ActorConfig::off_policy(OBS, ACT) };
         let actor = Actor::new(&actor_cfg, &device, &mut init)?;
-        let critic_cfg = CriticConfig { obs_dim: OBS, act_dim: ACT, hidden: cfg.hidden_dim, num_critics: cfg.num_critics };
+        let critic_cfg =
+            CriticConfig { obs_dim: OBS, act_dim: ACT, hidden: cfg.hidden_dim, num_critics: cfg.num_critics };
         let critics = CriticEnsemble::new(&critic_cfg, &device, &mut init)?;
         let targets = critics.deep_clone()?;
         let actor_opt = Adam::new(actor.vars(), AdamConfig::new(cfg.lr));
-        let critic_opts = (0..cfg.num_critics).map(|i| Adam::new(critics.member_vars(i), AdamConfig::new(cfg.lr))).collect();
+        let critic_opts =
+            (0..cfg.num_critics).map(|i| Adam::new(critics.member_vars(i), AdamConfig::new(cfg.lr))).collect();
         let rng = ChaCha8Rng::seed_from_u64(derive(seed, "agent", 0));
         Ok(Agent { actor, critics, targets, actor_opt, critic_opts, cfg: cfg.clone(), rng, device })
     }
@@ -146,9 +151,11 @@ impl Agent {
 
     /// One critic update on `batch`, then the EMA of the targets.
     pub fn update_critic(&mut self, batch: &Batch) -> Result<CriticMetrics> {
-        let (n, std, clip, tau) = (self.critics.len(), self.cfg.stddev, self.cfg.stddev_clip, self.cfg.critic_target_tau);
+        let (n, std, clip, tau) =
+            (self.critics.len(), self.cfg.stddev, self.cfg.stddev_clip, self.cfg.critic_target_tau);
         let split = self.cfg.learner_threads > 1;
-        let next_act = self.actor.dist_with(&batch.next_obs, Some(std), Grad::Frozen)?.sample(Some(clip), &mut self.rng)?;
+        let next_act =
+            self.actor.dist_with(&batch.next_obs, Some(std), Grad::Frozen)?.sample(Some(clip), &mut self.rng)?;
         let [i, j] = self.targets.random_pair(&mut self.rng);
         let xn = CriticEnsemble::input(&batch.next_obs, &next_act)?;
         let targets = &self.targets;
@@ -277,7 +284,12 @@ fn finite(t: &Tensor, name: &str) -> Result<f64> {
 }
 
 /// Evaluate the agent's mean action.
-pub fn evaluate_agent(agent: &Agent, model: &Arc<crate::sim::Model>, cfg: &OffPolicyConfig, seeds: &[u64]) -> Result<EvalResult> {
+pub fn evaluate_agent(
+    agent: &Agent,
+    model: &Arc<crate::sim::Model>,
+    cfg: &OffPolicyConfig,
+    seeds: &[u64],
+) -> Result<EvalResult> {
     let policy = mean_action(&agent.actor, Some(cfg.agent.stddev));
     evaluate(model, &cfg.env, seeds, workers(cfg.eval_workers), &policy)
 }
@@ -414,7 +426,12 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
             ])?;
             last_success = r.success_rate;
             bar.message(format!("eval success {:.2}", r.success_rate));
-            run.log(&format!("eval frame {frame}: success {:.3} reward {:.3} ({:.1}s)", r.success_rate, r.mean_reward, t0.elapsed().as_secs_f64()))?;
+            run.log(&format!(
+                "eval frame {frame}: success {:.3} reward {:.3} ({:.1}s)",
+                r.success_rate,
+                r.mean_reward,
+                t0.elapsed().as_secs_f64()
+            ))?;
             agent.save(&run.file("checkpoint.safetensors"))?;
             if cfg.save_video {
                 let video = run.file(&format!("videos/eval_{frame}.mp4"));
@@ -490,9 +507,17 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
 }
 
 /// Render one evaluation episode (mean action) to an MP4.
-pub fn record_video(agent: &Agent, model: &Arc<crate::sim::Model>, env_cfg: &HammerConfig, std: f64, seed: u64, path: &Path) -> Result<()> {
+pub fn record_video(
+    agent: &Agent,
+    model: &Arc<crate::sim::Model>,
+    env_cfg: &HammerConfig,
+    std: f64,
+    seed: u64,
+    path: &Path,
+) -> Result<()> {
     let policy = mean_action(&agent.actor, Some(std));
-    crate::evaluate::record_episode(model, env_cfg, &crate::sim::render::RenderConfig::default(), seed, &policy, path).map(|_| ())
+    crate::evaluate::record_episode(model, env_cfg, &crate::sim::render::RenderConfig::default(), seed, &policy, path)
+        .map(|_| ())
 }
 
 /// `hammerlab eval RUN_DIR`: re-evaluate a run's checkpoint.

@@ -20,7 +20,9 @@ use crate::buffers::rollout::{ppo_clip_loss, RolloutBuffer, RolloutStep};
 use crate::envs::hammer::{HammerConfig, HammerEnv};
 use crate::evaluate::{evaluate, mean_action, workers, EvalResult};
 use crate::logging::{check_interrupt, Cell, CsvLog, Progress, RunDir};
-use crate::nets::{clip_grad_norm, load_checkpoint, save_checkpoint, Actor, ActorConfig, Adam, AdamConfig, Grad, Params, Std, ValueNet};
+use crate::nets::{
+    clip_grad_norm, load_checkpoint, save_checkpoint, Actor, ActorConfig, Adam, AdamConfig, Grad, Params, Std, ValueNet,
+};
 use crate::seeding::derive;
 use anyhow::{bail, Context, Result};
 use candle_core::{Device, Tensor, Var, D};
@@ -173,7 +175,11 @@ impl Agent {
     }
 
     /// The loss of one minibatch and its metrics.
-    fn minibatch_loss(&self, b: &crate::buffers::rollout::RolloutBatch, cfg: &AgentConfig) -> Result<(Tensor, UpdateMetrics)> {
+    fn minibatch_loss(
+        &self,
+        b: &crate::buffers::rollout::RolloutBatch,
+        cfg: &AgentConfig,
+    ) -> Result<(Tensor, UpdateMetrics)> {
         let dist = self.actor.dist(&b.obs, None)?;
         let logp = dist.log_prob(&b.act)?.sum_keepdim(D::Minus1)?; // [B,1]
         let ratio = (&logp - &b.log_prob)?.exp()?;
@@ -181,7 +187,8 @@ impl Agent {
         let v = self.value.forward(&b.obs, Grad::Track)?;
         let value_loss = (&v - &b.ret)?.sqr()?.mean_all()?;
         let entropy = dist.entropy()?.sum(D::Minus1)?.mean_all()?;
-        let ref_logp = self.reference.dist_with(&b.obs, None, Grad::Frozen)?.log_prob(&b.act)?.sum_keepdim(D::Minus1)?.detach();
+        let ref_logp =
+            self.reference.dist_with(&b.obs, None, Grad::Frozen)?.log_prob(&b.act)?.sum_keepdim(D::Minus1)?.detach();
         let reverse_kl = reverse_kl(&ratio, &logp, &ref_logp)?;
         let loss = (((&policy_loss + (&value_loss * cfg.value_coef)?)? - (&entropy * cfg.entropy_coef)?)?
             + (&reverse_kl * cfg.reverse_kl_coef)?)?;
@@ -329,7 +336,12 @@ fn demo_pairs(dir: &Path) -> Result<(Vec<f32>, Vec<f32>)> {
 }
 
 /// Evaluate the actor's mean action.
-pub fn evaluate_agent(agent: &Agent, model: &Arc<crate::sim::Model>, cfg: &OnPolicyConfig, seeds: &[u64]) -> Result<EvalResult> {
+pub fn evaluate_agent(
+    agent: &Agent,
+    model: &Arc<crate::sim::Model>,
+    cfg: &OnPolicyConfig,
+    seeds: &[u64],
+) -> Result<EvalResult> {
     let policy = mean_action(&agent.actor, None);
     evaluate(model, &cfg.env, seeds, workers(cfg.eval_workers), &policy)
 }
@@ -347,14 +359,18 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     let mut eval_csv = CsvLog::create(run.file("eval.csv"), EVAL_COLUMNS)?;
     let mut update_csv = CsvLog::create(run.file("ppo.csv"), UPDATE_COLUMNS)?;
     let mut pretrain_csv = CsvLog::create(run.file("pretrain.csv"), PRETRAIN_COLUMNS)?;
-    run.say(&format!("on_policy: {n_demo} demo pairs, rollout {} steps, {} frames", cfg.rollout_length, cfg.num_train_frames))?;
+    run.say(&format!(
+        "on_policy: {n_demo} demo pairs, rollout {} steps, {} frames",
+        cfg.rollout_length, cfg.num_train_frames
+    ))?;
 
     // 1. BC pretraining, then freeze the reference.
     let mut bc_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "bc", 0));
     let mut bar = Progress::new("bc pretrain", cfg.pretrain_steps as u64, "steps");
     for i in 0..cfg.pretrain_steps {
         check_interrupt()?;
-        let idx: Vec<usize> = (0..cfg.pretrain_batch_size).map(|_| rand::Rng::gen_range(&mut bc_rng, 0..n_demo)).collect();
+        let idx: Vec<usize> =
+            (0..cfg.pretrain_batch_size).map(|_| rand::Rng::gen_range(&mut bc_rng, 0..n_demo)).collect();
         let o: Vec<f32> = idx.iter().flat_map(|&k| demo_obs[k * OBS..(k + 1) * OBS].iter().copied()).collect();
         let a: Vec<f32> = idx.iter().flat_map(|&k| demo_act[k * ACT..(k + 1) * ACT].iter().copied()).collect();
         let b = idx.len();
@@ -406,7 +422,14 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
             if cfg.save_video {
                 let policy = mean_action(&agent.actor, None);
                 let path = run.file(&format!("videos/eval_{frame}.mp4"));
-                crate::evaluate::record_episode(&model, &cfg.env, &Default::default(), seeds.first().copied().unwrap_or(0), &policy, &path)?;
+                crate::evaluate::record_episode(
+                    &model,
+                    &cfg.env,
+                    &Default::default(),
+                    seeds.first().copied().unwrap_or(0),
+                    &policy,
+                    &path,
+                )?;
             }
             next_eval = frame + cfg.eval_every_frames.max(1);
         }
@@ -476,7 +499,8 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         roll.normalize_advantages();
         let (adv_mean, adv_std) = mean_std(roll.advantages());
         let m = agent.update(&roll, cfg)?;
-        let probe = Tensor::from_slice(&roll.observations()[..OBS * roll.len().min(256)], (roll.len().min(256), OBS), &device)?;
+        let probe =
+            Tensor::from_slice(&roll.observations()[..OBS * roll.len().min(256)], (roll.len().min(256), OBS), &device)?;
         let actor_std = agent.actor_std(&probe)?;
         let cells: Vec<Cell> = vec![
             (step * repeat).into(),

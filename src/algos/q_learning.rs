@@ -181,8 +181,7 @@ pub fn policy_grid(grid: &GridConfig, q: &[[f64; 4]]) -> String {
             } else {
                 let qs = &q[(y * grid.width + x) as usize];
                 let best = qs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-                let arrows: String =
-                    (0..4).filter(|&a| qs[a] == best).map(|a| Action::from_index(a).arrow()).collect();
+                let arrows: String = (0..4).filter(|&a| qs[a] == best).map(|a| Action::from_index(a).arrow()).collect();
                 let mark = if c == grid.start { "S" } else { "" };
                 format!("{:^3}", format!("{mark}{}", if arrows.chars().count() == 4 { "·".into() } else { arrows }))
             };

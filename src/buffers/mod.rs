@@ -5,6 +5,4 @@ pub mod replay;
 pub mod rollout;
 
 pub use replay::{Batch, ReplayBuffer, ReplayConfig, Transition};
-pub use rollout::{
-    compute_gae, compute_gae_split, ppo_clip_loss, RolloutBatch, RolloutBuffer, RolloutStep,
-};
+pub use rollout::{compute_gae, compute_gae_split, ppo_clip_loss, RolloutBatch, RolloutBuffer, RolloutStep};

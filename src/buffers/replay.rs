@@ -94,14 +94,7 @@ pub struct ReplayBuffer {
 impl ReplayBuffer {
     pub fn new(cfg: ReplayConfig) -> Self {
         let rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-        Self {
-            cfg,
-            episodes: VecDeque::new(),
-            starts: VecDeque::new(),
-            end: 0,
-            pending: None,
-            rng,
-        }
+        Self { cfg, episodes: VecDeque::new(), starts: VecDeque::new(), end: 0, pending: None, rng }
     }
 
     pub fn config(&self) -> &ReplayConfig {
@@ -142,12 +135,7 @@ impl ReplayBuffer {
         if t == 0 {
             return Ok(());
         }
-        let mut ep = Episode {
-            obs: Vec::new(),
-            act: Vec::new(),
-            rew: rew.to_vec(),
-            disc: discount.to_vec(),
-        };
+        let mut ep = Episode { obs: Vec::new(), act: Vec::new(), rew: rew.to_vec(), disc: discount.to_vec() };
         for o in obs {
             self.check(o.as_ref(), self.cfg.obs_dim, "obs")?;
             ep.obs.extend_from_slice(o.as_ref());
@@ -163,30 +151,16 @@ impl ReplayBuffer {
     /// Begin an online episode with its first observation (drops an unfinished one).
     pub fn start_episode(&mut self, obs: &[f32]) -> Result<()> {
         self.check(obs, self.cfg.obs_dim, "obs")?;
-        self.pending = Some(Episode {
-            obs: obs.to_vec(),
-            act: Vec::new(),
-            rew: Vec::new(),
-            disc: Vec::new(),
-        });
+        self.pending = Some(Episode { obs: obs.to_vec(), act: Vec::new(), rew: Vec::new(), disc: Vec::new() });
         Ok(())
     }
 
     /// Append one online transition; `episode_end` (terminal or time limit)
     /// commits the episode and makes it sampleable.
-    pub fn push(
-        &mut self,
-        act: &[f32],
-        rew: f32,
-        discount: f32,
-        next_obs: &[f32],
-        episode_end: bool,
-    ) -> Result<()> {
+    pub fn push(&mut self, act: &[f32], rew: f32, discount: f32, next_obs: &[f32], episode_end: bool) -> Result<()> {
         self.check(act, self.cfg.act_dim, "act")?;
         self.check(next_obs, self.cfg.obs_dim, "obs")?;
-        let Some(ep) = self.pending.as_mut() else {
-            bail!("push before start_episode")
-        };
+        let Some(ep) = self.pending.as_mut() else { bail!("push before start_episode") };
         ep.act.extend_from_slice(act);
         ep.rew.push(rew);
         ep.disc.push(discount);

@@ -40,10 +40,7 @@ pub fn compute_gae_split(
 ) -> (Vec<f32>, Vec<f32>) {
     let n = rewards.len();
     assert!(
-        values.len() == n
-            && next_values.len() == n
-            && terminals.len() == n
-            && episode_ends.len() == n,
+        values.len() == n && next_values.len() == n && terminals.len() == n && episode_ends.len() == n,
         "compute_gae: all inputs must have the rollout's length"
     );
     let mut adv = vec![0f32; n];
@@ -185,11 +182,7 @@ impl RolloutBuffer {
             bail!("rollout buffer full ({} steps)", self.capacity);
         }
         if s.obs.len() != self.obs_dim || s.act.len() != self.act_dim {
-            bail!(
-                "rollout step: obs {} / act {} values",
-                s.obs.len(),
-                s.act.len()
-            );
+            bail!("rollout step: obs {} / act {} values", s.obs.len(), s.act.len());
         }
         self.obs.extend_from_slice(s.obs);
         self.act.extend_from_slice(s.act);
@@ -209,15 +202,8 @@ impl RolloutBuffer {
         if let Some(last) = ends.last_mut() {
             *last = 1.0;
         }
-        let (adv, ret) = compute_gae_split(
-            &self.rew,
-            &self.value,
-            &self.next_value,
-            &self.terminal,
-            &ends,
-            gamma,
-            lambda,
-        );
+        let (adv, ret) =
+            compute_gae_split(&self.rew, &self.value, &self.next_value, &self.terminal, &ends, gamma, lambda);
         self.adv = adv;
         self.ret = ret;
         &self.adv
@@ -229,12 +215,7 @@ impl RolloutBuffer {
         let n = self.adv.len().max(1) as f32;
         let mean = self.adv.iter().sum::<f32>() / n;
         // Unbiased (n − 1), as torch's `A.std()`.
-        let var = self
-            .adv
-            .iter()
-            .map(|a| (a - mean) * (a - mean))
-            .sum::<f32>()
-            / (n - 1.0).max(1.0);
+        let var = self.adv.iter().map(|a| (a - mean) * (a - mean)).sum::<f32>() / (n - 1.0).max(1.0);
         let std = var.sqrt();
         for a in &mut self.adv {
             *a = (*a - mean) / (std + 1e-8);
@@ -242,28 +223,19 @@ impl RolloutBuffer {
     }
 
     /// Shuffled minibatches covering the rollout once (the last may be smaller).
-    pub fn minibatches(
-        &self,
-        batch_size: usize,
-        rng: &mut impl Rng,
-        device: &Device,
-    ) -> Result<Vec<RolloutBatch>> {
+    pub fn minibatches(&self, batch_size: usize, rng: &mut impl Rng, device: &Device) -> Result<Vec<RolloutBatch>> {
         if self.adv.len() != self.len() {
             bail!("call finish() before minibatches()");
         }
         let mut idx: Vec<usize> = (0..self.len()).collect();
         idx.shuffle(rng);
-        idx.chunks(batch_size)
-            .map(|c| self.gather(c, device))
-            .collect()
+        idx.chunks(batch_size).map(|c| self.gather(c, device)).collect()
     }
 
     fn gather(&self, idx: &[usize], device: &Device) -> Result<RolloutBatch> {
         let (od, ad, b) = (self.obs_dim, self.act_dim, idx.len());
         let rows = |src: &[f32], d: usize| -> Vec<f32> {
-            idx.iter()
-                .flat_map(|&i| src[i * d..(i + 1) * d].iter().copied())
-                .collect()
+            idx.iter().flat_map(|&i| src[i * d..(i + 1) * d].iter().copied()).collect()
         };
         Ok(RolloutBatch {
             obs: Tensor::from_vec(rows(&self.obs, od), (b, od), device)?,

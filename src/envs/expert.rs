@@ -16,11 +16,7 @@ const G: [f64; 3] = [0.05, 0.71, 0.16];
 
 pub fn expert_action(obs: &[f32; 39]) -> [f32; 4] {
     let hand = [obs[0] as f64, obs[1] as f64, obs[2] as f64];
-    let puck = [
-        obs[4] as f64 + PUCK_OFFSET[0],
-        obs[5] as f64 + PUCK_OFFSET[1],
-        obs[6] as f64 + PUCK_OFFSET[2],
-    ];
+    let puck = [obs[4] as f64 + PUCK_OFFSET[0], obs[5] as f64 + PUCK_OFFSET[1], obs[6] as f64 + PUCK_OFFSET[2]];
     let xy = ((hand[0] - puck[0]).powi(2) + (hand[1] - puck[1]).powi(2)).sqrt();
     let dz = (hand[2] - puck[2]).abs();
     let desired = if xy > 0.04 {
@@ -46,18 +42,10 @@ pub fn expert_action(obs: &[f32; 39]) -> [f32; 4] {
 /// `out_dir/demo_{k}_{len}.npz` (SPEC §4). One env seeded with `seed` plays
 /// episode after episode (resets continue its random stream); failed
 /// episodes are skipped. Existing `demo_*.npz` in `out_dir` are removed first.
-pub fn write_demos(
-    cfg: &HammerConfig,
-    num_demos: usize,
-    seed: u64,
-    out_dir: &Path,
-) -> Result<Vec<PathBuf>> {
+pub fn write_demos(cfg: &HammerConfig, num_demos: usize, seed: u64, out_dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
     for old in crate::npz::demo_files(out_dir)? {
-        if old
-            .file_name()
-            .is_some_and(|n| n.to_string_lossy().starts_with("demo_"))
-        {
+        if old.file_name().is_some_and(|n| n.to_string_lossy().starts_with("demo_")) {
             std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
         }
     }
@@ -91,11 +79,7 @@ pub fn write_demos(
             }
         }
     }
-    ensure!(
-        written.len() == num_demos,
-        "expert succeeded in only {} of {max_episodes} episodes",
-        written.len()
-    );
+    ensure!(written.len() == num_demos, "expert succeeded in only {} of {max_episodes} episodes", written.len());
     Ok(written)
 }
 

@@ -146,10 +146,7 @@ impl HammerEnv {
     pub fn load_model(cfg: &HammerConfig) -> Result<Arc<Model>> {
         let path = sim::resolve_path(&cfg.xml);
         if !path.exists() {
-            bail!(
-                "hammer scene {} not found: run 'make assets' (assets/fetch.sh)",
-                path.display()
-            );
+            bail!("hammer scene {} not found: run 'make assets' (assets/fetch.sh)", path.display());
         }
         let mut model = Model::from_xml(&path)?;
         prepare_welds(&mut model);
@@ -170,18 +167,11 @@ impl HammerEnv {
         }
         for i in 0..model.neq() {
             if model.eq_is_weld(i) && model.eq_data(i) != WELD_EQ_DATA {
-                bail!(
-                    "shared model's weld {i} is not prepared: load it with HammerEnv::load_model"
-                );
+                bail!("shared model's weld {i} is not prepared: load it with HammerEnv::load_model");
             }
         }
         if model.nq() != 17 || model.nv() != 16 || model.nu() != 2 {
-            bail!(
-                "not the hammer scene: nq {} nv {} nu {} (expected 17, 16, 2)",
-                model.nq(),
-                model.nv(),
-                model.nu()
-            );
+            bail!("not the hammer scene: nq {} nv {} nu {} (expected 17, 16, 2)", model.nq(), model.nv(), model.nu());
         }
         let mocap_body = model.body_id("mocap")?;
         let ids = Ids {
@@ -190,9 +180,7 @@ impl HammerEnv {
             leftclaw: model.body_id("leftclaw")?,
             hammer: model.body_id("hammer")?,
             nail: model.body_id("nail_link")?,
-            mocap: model
-                .body_mocapid(mocap_body)
-                .context("body \"mocap\" is not a mocap body")?,
+            mocap: model.body_mocapid(mocap_body).context("body \"mocap\" is not a mocap body")?,
             nail_qpos: model.jnt_qposadr(model.joint_id("NailSlideJoint")?),
         };
         let data = Data::new(&model)?;
@@ -256,11 +244,7 @@ impl HammerEnv {
             d.step_n(self.cfg.frame_skip)?;
             d.rne_post_constraint()?;
         }
-        let hammer = [
-            self.rng.gen_range(-0.1..0.1),
-            self.rng.gen_range(0.4..0.5),
-            0.0,
-        ];
+        let hammer = [self.rng.gen_range(-0.1..0.1), self.rng.gen_range(0.4..0.5), 0.0];
         d.qpos_mut()[HAMMER_QPOS..HAMMER_QPOS + 3].copy_from_slice(&hammer);
         d.qvel_mut()[HAMMER_QVEL..HAMMER_QVEL + 6].fill(0.0);
         d.forward()?;
@@ -292,12 +276,7 @@ impl HammerEnv {
         self.check_warnings();
         self.t += 1;
         let success = self.success();
-        Ok(StepOut {
-            obs,
-            reward: if success { 1.0 } else { 0.0 },
-            success,
-            done: self.t >= self.cfg.episode_length,
-        })
+        Ok(StepOut { obs, reward: if success { 1.0 } else { 0.0 }, success, done: self.t >= self.cfg.episode_length })
     }
 
     /// Meta-World's `SawyerXYZEnv.step` without reward: move the mocap,

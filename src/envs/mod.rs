@@ -1,3 +1,3 @@
-pub mod gridworld;
 pub mod expert;
+pub mod gridworld;
 pub mod hammer;

@@ -59,10 +59,7 @@ pub fn check_interrupt() -> anyhow::Result<()> {
 
 /// UTC wall-clock time as `YYYYmmdd-HHMMSS`.
 pub fn timestamp() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
     format_timestamp(secs)
 }
 

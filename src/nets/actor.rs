@@ -38,24 +38,12 @@ pub struct ActorConfig {
 impl ActorConfig {
     /// The off-policy actor of SPEC §5: 39 → 256 → 256 → 4, fixed σ.
     pub fn off_policy(obs_dim: usize, act_dim: usize) -> Self {
-        Self {
-            obs_dim,
-            act_dim,
-            hidden: 256,
-            depth: 2,
-            std: StdMode::Fixed,
-        }
+        Self { obs_dim, act_dim, hidden: 256, depth: 2, std: StdMode::Fixed }
     }
 
     /// The PPO actor of SPEC §6: 39 → 64 → 64 → (4 mean, 4 log-σ).
     pub fn ppo(obs_dim: usize, act_dim: usize) -> Self {
-        Self {
-            obs_dim,
-            act_dim,
-            hidden: 64,
-            depth: 2,
-            std: StdMode::Learned,
-        }
+        Self { obs_dim, act_dim, hidden: 64, depth: 2, std: StdMode::Learned }
     }
 }
 
@@ -80,10 +68,7 @@ impl Actor {
             device,
             rng,
         )?;
-        Ok(Self {
-            cfg: cfg.clone(),
-            mlp,
-        })
+        Ok(Self { cfg: cfg.clone(), mlp })
     }
 
     pub fn config(&self) -> &ActorConfig {
@@ -114,28 +99,15 @@ impl Actor {
 
     /// One action for one observation, no graph: the mean if `eval`, else a
     /// sample with no noise clip (DrQ-v2 `act`).
-    pub fn act(
-        &self,
-        obs: &[f32],
-        std: Option<f64>,
-        eval: bool,
-        rng: &mut impl Rng,
-    ) -> Result<Vec<f32>> {
+    pub fn act(&self, obs: &[f32], std: Option<f64>, eval: bool, rng: &mut impl Rng) -> Result<Vec<f32>> {
         let obs = Tensor::from_slice(obs, (1, obs.len()), &candle_core::Device::Cpu)?;
         let dist = self.dist_with(&obs, std, Grad::Frozen)?;
-        let a = if eval {
-            dist.mean().clone()
-        } else {
-            dist.sample(None, rng)?
-        };
+        let a = if eval { dist.mean().clone() } else { dist.sample(None, rng)? };
         a.squeeze(0)?.to_vec1()
     }
 
     pub fn deep_clone(&self) -> Result<Self> {
-        Ok(Self {
-            cfg: self.cfg.clone(),
-            mlp: self.mlp.deep_clone()?,
-        })
+        Ok(Self { cfg: self.cfg.clone(), mlp: self.mlp.deep_clone()? })
     }
 }
 

@@ -31,24 +31,14 @@ pub struct CriticEnsemble {
 }
 
 fn body(in_dim: usize, hidden: usize) -> MlpConfig {
-    MlpConfig {
-        in_dim,
-        hidden: vec![hidden, hidden],
-        out_dim: 1,
-        layer_norm: true,
-    }
+    MlpConfig { in_dim, hidden: vec![hidden, hidden], out_dim: 1, layer_norm: true }
 }
 
 impl CriticEnsemble {
     pub fn new(cfg: &CriticConfig, device: &Device, rng: &mut impl Rng) -> Result<Self> {
         let mc = body(cfg.obs_dim + cfg.act_dim, cfg.hidden);
-        let members = (0..cfg.num_critics)
-            .map(|_| Mlp::new(&mc, device, rng))
-            .collect::<Result<_>>()?;
-        Ok(Self {
-            cfg: cfg.clone(),
-            members,
-        })
+        let members = (0..cfg.num_critics).map(|_| Mlp::new(&mc, device, rng)).collect::<Result<_>>()?;
+        Ok(Self { cfg: cfg.clone(), members })
     }
 
     pub fn config(&self) -> &CriticConfig {
@@ -76,18 +66,9 @@ impl CriticEnsemble {
 
     /// The members in `idx`, in that order: `[idx.len(), B, 1]`.
     /// `Grad::Frozen` for targets and inside the actor loss.
-    pub fn forward_members(
-        &self,
-        obs: &Tensor,
-        act: &Tensor,
-        idx: &[usize],
-        grad: Grad,
-    ) -> Result<Tensor> {
+    pub fn forward_members(&self, obs: &Tensor, act: &Tensor, idx: &[usize], grad: Grad) -> Result<Tensor> {
         let x = Self::input(obs, act)?;
-        let qs = idx
-            .iter()
-            .map(|&i| self.members[i].forward(&x, grad))
-            .collect::<Result<Vec<_>>>()?;
+        let qs = idx.iter().map(|&i| self.members[i].forward(&x, grad)).collect::<Result<Vec<_>>>()?;
         Tensor::stack(&qs, 0)
     }
 
@@ -107,12 +88,7 @@ impl CriticEnsemble {
 
     /// min(Q_i, Q_j)(obs, act) over two distinct random members, parameters frozen
     /// (the TD target's critic term): `[B, 1]`, and the pair drawn.
-    pub fn min_of_random_pair(
-        &self,
-        obs: &Tensor,
-        act: &Tensor,
-        rng: &mut impl Rng,
-    ) -> Result<(Tensor, [usize; 2])> {
+    pub fn min_of_random_pair(&self, obs: &Tensor, act: &Tensor, rng: &mut impl Rng) -> Result<(Tensor, [usize; 2])> {
         let [i, j] = self.random_pair(rng);
         let x = Self::input(obs, act)?;
         let qi = self.members[i].forward(&x, Grad::Frozen)?;
@@ -126,25 +102,14 @@ impl CriticEnsemble {
     }
 
     pub fn deep_clone(&self) -> Result<Self> {
-        let members = self
-            .members
-            .iter()
-            .map(Mlp::deep_clone)
-            .collect::<Result<_>>()?;
-        Ok(Self {
-            cfg: self.cfg.clone(),
-            members,
-        })
+        let members = self.members.iter().map(Mlp::deep_clone).collect::<Result<_>>()?;
+        Ok(Self { cfg: self.cfg.clone(), members })
     }
 }
 
 impl Params for CriticEnsemble {
     fn named_vars(&self) -> Vec<(String, Var)> {
-        self.members
-            .iter()
-            .enumerate()
-            .flat_map(|(i, m)| m.named_vars(&format!("q{i}.")))
-            .collect()
+        self.members.iter().enumerate().flat_map(|(i, m)| m.named_vars(&format!("q{i}."))).collect()
     }
 }
 
@@ -155,9 +120,7 @@ pub struct ValueNet {
 
 impl ValueNet {
     pub fn new(obs_dim: usize, hidden: usize, device: &Device, rng: &mut impl Rng) -> Result<Self> {
-        Ok(Self {
-            mlp: Mlp::new(&body(obs_dim, hidden), device, rng)?,
-        })
+        Ok(Self { mlp: Mlp::new(&body(obs_dim, hidden), device, rng)? })
     }
 
     pub fn forward(&self, obs: &Tensor, grad: Grad) -> Result<Tensor> {

@@ -16,19 +16,11 @@ impl InplaceOp1 for Lerp<'_> {
     }
 
     fn cpu_fwd(&self, storage: &mut CpuStorage, layout: &Layout) -> Result<()> {
-        let Some((start, end)) = layout.contiguous_offsets() else {
-            bail!("target not contiguous")
-        };
-        let CpuStorage::F32(dst) = storage else {
-            bail!("target not f32")
-        };
+        let Some((start, end)) = layout.contiguous_offsets() else { bail!("target not contiguous") };
+        let CpuStorage::F32(dst) = storage else { bail!("target not f32") };
         let dst = &mut dst[start..end];
         if dst.len() != self.src.len() {
-            bail!(
-                "ema: {} target vs {} online elements",
-                dst.len(),
-                self.src.len()
-            );
+            bail!("ema: {} target vs {} online elements", dst.len(), self.src.len());
         }
         let (keep, tau) = (1.0 - self.tau, self.tau);
         for (d, s) in dst.iter_mut().zip(self.src) {
@@ -41,22 +33,13 @@ impl InplaceOp1 for Lerp<'_> {
 /// θ̄ ← (1 − τ)·θ̄ + τ·θ for each pair (`online[i]`, `target[i]`).
 pub fn soft_update(online: &[Var], target: &[Var], tau: f64) -> Result<()> {
     if online.len() != target.len() {
-        bail!(
-            "ema: {} online vs {} target parameters",
-            online.len(),
-            target.len()
-        );
+        bail!("ema: {} online vs {} target parameters", online.len(), target.len());
     }
     for (o, t) in online.iter().zip(target) {
         if o.id() == t.id() {
             bail!("ema: a parameter is its own target");
         }
-        with_f32(o.as_tensor(), |src| {
-            t.as_tensor().inplace_op1(&Lerp {
-                src,
-                tau: tau as f32,
-            })
-        })??;
+        with_f32(o.as_tensor(), |src| t.as_tensor().inplace_op1(&Lerp { src, tau: tau as f32 }))??;
     }
     Ok(())
 }

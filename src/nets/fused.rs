@@ -18,9 +18,7 @@ use gemm::{gemm, Parallelism};
 use super::with_f32;
 
 fn slice<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> Result<&'a [f32]> {
-    let Some((a, b)) = l.contiguous_offsets() else {
-        bail!("{what}: not contiguous")
-    };
+    let Some((a, b)) = l.contiguous_offsets() else { bail!("{what}: not contiguous") };
     match s {
         CpuStorage::F32(v) => Ok(&v[a..b]),
         _ => bail!("{what}: not f32"),
@@ -106,20 +104,11 @@ impl CustomOp3 for LinearOp {
         s3: &CpuStorage,
         l3: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let (x, w, b) = (
-            slice(s1, l1, "x")?,
-            slice(s2, l2, "w")?,
-            slice(s3, l3, "b")?,
-        );
+        let (x, w, b) = (slice(s1, l1, "x")?, slice(s2, l2, "w")?, slice(s3, l3, "b")?);
         let (bsz, din) = l1.shape().dims2()?;
         let (win, dout) = l2.shape().dims2()?;
         if win != din || b.len() != dout {
-            bail!(
-                "linear: x {:?}, w {:?}, b {:?}",
-                l1.dims(),
-                l2.dims(),
-                l3.dims()
-            );
+            bail!("linear: x {:?}, w {:?}, b {:?}", l1.dims(), l2.dims(), l3.dims());
         }
         let mut y = Vec::with_capacity(bsz * dout);
         for _ in 0..bsz {
@@ -148,12 +137,7 @@ impl CustomOp3 for LinearOp {
         // g = grad ⊙ 1[y > 0] for the fused ReLU.
         let g: Vec<f32> = with_f32(&grad, |g| {
             if self.relu {
-                with_f32(res, |y| {
-                    g.iter()
-                        .zip(y)
-                        .map(|(&g, &y)| if y > 0.0 { g } else { 0.0 })
-                        .collect()
-                })
+                with_f32(res, |y| g.iter().zip(y).map(|(&g, &y)| if y > 0.0 { g } else { 0.0 }).collect())
             } else {
                 Ok(g.to_vec())
             }
@@ -161,17 +145,7 @@ impl CustomOp3 for LinearOp {
         // dx only where the input is itself in the graph (not for data batches).
         let dx = if x.track_op() {
             let mut dx = vec![0f32; bsz * din];
-            with_f32(w, |w| {
-                matmul(
-                    &mut dx,
-                    false,
-                    (bsz, din, dout),
-                    &g,
-                    (dout, 1),
-                    w,
-                    (1, dout),
-                )
-            })?;
+            with_f32(w, |w| matmul(&mut dx, false, (bsz, din, dout), &g, (dout, 1), w, (1, dout)))?;
             Some(Tensor::from_vec(dx, (bsz, din), x.device())?)
         } else {
             None
@@ -181,16 +155,10 @@ impl CustomOp3 for LinearOp {
         }
         let x = x.contiguous()?;
         let mut dw = vec![0f32; din * dout];
-        with_f32(&x, |x| {
-            matmul(&mut dw, false, (din, dout, bsz), x, (1, din), &g, (dout, 1))
-        })?;
+        with_f32(&x, |x| matmul(&mut dw, false, (din, dout, bsz), x, (1, din), &g, (dout, 1)))?;
         let mut db = vec![0f32; dout];
         col_sum_into(&mut db, &g, dout);
-        Ok((
-            dx,
-            Some(Tensor::from_vec(dw, (din, dout), x.device())?),
-            Some(Tensor::from_vec(db, dout, x.device())?),
-        ))
+        Ok((dx, Some(Tensor::from_vec(dw, (din, dout), x.device())?), Some(Tensor::from_vec(db, dout, x.device())?)))
     }
 }
 
@@ -198,8 +166,7 @@ impl CustomOp3 for LinearOp {
 /// `param_grads = false` the backward pass returns no gradient for `w`, `b`
 /// (they are frozen: targets, the critic inside the actor loss).
 pub fn linear(x: &Tensor, w: &Tensor, b: &Tensor, relu: bool, param_grads: bool) -> Result<Tensor> {
-    x.contiguous()?
-        .apply_op3(w, b, LinearOp { relu, param_grads })
+    x.contiguous()?.apply_op3(w, b, LinearOp { relu, param_grads })
 }
 
 struct LayerNormRelu {
@@ -221,19 +188,10 @@ impl CustomOp3 for LayerNormRelu {
         s3: &CpuStorage,
         l3: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let (x, gamma, beta) = (
-            slice(s1, l1, "x")?,
-            slice(s2, l2, "gamma")?,
-            slice(s3, l3, "beta")?,
-        );
+        let (x, gamma, beta) = (slice(s1, l1, "x")?, slice(s2, l2, "gamma")?, slice(s3, l3, "beta")?);
         let (bsz, h) = l1.shape().dims2()?;
         if gamma.len() != h || beta.len() != h {
-            bail!(
-                "layer_norm: x {:?}, gamma {:?}, beta {:?}",
-                l1.dims(),
-                l2.dims(),
-                l3.dims()
-            );
+            bail!("layer_norm: x {:?}, gamma {:?}, beta {:?}", l1.dims(), l2.dims(), l3.dims());
         }
         let mut y = vec![0f32; bsz * h];
         kernels::ln_relu_fwd(x, gamma, beta, &mut y, h, self.eps);
@@ -276,11 +234,7 @@ impl CustomOp3 for LayerNormRelu {
         if !self.param_grads {
             return Ok((Some(dx), None, None));
         }
-        Ok((
-            Some(dx),
-            Some(Tensor::from_vec(dgamma, h, dev)?),
-            Some(Tensor::from_vec(dbeta, h, dev)?),
-        ))
+        Ok((Some(dx), Some(Tensor::from_vec(dgamma, h, dev)?), Some(Tensor::from_vec(dbeta, h, dev)?)))
     }
 }
 
@@ -351,12 +305,7 @@ mod kernels {
                 acc[l] += ca[l] * cb[l];
             }
         }
-        let tail: f32 = ia
-            .remainder()
-            .iter()
-            .zip(ib.remainder())
-            .map(|(x, y)| x * y)
-            .sum();
+        let tail: f32 = ia.remainder().iter().zip(ib.remainder()).map(|(x, y)| x * y).sum();
         acc.iter().sum::<f32>() + tail
     }
 
@@ -373,11 +322,7 @@ mod kernels {
                 acc[l] += d * d;
             }
         }
-        let tail: f32 = it
-            .remainder()
-            .iter()
-            .map(|&v| (v - mean) * (v - mean))
-            .sum();
+        let tail: f32 = it.remainder().iter().map(|&v| (v - mean) * (v - mean)).sum();
         let var = (acc.iter().sum::<f32>() + tail) / n;
         (mean, 1.0 / (var + eps).sqrt())
     }
@@ -398,19 +343,8 @@ mod kernels {
     }
 
     #[inline(always)]
-    fn ln_relu_bwd_imp(
-        x: &[f32],
-        g: &[f32],
-        y: &[f32],
-        gamma: &[f32],
-        o: &mut LnBwd<'_>,
-        h: usize,
-        eps: f32,
-    ) {
-        let rows = x
-            .chunks_exact(h)
-            .zip(g.chunks_exact(h))
-            .zip(y.chunks_exact(h));
+    fn ln_relu_bwd_imp(x: &[f32], g: &[f32], y: &[f32], gamma: &[f32], o: &mut LnBwd<'_>, h: usize, eps: f32) {
+        let rows = x.chunks_exact(h).zip(g.chunks_exact(h)).zip(y.chunks_exact(h));
         for (((xr, gr), yr), dxr) in rows.zip(o.dx.chunks_exact_mut(h)) {
             let (mean, rstd) = moments(xr, eps);
             for i in 0..h {
@@ -431,19 +365,6 @@ mod kernels {
 }
 
 /// `relu(LayerNorm(x)·gamma + beta)` over the last dimension, as one node.
-pub fn layer_norm_relu(
-    x: &Tensor,
-    gamma: &Tensor,
-    beta: &Tensor,
-    eps: f64,
-    param_grads: bool,
-) -> Result<Tensor> {
-    x.contiguous()?.apply_op3(
-        gamma,
-        beta,
-        LayerNormRelu {
-            eps: eps as f32,
-            param_grads,
-        },
-    )
+pub fn layer_norm_relu(x: &Tensor, gamma: &Tensor, beta: &Tensor, eps: f64, param_grads: bool) -> Result<Tensor> {
+    x.contiguous()?.apply_op3(gamma, beta, LayerNormRelu { eps: eps as f32, param_grads })
 }

@@ -20,24 +20,14 @@ pub struct LayerNorm {
 
 impl LayerNorm {
     pub fn new(dim: usize, device: &Device) -> Result<Self> {
-        Ok(Self {
-            gamma: Var::ones(dim, DType::F32, device)?,
-            beta: Var::zeros(dim, DType::F32, device)?,
-            eps: 1e-5,
-        })
+        Ok(Self { gamma: Var::ones(dim, DType::F32, device)?, beta: Var::zeros(dim, DType::F32, device)?, eps: 1e-5 })
     }
 
     /// (gamma, beta), detached when `Frozen`.
     pub fn params(&self, grad: Grad) -> (Tensor, Tensor) {
         match grad {
-            Grad::Track => (
-                self.gamma.as_tensor().clone(),
-                self.beta.as_tensor().clone(),
-            ),
-            Grad::Frozen => (
-                self.gamma.as_detached_tensor(),
-                self.beta.as_detached_tensor(),
-            ),
+            Grad::Track => (self.gamma.as_tensor().clone(), self.beta.as_tensor().clone()),
+            Grad::Frozen => (self.gamma.as_detached_tensor(), self.beta.as_detached_tensor()),
         }
     }
 

@@ -22,15 +22,9 @@ pub enum Grad {
 /// modified Gram–Schmidt on the tall orientation), signs fixed so diag(R) > 0.
 /// If `rows ≥ cols` the columns are orthonormal, otherwise the rows are.
 pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut impl Rng) -> Vec<f32> {
-    let (m, n) = if rows >= cols {
-        (rows, cols)
-    } else {
-        (cols, rows)
-    };
+    let (m, n) = if rows >= cols { (rows, cols) } else { (cols, rows) };
     // q holds n column vectors of length m (column-major, in f64 for accuracy).
-    let mut q: Vec<f64> = (0..m * n)
-        .map(|_| rng.sample::<f64, _>(StandardNormal))
-        .collect();
+    let mut q: Vec<f64> = (0..m * n).map(|_| rng.sample::<f64, _>(StandardNormal)).collect();
     for j in 0..n {
         for i in 0..j {
             let (qi, qj) = (i * m, j * m);
@@ -69,26 +63,15 @@ impl Linear {
     /// Orthogonal init of the PyTorch weight `[out, in]`, stored transposed.
     pub fn new(in_dim: usize, out_dim: usize, device: &Device, rng: &mut impl Rng) -> Result<Self> {
         let w = orthogonal(out_dim, in_dim, 1.0, rng); // [out, in] row-major
-        let w = Tensor::from_vec(w, (out_dim, in_dim), device)?
-            .t()?
-            .contiguous()?;
-        Ok(Self {
-            weight: Var::from_tensor(&w)?,
-            bias: Var::zeros(out_dim, DType::F32, device)?,
-        })
+        let w = Tensor::from_vec(w, (out_dim, in_dim), device)?.t()?.contiguous()?;
+        Ok(Self { weight: Var::from_tensor(&w)?, bias: Var::zeros(out_dim, DType::F32, device)? })
     }
 
     /// (weight, bias), detached when `Frozen`.
     pub fn params(&self, grad: Grad) -> (Tensor, Tensor) {
         match grad {
-            Grad::Track => (
-                self.weight.as_tensor().clone(),
-                self.bias.as_tensor().clone(),
-            ),
-            Grad::Frozen => (
-                self.weight.as_detached_tensor(),
-                self.bias.as_detached_tensor(),
-            ),
+            Grad::Track => (self.weight.as_tensor().clone(), self.bias.as_tensor().clone()),
+            Grad::Frozen => (self.weight.as_detached_tensor(), self.bias.as_detached_tensor()),
         }
     }
 

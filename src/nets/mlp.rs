@@ -35,15 +35,9 @@ impl Mlp {
         let mut dims = vec![cfg.in_dim];
         dims.extend(&cfg.hidden);
         dims.push(cfg.out_dim);
-        let layers = dims
-            .windows(2)
-            .map(|w| Linear::new(w[0], w[1], device, rng))
-            .collect::<Result<Vec<_>>>()?;
+        let layers = dims.windows(2).map(|w| Linear::new(w[0], w[1], device, rng)).collect::<Result<Vec<_>>>()?;
         let norms = if cfg.layer_norm {
-            cfg.hidden
-                .iter()
-                .map(|&h| LayerNorm::new(h, device))
-                .collect::<Result<_>>()?
+            cfg.hidden.iter().map(|&h| LayerNorm::new(h, device)).collect::<Result<_>>()?
         } else {
             Vec::new()
         };
@@ -112,23 +106,12 @@ impl Mlp {
         let layers = self
             .layers
             .iter()
-            .map(|l| {
-                Ok(Linear {
-                    weight: copy_var(&l.weight)?,
-                    bias: copy_var(&l.bias)?,
-                })
-            })
+            .map(|l| Ok(Linear { weight: copy_var(&l.weight)?, bias: copy_var(&l.bias)? }))
             .collect::<Result<_>>()?;
         let norms = self
             .norms
             .iter()
-            .map(|n| {
-                Ok(LayerNorm {
-                    gamma: copy_var(&n.gamma)?,
-                    beta: copy_var(&n.beta)?,
-                    eps: n.eps,
-                })
-            })
+            .map(|n| Ok(LayerNorm { gamma: copy_var(&n.gamma)?, beta: copy_var(&n.beta)?, eps: n.eps }))
             .collect::<Result<_>>()?;
         Ok(Self { layers, norms })
     }

@@ -70,15 +70,9 @@ pub fn load_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> 
     for (name, net) in nets {
         for (k, v) in net.named_vars() {
             let key = format!("{name}/{k}");
-            let Some(t) = map.get(&key) else {
-                bail!("checkpoint lacks {key}")
-            };
+            let Some(t) = map.get(&key) else { bail!("checkpoint lacks {key}") };
             if t.dims() != v.dims() {
-                bail!(
-                    "checkpoint {key}: shape {:?}, network {:?}",
-                    t.dims(),
-                    v.dims()
-                );
+                bail!("checkpoint {key}: shape {:?}, network {:?}", t.dims(), v.dims());
             }
             v.set(t)?;
         }
@@ -89,9 +83,7 @@ pub fn load_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> 
 /// Run `f` on the contiguous f32 data of `t` (CPU only).
 pub(crate) fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
     let (storage, layout) = t.storage_and_layout();
-    let Some((start, end)) = layout.contiguous_offsets() else {
-        bail!("tensor is not contiguous")
-    };
+    let Some((start, end)) = layout.contiguous_offsets() else { bail!("tensor is not contiguous") };
     match &*storage {
         Storage::Cpu(CpuStorage::F32(v)) => Ok(f(&v[start..end])),
         _ => bail!("expected an f32 CPU tensor"),

@@ -25,13 +25,7 @@ pub struct AdamConfig {
 
 impl AdamConfig {
     pub fn new(lr: f64) -> Self {
-        Self {
-            lr,
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-            weight_decay: 0.0,
-        }
+        Self { lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 }
     }
 }
 
@@ -73,21 +67,13 @@ impl InplaceOp1 for AdamStep<'_> {
     }
 
     fn cpu_fwd(&self, storage: &mut CpuStorage, layout: &Layout) -> Result<()> {
-        let Some((start, end)) = layout.contiguous_offsets() else {
-            bail!("param not contiguous")
-        };
-        let CpuStorage::F32(p) = storage else {
-            bail!("param not f32")
-        };
+        let Some((start, end)) = layout.contiguous_offsets() else { bail!("param not contiguous") };
+        let CpuStorage::F32(p) = storage else { bail!("param not f32") };
         let p = &mut p[start..end];
         let mut state = self.state.borrow_mut();
         let (m, v) = &mut *state;
         if p.len() != self.grad.len() || m.len() != p.len() {
-            bail!(
-                "adam: param {} vs grad {} elements",
-                p.len(),
-                self.grad.len()
-            );
+            bail!("adam: param {} vs grad {} elements", p.len(), self.grad.len());
         }
         adam_kernel(p, self.grad, m, v, &self.h);
         Ok(())
@@ -175,9 +161,7 @@ pub fn grad_norm(grads: &GradStore, vars: &[Var]) -> Result<f64> {
     for var in vars {
         if let Some(g) = grads.get(var.as_tensor()) {
             let g: Tensor = g.contiguous()?;
-            sq += with_f32(&g, |s| {
-                s.iter().map(|&x| (x as f64) * (x as f64)).sum::<f64>()
-            })?;
+            sq += with_f32(&g, |s| s.iter().map(|&x| (x as f64) * (x as f64)).sum::<f64>())?;
         }
     }
     Ok(sq.sqrt())

@@ -80,21 +80,8 @@ extern "C" {
         err: *mut c_char,
         errsz: c_int,
     ) -> *mut HlRenderer;
-    pub fn hl_renderer_free_camera(
-        r: *mut HlRenderer,
-        az: f64,
-        el: f64,
-        dist: f64,
-        lx: f64,
-        ly: f64,
-        lz: f64,
-    );
+    pub fn hl_renderer_free_camera(r: *mut HlRenderer, az: f64, el: f64, dist: f64, lx: f64, ly: f64, lz: f64);
     pub fn hl_renderer_fixed_camera(r: *mut HlRenderer, camid: c_int);
-    pub fn hl_renderer_render(
-        r: *mut HlRenderer,
-        m: *const MjModel,
-        d: *mut MjData,
-        rgb: *mut c_uchar,
-    ) -> c_int;
+    pub fn hl_renderer_render(r: *mut HlRenderer, m: *const MjModel, d: *mut MjData, rgb: *mut c_uchar) -> c_int;
     pub fn hl_renderer_delete(r: *mut HlRenderer);
 }

@@ -23,16 +23,8 @@ pub const MUJOCO_VERSION: i32 = 222;
 pub const DEFAULT_SCENE: &str = "assets/metaworld/sawyer_xyz/sawyer_hammer.xml";
 
 /// Names of MuJoCo 2.2.2's `mjtWarning` values, in index order.
-pub const WARNING_NAMES: [&str; 8] = [
-    "inertia",
-    "contactfull",
-    "cnstrfull",
-    "vgeomfull",
-    "badqpos",
-    "badqvel",
-    "badqacc",
-    "badctrl",
-];
+pub const WARNING_NAMES: [&str; 8] =
+    ["inertia", "contactfull", "cnstrfull", "vgeomfull", "badqpos", "badqvel", "badqacc", "badctrl"];
 
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
@@ -82,9 +74,7 @@ fn init_once() -> Result<(), SimError> {
 }
 
 fn last_error() -> String {
-    unsafe { CStr::from_ptr(ffi::hl_last_error()) }
-        .to_string_lossy()
-        .into_owned()
+    unsafe { CStr::from_ptr(ffi::hl_last_error()) }.to_string_lossy().into_owned()
 }
 
 /// A compiled MuJoCo model (`mjModel`).
@@ -104,9 +94,8 @@ impl Model {
     pub fn from_xml(path: impl AsRef<Path>) -> Result<Model, SimError> {
         init_once()?;
         let path = path.as_ref();
-        let c = CString::new(path.as_os_str().as_encoded_bytes()).map_err(|_| {
-            SimError::Other(format!("path contains a NUL byte: {}", path.display()))
-        })?;
+        let c = CString::new(path.as_os_str().as_encoded_bytes())
+            .map_err(|_| SimError::Other(format!("path contains a NUL byte: {}", path.display())))?;
         let mut err = vec![0u8; 1024];
         // MuJoCo's XML parser keeps global state; one load at a time.
         static LOAD: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -115,18 +104,9 @@ impl Model {
             unsafe { ffi::hl_load_xml(c.as_ptr(), err.as_mut_ptr().cast(), err.len() as c_int) }
         };
         if ptr.is_null() {
-            let msg = CStr::from_bytes_until_nul(&err)
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let msg = if msg.is_empty() {
-                "unknown error".to_string()
-            } else {
-                msg
-            };
-            return Err(SimError::Load {
-                path: path.to_path_buf(),
-                msg,
-            });
+            let msg = CStr::from_bytes_until_nul(&err).map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let msg = if msg.is_empty() { "unknown error".to_string() } else { msg };
+            return Err(SimError::Load { path: path.to_path_buf(), msg });
         }
         Ok(Model { ptr })
     }
@@ -165,16 +145,10 @@ impl Model {
     }
 
     fn lookup(&self, kind: c_int, what: &'static str, name: &str) -> Result<usize, SimError> {
-        let c = CString::new(name).map_err(|_| SimError::Name {
-            kind: what,
-            name: name.into(),
-        })?;
+        let c = CString::new(name).map_err(|_| SimError::Name { kind: what, name: name.into() })?;
         let id = unsafe { ffi::hl_name2id(self.ptr, kind, c.as_ptr()) };
         if id < 0 {
-            Err(SimError::Name {
-                kind: what,
-                name: name.into(),
-            })
+            Err(SimError::Name { kind: what, name: name.into() })
         } else {
             Ok(id as usize)
         }
@@ -265,11 +239,7 @@ impl Data {
         if ptr.is_null() {
             return Err(SimError::Mujoco(last_error()));
         }
-        Ok(Data {
-            ptr,
-            model: model.clone(),
-            poisoned: false,
-        })
+        Ok(Data { ptr, model: model.clone(), poisoned: false })
     }
 
     pub fn model(&self) -> &Arc<Model> {
@@ -350,10 +320,7 @@ impl Data {
     }
     pub fn mocap_pos(&self, mocap: usize) -> [f64; 3] {
         assert!(mocap < self.model.nmocap());
-        let s = self.slice(
-            unsafe { ffi::hl_mocap_pos(self.ptr) },
-            3 * self.model.nmocap(),
-        );
+        let s = self.slice(unsafe { ffi::hl_mocap_pos(self.ptr) }, 3 * self.model.nmocap());
         [s[3 * mocap], s[3 * mocap + 1], s[3 * mocap + 2]]
     }
     pub fn set_mocap_pos(&mut self, mocap: usize, pos: [f64; 3]) {
@@ -376,12 +343,7 @@ impl Data {
     /// World orientation of a body's frame (`xquat`, w x y z).
     pub fn xquat(&self, body: usize) -> [f64; 4] {
         let s = self.slice(unsafe { ffi::hl_xquat(self.ptr) }, 4 * self.model.nbody());
-        [
-            s[4 * body],
-            s[4 * body + 1],
-            s[4 * body + 2],
-            s[4 * body + 3],
-        ]
+        [s[4 * body], s[4 * body + 1], s[4 * body + 2], s[4 * body + 3]]
     }
 
     /// Warning counters that fired since the last reset / [`Data::clear_warnings`].
@@ -390,18 +352,13 @@ impl Data {
         (0..n.min(WARNING_NAMES.len()))
             .filter_map(|i| {
                 let count = unsafe { ffi::hl_warning_number(self.ptr, i as c_int) };
-                (count > 0).then_some(Warning {
-                    name: WARNING_NAMES[i],
-                    count,
-                })
+                (count > 0).then_some(Warning { name: WARNING_NAMES[i], count })
             })
             .collect()
     }
     /// The text of the most recent MuJoCo warning on this thread.
     pub fn last_warning_text() -> String {
-        unsafe { CStr::from_ptr(ffi::hl_last_warning()) }
-            .to_string_lossy()
-            .into_owned()
+        unsafe { CStr::from_ptr(ffi::hl_last_warning()) }.to_string_lossy().into_owned()
     }
     pub fn clear_warnings(&mut self) {
         let n = unsafe { ffi::hl_nwarning() };

@@ -82,16 +82,9 @@ unsafe impl Send for Renderer {}
 impl Renderer {
     pub fn new(model: &Model, cfg: &RenderConfig) -> Result<Renderer, SimError> {
         if cfg.width == 0 || cfg.height == 0 || cfg.width > 8192 || cfg.height > 8192 {
-            return Err(SimError::Other(format!(
-                "bad render size {}x{}",
-                cfg.width, cfg.height
-            )));
+            return Err(SimError::Other(format!("bad render size {}x{}", cfg.width, cfg.height)));
         }
-        let camid = if cfg.camera == FREE_CAMERA {
-            None
-        } else {
-            Some(model.camera_id(&cfg.camera)?)
-        };
+        let camid = if cfg.camera == FREE_CAMERA { None } else { Some(model.camera_id(&cfg.camera)?) };
         let mut err = vec![0u8; 1024];
         let ptr = unsafe {
             ffi::hl_renderer_new(
@@ -105,12 +98,8 @@ impl Renderer {
             )
         };
         if ptr.is_null() {
-            let msg = CStr::from_bytes_until_nul(&err)
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            return Err(SimError::Other(format!(
-                "could not create the OSMesa renderer: {msg}"
-            )));
+            let msg = CStr::from_bytes_until_nul(&err).map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            return Err(SimError::Other(format!("could not create the OSMesa renderer: {msg}")));
         }
         match camid {
             None => unsafe {
@@ -126,12 +115,7 @@ impl Renderer {
             },
             Some(id) => unsafe { ffi::hl_renderer_fixed_camera(ptr, id as c_int) },
         }
-        Ok(Renderer {
-            ptr,
-            width: cfg.width,
-            height: cfg.height,
-            scratch: vec![0; cfg.width * cfg.height * 3],
-        })
+        Ok(Renderer { ptr, width: cfg.width, height: cfg.height, scratch: vec![0; cfg.width * cfg.height * 3] })
     }
 
     pub fn width(&self) -> usize {
@@ -143,11 +127,7 @@ impl Renderer {
 
     /// Renders the current state of `data` (call after `forward`/`step`).
     pub fn render(&mut self, data: &mut Data) -> Result<Frame, SimError> {
-        let mut frame = Frame {
-            width: self.width,
-            height: self.height,
-            rgb: vec![0; self.width * self.height * 3],
-        };
+        let mut frame = Frame { width: self.width, height: self.height, rgb: vec![0; self.width * self.height * 3] };
         self.render_into(data, &mut frame.rgb)?;
         Ok(frame)
     }
@@ -156,18 +136,13 @@ impl Renderer {
     pub fn render_into(&mut self, data: &mut Data, rgb: &mut [u8]) -> Result<(), SimError> {
         assert_eq!(rgb.len(), self.width * self.height * 3);
         let model = data.model().clone();
-        let rc = unsafe {
-            ffi::hl_renderer_render(self.ptr, model.raw(), data.raw(), self.scratch.as_mut_ptr())
-        };
+        let rc = unsafe { ffi::hl_renderer_render(self.ptr, model.raw(), data.raw(), self.scratch.as_mut_ptr()) };
         if rc != 0 {
             return Err(SimError::Mujoco(super::last_error()));
         }
         // OpenGL returns the bottom row first.
         let row = self.width * 3;
-        for (dst, src) in rgb
-            .chunks_exact_mut(row)
-            .zip(self.scratch.chunks_exact(row).rev())
-        {
+        for (dst, src) in rgb.chunks_exact_mut(row).zip(self.scratch.chunks_exact(row).rev()) {
             dst.copy_from_slice(src);
         }
         Ok(())

@@ -24,16 +24,7 @@ impl VideoWriter {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
         let child = Command::new("ffmpeg")
-            .args([
-                "-y",
-                "-loglevel",
-                "error",
-                "-f",
-                "rawvideo",
-                "-pix_fmt",
-                "rgb24",
-                "-s",
-            ])
+            .args(["-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s"])
             .arg(format!("{width}x{height}"))
             .arg("-r")
             .arg(fps.to_string())
@@ -45,41 +36,20 @@ impl VideoWriter {
             .spawn()
             .map_err(|e| match e.kind() {
                 std::io::ErrorKind::NotFound => {
-                    anyhow::anyhow!(
-                        "ffmpeg not found on PATH: run 'make deps' (apt-get install ffmpeg)"
-                    )
+                    anyhow::anyhow!("ffmpeg not found on PATH: run 'make deps' (apt-get install ffmpeg)")
                 }
                 _ => anyhow::anyhow!("could not start ffmpeg: {e}"),
             })?;
-        Ok(VideoWriter {
-            child: Some(child),
-            path: path.to_path_buf(),
-            width,
-            height,
-            frames: 0,
-        })
+        Ok(VideoWriter { child: Some(child), path: path.to_path_buf(), width, height, frames: 0 })
     }
 
     /// Appends one frame (`width * height * 3` RGB bytes, top row first).
     pub fn push(&mut self, rgb: &[u8]) -> Result<()> {
         if rgb.len() != self.width * self.height * 3 {
-            bail!(
-                "frame has {} bytes, expected {}x{}x3",
-                rgb.len(),
-                self.width,
-                self.height
-            );
+            bail!("frame has {} bytes, expected {}x{}x3", rgb.len(), self.width, self.height);
         }
-        let child = self
-            .child
-            .as_mut()
-            .context("video writer already finished")?;
-        child
-            .stdin
-            .as_mut()
-            .context("ffmpeg stdin closed")?
-            .write_all(rgb)
-            .context("writing a frame to ffmpeg")?;
+        let child = self.child.as_mut().context("video writer already finished")?;
+        child.stdin.as_mut().context("ffmpeg stdin closed")?.write_all(rgb).context("writing a frame to ffmpeg")?;
         self.frames += 1;
         Ok(())
     }
@@ -94,11 +64,7 @@ impl VideoWriter {
         drop(child.stdin.take());
         let out = child.wait_with_output().context("waiting for ffmpeg")?;
         if !out.status.success() {
-            bail!(
-                "ffmpeg failed writing {}: {}",
-                self.path.display(),
-                String::from_utf8_lossy(&out.stderr).trim()
-            );
+            bail!("ffmpeg failed writing {}: {}", self.path.display(), String::from_utf8_lossy(&out.stderr).trim());
         }
         Ok(self.path.clone())
     }
