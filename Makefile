@@ -73,4 +73,4 @@ sweep: build
 
 # A single-node SLURM cluster on this machine (for `--launcher slurm` and its test; root or sudo).
 slurm:
-	@bash scripts/slurm_setup.sh
+	@bash tests/slurm_setup.sh

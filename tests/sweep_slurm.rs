@@ -1,5 +1,5 @@
 //! The SLURM launcher against a real single-node SLURM cluster on this
-//! machine: `scripts/slurm_setup.sh` installs and starts it when it is not
+//! machine: `tests/slurm_setup.sh` installs and starts it when it is not
 //! running (Debian 12 slurm-wlm + munge; needs root or sudo). A 4-job
 //! gridworld sweep goes in as one `sbatch --array=0-3`; the test waits (at
 //! most 120 s) until `hammerlab sweep status` reports all 4 done, then checks
@@ -69,10 +69,10 @@ fn four_job_sweep_through_slurm() {
         return;
     }
     let t0 = Instant::now();
-    let setup = Command::new("bash").arg(root().join("scripts/slurm_setup.sh")).output().unwrap();
+    let setup = Command::new("bash").arg(root().join("tests/slurm_setup.sh")).output().unwrap();
     assert!(
         setup.status.success(),
-        "scripts/slurm_setup.sh could not set up SLURM here:\n{}{}",
+        "tests/slurm_setup.sh could not set up SLURM here:\n{}{}",
         String::from_utf8_lossy(&setup.stdout),
         String::from_utf8_lossy(&setup.stderr)
     );

@@ -134,7 +134,7 @@ pub fn submit(sweep: &mut Sweep, dir: &Path) -> Result<()> {
         .arg(format!("--array={array}"))
         .arg(&path)
         .output()
-        .context("cannot run sbatch (is SLURM installed? scripts/slurm_setup.sh sets up a single-node cluster)")?;
+        .context("cannot run sbatch (is SLURM installed? tests/slurm_setup.sh sets up a single-node cluster)")?;
     if !out.status.success() {
         bail!("sbatch failed: {}", String::from_utf8_lossy(&out.stderr).trim());
     }

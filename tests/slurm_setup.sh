@@ -8,8 +8,8 @@
 # and slurmd directly (no systemd). Idempotent: when the node already answers
 # as idle/mixed/allocated it only prints the cluster state. Needs root (or sudo).
 #
-#   bash scripts/slurm_setup.sh          # set up / check, then `sinfo`
-#   bash scripts/slurm_setup.sh stop     # stop the three daemons
+#   bash tests/slurm_setup.sh          # set up / check, then `sinfo`
+#   bash tests/slurm_setup.sh stop     # stop the three daemons
 set -euo pipefail
 
 SUDO=""
@@ -18,7 +18,7 @@ LOG=/var/log/slurm
 CONF=/etc/slurm/slurm.conf
 HOST=$(hostname -s)
 
-MARK="# Written by hammerlab scripts/slurm_setup.sh"
+MARK="# Written by hammerlab tests/slurm_setup.sh"
 
 say() { echo "slurm_setup: $*" >&2; }
 die() { say "$*"; exit 1; }
