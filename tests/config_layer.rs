@@ -134,3 +134,12 @@ fn print_config_round_trips() {
     assert_eq!(second.alpha, 0.3);
     std::fs::remove_file(tmp).unwrap();
 }
+
+#[test]
+fn demos_config_regenerates_the_committed_demos() {
+    // `make demos` must write what tests/sim_demos.rs checks: course env, seed 1.
+    let c: hammerlab::commands::DemosConfig = compose(&repo_cfgs(), "demos", &[]).unwrap().typed().unwrap();
+    assert_eq!(c.seed, 1);
+    assert_eq!(c.env, hammerlab::envs::hammer::HammerConfig::default());
+    assert_eq!(c.num_demos, 20);
+}
