@@ -258,11 +258,9 @@ impl Agent {
         [("actor", &self.actor), ("critic", &self.critics), ("critic_target", &self.targets)]
     }
 
-    /// Save actor, critics and targets (written to a temporary file, then renamed).
+    /// Save the networks (atomically, see [`save_checkpoint`]).
     pub fn save(&self, path: &Path) -> Result<()> {
-        let tmp = path.with_extension("tmp");
-        save_checkpoint(&tmp, &self.nets()).with_context(|| format!("cannot write checkpoint {}", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("cannot write checkpoint {}", path.display()))
+        save_checkpoint(path, &self.nets()).with_context(|| format!("cannot write checkpoint {}", path.display()))
     }
 
     /// Load networks saved by [`Agent::save`].

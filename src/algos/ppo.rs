@@ -278,10 +278,9 @@ impl Agent {
         [("actor", &self.actor), ("value", &self.value), ("reference", &self.reference)]
     }
 
+    /// Save the networks (atomically, see [`save_checkpoint`]).
     pub fn save(&self, path: &Path) -> Result<()> {
-        let tmp = path.with_extension("tmp");
-        save_checkpoint(&tmp, &self.nets()).with_context(|| format!("cannot write checkpoint {}", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("cannot write checkpoint {}", path.display()))
+        save_checkpoint(path, &self.nets()).with_context(|| format!("cannot write checkpoint {}", path.display()))
     }
 
     pub fn load(&mut self, path: &Path) -> Result<()> {

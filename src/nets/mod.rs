@@ -52,7 +52,8 @@ pub trait Params {
     }
 }
 
-/// Save several networks into one safetensors file, each under `{name}/`.
+/// Save several networks into one safetensors file, each under `{name}/`
+/// (atomically: a temporary file renamed over `path`).
 pub fn save_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> Result<()> {
     let mut map: HashMap<String, Tensor> = HashMap::new();
     for (name, net) in nets {
@@ -60,7 +61,13 @@ pub fn save_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> 
             map.insert(format!("{name}/{k}"), v.as_tensor().clone());
         }
     }
-    candle_core::safetensors::save(&map, path)
+    // Written beside the target, then renamed over it: a crash or a full disk
+    // never leaves a half-written checkpoint in place.
+    let path = path.as_ref();
+    let tmp = path.with_extension("tmp");
+    candle_core::safetensors::save(&map, &tmp)?;
+    std::fs::rename(&tmp, path)?;
+    Ok(())
 }
 
 /// Load networks saved by [`save_checkpoint`] into existing ones (same configs):
