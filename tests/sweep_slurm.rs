@@ -1,6 +1,9 @@
 //! The SLURM launcher against a real single-node SLURM cluster on this
 //! machine: `tests/slurm_setup.sh` installs and starts it when it is not
-//! running (Debian 12 slurm-wlm + munge; needs root or sudo). A 4-job
+//! running (Debian 12 slurm-wlm + munge; needs root or sudo). That cluster is
+//! private (its own slurm.conf, ports and state under /var/tmp), so the test
+//! reaches it through the `SLURM_CONF` the script prints, and a machine's own
+//! /etc/slurm is never used or changed. A 4-job
 //! gridworld sweep goes in as one `sbatch --array=0-3`; the test waits (at
 //! most 120 s) until `hammerlab sweep status` reports all 4 done, then checks
 //! each job's CSVs and markers, resubmits one job and checks it alone runs.
@@ -19,9 +22,9 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn bin() -> Command {
+fn bin(slurm_conf: &str) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_hammerlab"));
-    c.current_dir(root()).env("HAMMERLAB_PLAIN", "1");
+    c.current_dir(root()).env("HAMMERLAB_PLAIN", "1").env("SLURM_CONF", slurm_conf);
     c
 }
 
@@ -30,7 +33,7 @@ fn sweep_yaml(dir: &Path) -> Value {
 }
 
 /// Everything a failed wait should show: status, SLURM's and the jobs' output.
-fn diagnostics(dir: &Path) -> String {
+fn diagnostics(dir: &Path, slurm_conf: &str) -> String {
     let mut out = String::new();
     let mut files: Vec<PathBuf> = Vec::new();
     for sub in ["slurm", "."] {
@@ -51,7 +54,7 @@ fn diagnostics(dir: &Path) -> String {
         }
     }
     for (cmd, args) in [("squeue", vec!["-a"]), ("sinfo", vec!["-N", "-l"])] {
-        if let Ok(o) = Command::new(cmd).args(&args).output() {
+        if let Ok(o) = Command::new(cmd).args(&args).env("SLURM_CONF", slurm_conf).output() {
             out.push_str(&format!(
                 "--- {cmd}\n{}{}\n",
                 String::from_utf8_lossy(&o.stdout),
@@ -77,11 +80,19 @@ fn four_job_sweep_through_slurm() {
         String::from_utf8_lossy(&setup.stderr)
     );
     let setup_s = t0.elapsed().as_secs_f64();
+    let setup_out = String::from_utf8_lossy(&setup.stdout).to_string();
+    let conf = setup_out
+        .lines()
+        .rev()
+        .find_map(|l| l.strip_prefix("SLURM_CONF="))
+        .unwrap_or_else(|| panic!("tests/slurm_setup.sh printed no SLURM_CONF= line:\n{setup_out}"))
+        .to_string();
+    assert!(Path::new(&conf).is_file(), "{conf} is not a file");
 
     let dir = std::env::temp_dir().join(format!("hl-sweep-slurm-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let rd = format!("run_dir={}", dir.display());
-    let out = bin()
+    let out = bin(&conf)
         .args(["--config", "gridworld", "-m", "seed=1,2,3,4", "scenario=2", "num_episodes=200"])
         .args(["--launcher", "slurm", "--slurm-partition", "debug", "--slurm-time", "5", &rd])
         .output()
@@ -98,7 +109,7 @@ fn four_job_sweep_through_slurm() {
 
     let t1 = Instant::now();
     let statuses = loop {
-        let out = bin().args(["sweep", "status", dir.to_str().unwrap()]).output().unwrap();
+        let out = bin(&conf).args(["sweep", "status", dir.to_str().unwrap()]).output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let s: Vec<String> = sweep_yaml(&dir)["jobs"]
             .as_sequence()
@@ -111,7 +122,7 @@ fn four_job_sweep_through_slurm() {
         }
         std::thread::sleep(Duration::from_millis(500));
     };
-    assert_eq!(statuses, ["done"; 4], "after {:.0} s:\n{}", t1.elapsed().as_secs_f64(), diagnostics(&dir));
+    assert_eq!(statuses, ["done"; 4], "after {:.0} s:\n{}", t1.elapsed().as_secs_f64(), diagnostics(&dir, &conf));
     eprintln!("sweep_slurm: setup {setup_s:.1} s, 4 jobs done {:.1} s after submission", t1.elapsed().as_secs_f64());
 
     let y = sweep_yaml(&dir);
@@ -130,16 +141,16 @@ fn four_job_sweep_through_slurm() {
     // A job that lost its marker is resubmitted alone; then a finished sweep submits nothing.
     let job2 = dir.join(y["jobs"][2]["run_dir"].as_str().unwrap());
     std::fs::remove_file(job2.join("done")).unwrap();
-    let out = bin().args(["sweep", "run", dir.to_str().unwrap()]).output().unwrap();
+    let out = bin(&conf).args(["sweep", "run", dir.to_str().unwrap()]).output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("3 done before, skipped") && stdout.contains("--array=2)"), "{stdout}");
     let t2 = Instant::now();
     while !job2.join("done").is_file() {
-        assert!(t2.elapsed() < WAIT, "resubmitted job 2 did not finish:\n{}", diagnostics(&dir));
+        assert!(t2.elapsed() < WAIT, "resubmitted job 2 did not finish:\n{}", diagnostics(&dir, &conf));
         std::thread::sleep(Duration::from_millis(250));
     }
-    let out = bin().args(["sweep", "run", dir.to_str().unwrap()]).output().unwrap();
+    let out = bin(&conf).args(["sweep", "run", dir.to_str().unwrap()]).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).contains("all 4 jobs done"));
     assert_eq!(sweep_yaml(&dir)["launcher"]["slurm"]["job_ids"].as_sequence().unwrap().len(), 2);
