@@ -23,7 +23,8 @@ pub struct Cli {
     #[arg(long)]
     pub print_config: bool,
     /// Overrides: key=value, +key=value (add), ++key=value (force), ~key (delete).
-    /// `run_dir=PATH` chooses the run directory (with -m: the sweep directory).
+    /// `run_dir=PATH` chooses the run directory (with -m: the sweep directory);
+    /// `resume=true` with `run_dir=` continues a stopped run from its last snapshot.
     pub overrides: Vec<String>,
     #[command(flatten)]
     pub sweep: crate::sweep::SweepArgs,
@@ -148,6 +149,78 @@ pub fn split_run_dir(overrides: &[String]) -> (Vec<String>, Option<PathBuf>) {
     (rest, run_dir)
 }
 
+/// Split off `resume=true|false`: continue the run in `run_dir=` from its
+/// snapshot (see [`crate::resume`]).
+pub fn split_resume(overrides: &[String]) -> Result<(Vec<String>, bool), ConfigError> {
+    let mut rest = Vec::new();
+    let mut resume = false;
+    for o in overrides {
+        match o.strip_prefix("resume=") {
+            Some("true") => resume = true,
+            Some("false") => resume = false,
+            Some(v) => return Err(ConfigError(format!("resume={v}: expected true or false"))),
+            None => rest.push(o.clone()),
+        }
+    }
+    Ok((rest, resume))
+}
+
+/// The first dotted key at which two config trees differ.
+fn first_difference(a: &serde_yaml::Value, b: &serde_yaml::Value, prefix: &str) -> Option<String> {
+    use serde_yaml::Value;
+    match (a, b) {
+        (Value::Mapping(x), Value::Mapping(y)) => {
+            for (k, va) in x {
+                let name = k.as_str().map(String::from).unwrap_or_else(|| format!("{k:?}"));
+                let key = if prefix.is_empty() { name } else { format!("{prefix}.{name}") };
+                match y.get(k) {
+                    None => return Some(key),
+                    Some(vb) => {
+                        if let Some(d) = first_difference(va, vb, &key) {
+                            return Some(d);
+                        }
+                    }
+                }
+            }
+            y.keys().find(|k| !x.contains_key(*k)).map(|k| {
+                let name = k.as_str().map(String::from).unwrap_or_else(|| format!("{k:?}"));
+                if prefix.is_empty() {
+                    name
+                } else {
+                    format!("{prefix}.{name}")
+                }
+            })
+        }
+        _ if a == b => None,
+        _ => Some(if prefix.is_empty() { "(top level)".into() } else { prefix.to_string() }),
+    }
+}
+
+/// What `resume=true` finds in the run directory.
+enum ResumeCheck {
+    /// Finished before: nothing to do.
+    Done,
+    /// Continue (from the snapshot if there is one, else from the start).
+    Go,
+}
+
+fn check_resume(composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigError> {
+    let cfg_path = dir.join("config.yaml");
+    if let Ok(text) = std::fs::read_to_string(&cfg_path) {
+        let old: serde_yaml::Value =
+            serde_yaml::from_str(&text).map_err(|e| ConfigError(format!("{}: not YAML ({e})", cfg_path.display())))?;
+        let new: serde_yaml::Value = serde_yaml::from_str(&composed.to_yaml())
+            .map_err(|e| ConfigError(format!("resolved config is not YAML ({e})")))?;
+        if let Some(key) = first_difference(&old, &new, "") {
+            return Err(ConfigError(format!(
+                "resume=true: the config differs from {} at '{key}'; resume with the run's own overrides",
+                cfg_path.display()
+            )));
+        }
+    }
+    Ok(if dir.join("done").is_file() { ResumeCheck::Done } else { ResumeCheck::Go })
+}
+
 pub fn job_of(composed: &Composed) -> Result<String, ConfigError> {
     match config::lookup(&composed.tree, "job") {
         Some(serde_yaml::Value::String(s)) => Ok(s.clone()),
@@ -172,6 +245,10 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
         return crate::sweep::multirun(dir, &name, &cli.overrides, &cli.sweep, cli.print_config);
     }
     let (overrides, run_dir) = split_run_dir(&cli.overrides);
+    let (overrides, resume) = split_resume(&overrides)?;
+    if resume && run_dir.is_none() {
+        return Err(ConfigError("resume=true needs run_dir=DIR, the run directory to continue".into()).into());
+    }
     let composed = config::compose(dir, &name, &overrides)?;
     let job = job_of(&composed)?;
     // Validate into the typed struct before anything is written.
@@ -182,7 +259,14 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
                 print!("{}", composed.to_yaml());
                 return Ok(());
             }
+            if let (true, Some(d)) = (resume, &run_dir) {
+                if let ResumeCheck::Done = check_resume(&composed, d)? {
+                    println!("{}: finished before ('done' is there); nothing to resume", d.display());
+                    return Ok(());
+                }
+            }
             let mut run = open_run_dir(&composed, run_dir)?;
+            run.resume = resume;
             let t0 = std::time::Instant::now();
             let result = $run(&cfg, &mut run);
             let wall = t0.elapsed().as_secs_f64();

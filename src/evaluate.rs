@@ -54,6 +54,26 @@ pub struct EvalResult {
 }
 
 impl EvalResult {
+    /// The row of the hammer jobs' `eval.csv` ([`crate::logging::HAMMER_EVAL_COLUMNS`]).
+    pub fn log(
+        &self,
+        csv: &mut crate::logging::CsvLog,
+        frame: u64,
+        step: u64,
+        episode: u64,
+        elapsed_s: f64,
+    ) -> Result<()> {
+        csv.record(&[
+            ("frame", frame.into()),
+            ("step", step.into()),
+            ("episode", episode.into()),
+            ("episode_reward", self.mean_reward.into()),
+            ("episode_success", self.success_rate.into()),
+            ("episode_length", self.mean_length.into()),
+            ("eval_total_time", elapsed_s.into()),
+        ])
+    }
+
     fn from(episodes: Vec<EpisodeStats>) -> Self {
         let n = episodes.len().max(1) as f64;
         EvalResult {

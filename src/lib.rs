@@ -15,6 +15,7 @@ pub mod evaluate;
 pub mod logging;
 pub mod nets;
 pub mod npz;
+pub mod resume;
 pub mod seeding;
 pub mod sim;
 pub mod sweep;

@@ -310,7 +310,7 @@ fn two_learner_threads_match_one() {
 #[test]
 fn ctrl_c_stops_with_130_and_valid_rows() {
     let dir = tmp("sigint");
-    let mut child = bin()
+    let child = bin()
         .args([
             "--config",
             "off_policy",

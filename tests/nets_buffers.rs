@@ -85,6 +85,45 @@ fn online_push_commits_at_episode_end() {
 }
 
 #[test]
+fn replay_state_round_trips_through_a_resume_snapshot() {
+    // Capacity 11: the third episode evicts the first, so `first` is not 0.
+    let mut a = buffer(3, 11);
+    add_episode(&mut a, 0.0, &[1.0; 5]);
+    add_episode(&mut a, 100.0, &[1.0, 1.0, 0.0, 1.0, 1.0]);
+    add_episode(&mut a, 200.0, &[1.0; 5]);
+    a.start_episode(&[7.0, 7.0]).unwrap();
+    a.push(&[3.0], 0.5, 1.0, &[8.0, 8.0], false).unwrap();
+    a.sample(4, &Device::Cpu).unwrap(); // move the RNG on
+    let mut st = hammerlab::resume::State::new();
+    let rs = a.save_state(&mut st, "replay").unwrap();
+    assert_eq!((rs.lengths.clone(), rs.pending, rs.first), (vec![5, 5, 1], true, 5));
+    st.set_meta(&rs).unwrap();
+    let path = std::env::temp_dir().join(format!("hl-replay-state-{}.safetensors", std::process::id()));
+    st.save(&path).unwrap();
+    let st = hammerlab::resume::State::load(&path).unwrap().unwrap();
+    let _ = std::fs::remove_file(&path);
+    let mut b = buffer(3, 11);
+    b.load_state(&st, "replay", &st.meta().unwrap()).unwrap();
+    assert_eq!((b.len(), b.num_episodes()), (a.len(), a.num_episodes()));
+    for r in [&mut a, &mut b] {
+        // Finishing the unfinished episode evicts the oldest in both.
+        r.push(&[4.0], 1.5, 1.0, &[9.0, 9.0], true).unwrap();
+    }
+    assert_eq!((a.len(), a.num_episodes()), (7, 2));
+    assert_eq!((b.len(), b.num_episodes()), (a.len(), a.num_episodes()));
+    for e in 0..a.num_episodes() {
+        assert_eq!(a.window(e, 0), b.window(e, 0));
+    }
+    let (x, y) = (a.sample(64, &Device::Cpu).unwrap(), b.sample(64, &Device::Cpu).unwrap());
+    for (p, q) in [(&x.obs, &y.obs), (&x.act, &y.act), (&x.rew, &y.rew), (&x.next_obs, &y.next_obs)] {
+        assert_eq!(
+            p.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
+            q.flatten_all().unwrap().to_vec1::<f32>().unwrap()
+        );
+    }
+}
+
+#[test]
 fn gae_matches_the_handout_vector() {
     let (adv, ret) = compute_gae(
         &[1.2, -0.3, 0.5, 2.0],

@@ -11,14 +11,15 @@
 //!   batches and, after `warmup` frames, one actor update, plus a BC step every
 //!   `bc_freq` agent steps. The replay buffer starts with the demos.
 
-use crate::buffers::replay::{Batch, ReplayBuffer, ReplayConfig};
+use crate::buffers::replay::{Batch, ReplayBuffer, ReplayConfig, ReplayState};
 use crate::envs::hammer::{HammerConfig, HammerEnv};
 use crate::evaluate::{evaluate, mean_action, workers, EvalResult};
-use crate::logging::{check_interrupt, Cell, CsvLog, Progress, RunDir};
+use crate::logging::{check_interrupt, Cell, Progress, RunDir};
 use crate::nets::{
     join, load_checkpoint, save_checkpoint, soft_update, Actor, ActorConfig, Adam, AdamConfig, CriticConfig,
     CriticEnsemble, Grad, Params,
 };
+use crate::resume::{CsvMarks, EpisodeTape, RngState, State};
 use crate::seeding::derive;
 use anyhow::{bail, Context, Result};
 use candle_core::{Device, Tensor, Var, D};
@@ -271,6 +272,62 @@ impl Agent {
     pub fn device(&self) -> &Device {
         &self.device
     }
+
+    /// Networks, targets, optimiser moments and RNG into a resume snapshot.
+    pub fn save_state(&self, st: &mut State) -> Result<AgentState> {
+        st.put_nets(&self.nets());
+        let actor_adam = st.put_adam("adam/actor", &self.actor_opt)?;
+        let critic_adams = self
+            .critic_opts
+            .iter()
+            .enumerate()
+            .map(|(i, o)| st.put_adam(&format!("adam/critic{i}"), o))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(AgentState { rng: RngState::of(&self.rng), actor_adam, critic_adams })
+    }
+
+    /// Restore what [`Agent::save_state`] wrote (same config).
+    pub fn load_state(&mut self, st: &State, s: &AgentState) -> Result<()> {
+        st.load_nets(&self.nets())?;
+        st.load_adam("adam/actor", &mut self.actor_opt, &s.actor_adam)?;
+        if s.critic_adams.len() != self.critic_opts.len() {
+            bail!("resume state has {} critic optimisers, the agent {}", s.critic_adams.len(), self.critic_opts.len());
+        }
+        for (i, (o, t)) in self.critic_opts.iter_mut().zip(&s.critic_adams).enumerate() {
+            st.load_adam(&format!("adam/critic{i}"), o, t)?;
+        }
+        self.rng = s.rng.restore()?;
+        Ok(())
+    }
+}
+
+/// The agent's non-array resume state.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AgentState {
+    rng: RngState,
+    actor_adam: Vec<u64>,
+    critic_adams: Vec<Vec<u64>>,
+}
+
+/// Everything the training loop needs, besides arrays, to continue exactly
+/// (saved after each evaluation; see [`crate::resume`]).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct LoopState {
+    /// The agent step whose evaluation was the last thing done.
+    step: u64,
+    episode: u64,
+    ep_reward: f64,
+    ep_len: u64,
+    last_success: f64,
+    means_sums: [f64; 5],
+    means_counts: [u64; 5],
+    /// Wall time of the run so far (continues `total_time`).
+    elapsed_s: f64,
+    tape: EpisodeTape,
+    agent: AgentState,
+    replay: ReplayState,
+    demo_rng: RngState,
+    csv: CsvMarks,
 }
 
 fn finite(t: &Tensor, name: &str) -> Result<f64> {
@@ -299,7 +356,7 @@ pub const LEARNER_COLUMNS: &[&str] =
 pub const PRETRAIN_COLUMNS: &[&str] = &["frame", "step", "bc_loss"];
 
 /// Running means of learner metrics between two log rows.
-#[derive(Default)]
+#[derive(Default, Clone, Copy)]
 struct Means {
     sums: [f64; 5],
     counts: [u64; 5],
@@ -369,10 +426,14 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     let mut demo_buf = demo_buffer(&demos_dir, &ReplayConfig { nstep: 1, ..replay_cfg("demos") })?;
     let device = agent.device().clone();
 
-    let mut train_csv = CsvLog::create(run.file("train.csv"), TRAIN_COLUMNS)?;
-    let mut eval_csv = CsvLog::create(run.file("eval.csv"), EVAL_COLUMNS)?;
-    let mut learner_csv = CsvLog::create(run.file("learner.csv"), LEARNER_COLUMNS)?;
-    let mut pretrain_csv = CsvLog::create(run.file("pretrain.csv"), PRETRAIN_COLUMNS)?;
+    // A snapshot to continue from (`resume=true`), else a fresh start.
+    let snapshot = if run.resume { State::load(&run.file(crate::resume::FILE))? } else { None };
+    let resumed: Option<LoopState> = snapshot.as_ref().map(|s| s.meta()).transpose()?;
+    let marks = resumed.as_ref().map(|l| &l.csv);
+    let mut train_csv = CsvMarks::open(marks, &run.path, "train.csv", TRAIN_COLUMNS)?;
+    let mut eval_csv = CsvMarks::open(marks, &run.path, "eval.csv", EVAL_COLUMNS)?;
+    let mut learner_csv = CsvMarks::open(marks, &run.path, "learner.csv", LEARNER_COLUMNS)?;
+    let mut pretrain_csv = CsvMarks::open(marks, &run.path, "pretrain.csv", PRETRAIN_COLUMNS)?;
     run.say(&format!(
         "off_policy: {} demos ({} transitions), N={} critics, utd={}, {} frames",
         demo_buf.num_episodes(),
@@ -382,9 +443,22 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
         cfg.num_train_frames
     ))?;
 
-    // 1. Behaviour cloning on the demos.
-    let mut bar = Progress::new("bc pretrain", cfg.pretrain_steps as u64, "steps");
-    for i in 0..cfg.pretrain_steps {
+    if let (Some(st), Some(l)) = (&snapshot, &resumed) {
+        agent.load_state(st, &l.agent)?;
+        replay.load_state(st, "replay", &l.replay)?;
+        demo_buf.set_rng_state(&l.demo_rng)?;
+        run.say(&format!(
+            "resuming at frame {} (step {}) from {}",
+            l.step * cfg.env.action_repeat.max(1) as u64,
+            l.step,
+            crate::resume::FILE
+        ))?;
+    }
+
+    // 1. Behaviour cloning on the demos (done already when resuming).
+    let pretrain_steps = if resumed.is_some() { 0 } else { cfg.pretrain_steps };
+    let mut bar = Progress::new("bc pretrain", pretrain_steps as u64, "steps");
+    for i in 0..pretrain_steps {
         check_interrupt()?;
         let loss = agent.bc(&demo_buf.sample(cfg.batch_size, &device)?)?;
         if i % 100 == 0 || i + 1 == cfg.pretrain_steps {
@@ -400,28 +474,39 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     let total_steps = cfg.num_train_frames / repeat;
     let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
     let mut env = HammerEnv::with_model(model.clone(), &env_cfg, derive(cfg.seed, "train_env", 0))?;
-    let mut obs = env.reset()?;
-    replay.start_episode(&obs)?;
+    let (mut tape, mut obs);
     let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
     let mut means = Means::default();
     let mut last_success = f64::NAN;
+    let (mut first_step, mut time_offset) = (0u64, 0f64);
+    match &resumed {
+        None => {
+            (tape, obs) = EpisodeTape::reset(&mut env)?;
+            replay.start_episode(&obs)?;
+        }
+        Some(l) => {
+            // The replay buffer holds the unfinished episode already.
+            tape = l.tape.clone();
+            obs = tape.replay(&mut env)?;
+            (episode, ep_reward, ep_len, last_success) = (l.episode, l.ep_reward, l.ep_len, l.last_success);
+            means = Means { sums: l.means_sums, counts: l.means_counts };
+            (first_step, time_offset) = (l.step, l.elapsed_s);
+        }
+    }
+    let elapsed = || time_offset + start.elapsed().as_secs_f64();
     let mut bar = Progress::new("off_policy", cfg.num_train_frames, "frames");
-    let mut fps_clock = (Instant::now(), 0u64);
-    for step in 0..=total_steps {
+    bar.set(first_step * repeat);
+    let mut fps_clock = (Instant::now(), first_step * repeat);
+    for step in first_step..=total_steps {
         check_interrupt()?;
         let frame = step * repeat;
-        if frame % cfg.eval_every_frames.max(1) == 0 || step == total_steps {
+        crate::resume::stall_hook(frame);
+        // A resumed run's first step was evaluated before the snapshot.
+        let evaluated = resumed.is_some() && step == first_step;
+        if (frame % cfg.eval_every_frames.max(1) == 0 || step == total_steps) && !evaluated {
             let t0 = Instant::now();
             let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
-            eval_csv.record(&[
-                ("frame", frame.into()),
-                ("step", step.into()),
-                ("episode", episode.into()),
-                ("episode_reward", r.mean_reward.into()),
-                ("episode_success", r.success_rate.into()),
-                ("episode_length", r.mean_length.into()),
-                ("eval_total_time", start.elapsed().as_secs_f64().into()),
-            ])?;
+            r.log(&mut eval_csv, frame, step, episode, elapsed())?;
             last_success = r.success_rate;
             bar.message(format!("eval success {:.2}", r.success_rate));
             run.log(&format!(
@@ -435,6 +520,27 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
                 let video = run.file(&format!("videos/eval_{frame}.mp4"));
                 record_video(&agent, &model, &env_cfg, cfg.agent.stddev, seeds.first().copied().unwrap_or(0), &video)?;
             }
+            if step < total_steps {
+                let mut st = State::new();
+                let agent_state = agent.save_state(&mut st)?;
+                let replay_state = replay.save_state(&mut st, "replay")?;
+                st.set_meta(&LoopState {
+                    step,
+                    episode,
+                    ep_reward,
+                    ep_len,
+                    last_success,
+                    means_sums: means.sums,
+                    means_counts: means.counts,
+                    elapsed_s: elapsed(),
+                    tape: tape.clone(),
+                    agent: agent_state,
+                    replay: replay_state,
+                    demo_rng: demo_buf.rng_state(),
+                    csv: CsvMarks::of(&[&train_csv, &eval_csv, &learner_csv, &pretrain_csv]),
+                })?;
+                st.save(&run.file(crate::resume::FILE))?;
+            }
         }
         if step == total_steps {
             break;
@@ -443,6 +549,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
         // Act and store.
         let a = agent.act(&obs, false)?;
         let out = env.step(&a)?;
+        tape.record(&a);
         replay.push(&a, out.reward, 1.0, &out.obs, out.done)?;
         ep_reward += f64::from(out.reward);
         ep_len += 1;
@@ -459,10 +566,10 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
                 ("episode_reward", ep_reward.into()),
                 ("episode_length", (ep_len * repeat).into()),
                 ("fps", fps.into()),
-                ("total_time", start.elapsed().as_secs_f64().into()),
+                ("total_time", elapsed().into()),
                 ("buffer_size", replay.len().into()),
             ])?;
-            obs = env.reset()?;
+            (tape, obs) = EpisodeTape::reset(&mut env)?;
             replay.start_episode(&obs)?;
             ep_reward = 0.0;
             ep_len = 0;
@@ -493,7 +600,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
         bar.set(next);
     }
     bar.finish();
-    let wall = start.elapsed().as_secs_f64();
+    let wall = elapsed();
     run.say(&format!(
         "off_policy done: {} frames in {:.1} s ({:.0} frames/s), final eval success {:.2}",
         cfg.num_train_frames,

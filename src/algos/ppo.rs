@@ -19,10 +19,11 @@
 use crate::buffers::rollout::{ppo_clip_loss, RolloutBuffer, RolloutStep};
 use crate::envs::hammer::{HammerConfig, HammerEnv};
 use crate::evaluate::{evaluate, mean_action, workers, EvalResult};
-use crate::logging::{check_interrupt, Cell, CsvLog, Progress, RunDir};
+use crate::logging::{check_interrupt, Cell, Progress, RunDir};
 use crate::nets::{
     clip_grad_norm, load_checkpoint, save_checkpoint, Actor, ActorConfig, Adam, AdamConfig, Grad, Params, Std, ValueNet,
 };
+use crate::resume::{CsvMarks, EpisodeTape, RngState, State};
 use crate::seeding::derive;
 use anyhow::{bail, Context, Result};
 use candle_core::{Device, Tensor, Var, D};
@@ -286,6 +287,46 @@ impl Agent {
     pub fn load(&mut self, path: &Path) -> Result<()> {
         load_checkpoint(path, &self.nets()).with_context(|| format!("cannot load checkpoint {}", path.display()))
     }
+
+    /// Networks (reference included), Adam moments and RNG into a resume snapshot.
+    pub fn save_state(&self, st: &mut State) -> Result<AgentState> {
+        st.put_nets(&self.nets());
+        let adam = st.put_adam("adam", &self.opt)?;
+        Ok(AgentState { rng: RngState::of(&self.rng), adam })
+    }
+
+    /// Restore what [`Agent::save_state`] wrote (same config).
+    pub fn load_state(&mut self, st: &State, s: &AgentState) -> Result<()> {
+        st.load_nets(&self.nets())?;
+        st.load_adam("adam", &mut self.opt, &s.adam)?;
+        self.rng = s.rng.restore()?;
+        Ok(())
+    }
+}
+
+/// The agent's non-array resume state.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AgentState {
+    rng: RngState,
+    adam: Vec<u64>,
+}
+
+/// What the PPO loop needs, besides arrays, to continue exactly (saved after
+/// each evaluation, which falls between rollouts; see [`crate::resume`]).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct LoopState {
+    step: u64,
+    next_eval: u64,
+    episode: u64,
+    ep_reward: f64,
+    ep_len: u64,
+    last_success: f64,
+    collect_time: f64,
+    collected: u64,
+    elapsed_s: f64,
+    tape: EpisodeTape,
+    agent: AgentState,
+    csv: CsvMarks,
 }
 
 pub const TRAIN_COLUMNS: &[&str] = crate::logging::HAMMER_TRAIN_COLUMNS;
@@ -354,19 +395,24 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     let device = Device::Cpu;
     let (demo_obs, demo_act) = demo_pairs(&crate::sim::resolve_path(Path::new(&cfg.demos)))?;
     let n_demo = demo_act.len() / ACT;
-    let mut train_csv = CsvLog::create(run.file("train.csv"), TRAIN_COLUMNS)?;
-    let mut eval_csv = CsvLog::create(run.file("eval.csv"), EVAL_COLUMNS)?;
-    let mut update_csv = CsvLog::create(run.file("ppo.csv"), UPDATE_COLUMNS)?;
-    let mut pretrain_csv = CsvLog::create(run.file("pretrain.csv"), PRETRAIN_COLUMNS)?;
+    // A snapshot to continue from (`resume=true`), else a fresh start.
+    let snapshot = if run.resume { State::load(&run.file(crate::resume::FILE))? } else { None };
+    let resumed: Option<LoopState> = snapshot.as_ref().map(|s| s.meta()).transpose()?;
+    let marks = resumed.as_ref().map(|l| &l.csv);
+    let mut train_csv = CsvMarks::open(marks, &run.path, "train.csv", TRAIN_COLUMNS)?;
+    let mut eval_csv = CsvMarks::open(marks, &run.path, "eval.csv", EVAL_COLUMNS)?;
+    let mut update_csv = CsvMarks::open(marks, &run.path, "ppo.csv", UPDATE_COLUMNS)?;
+    let mut pretrain_csv = CsvMarks::open(marks, &run.path, "pretrain.csv", PRETRAIN_COLUMNS)?;
     run.say(&format!(
         "on_policy: {n_demo} demo pairs, rollout {} steps, {} frames",
         cfg.rollout_length, cfg.num_train_frames
     ))?;
 
-    // 1. BC pretraining, then freeze the reference.
+    // 1. BC pretraining, then freeze the reference (done already when resuming).
+    let pretrain_steps = if resumed.is_some() { 0 } else { cfg.pretrain_steps };
     let mut bc_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "bc", 0));
-    let mut bar = Progress::new("bc pretrain", cfg.pretrain_steps as u64, "steps");
-    for i in 0..cfg.pretrain_steps {
+    let mut bar = Progress::new("bc pretrain", pretrain_steps as u64, "steps");
+    for i in 0..pretrain_steps {
         check_interrupt()?;
         let idx: Vec<usize> =
             (0..cfg.pretrain_batch_size).map(|_| rand::Rng::gen_range(&mut bc_rng, 0..n_demo)).collect();
@@ -382,36 +428,51 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     }
     bar.finish();
     agent.freeze_reference()?;
+    if let (Some(st), Some(l)) = (&snapshot, &resumed) {
+        agent.load_state(st, &l.agent)?;
+        run.say(&format!(
+            "resuming at frame {} (step {}) from {}",
+            l.step * repeat_of(cfg),
+            l.step,
+            crate::resume::FILE
+        ))?;
+    }
 
     // 2. PPO.
     let repeat = cfg.env.action_repeat.max(1) as u64;
     let total_steps = cfg.num_train_frames / repeat;
     let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
     let mut env = HammerEnv::with_model(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
-    let mut obs = env.reset()?;
     let mut roll = RolloutBuffer::new(OBS, ACT, cfg.rollout_length);
     let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
     let mut step = 0u64;
     let mut next_eval = 0u64;
     let mut last_success = f64::NAN;
-    let mut bar = Progress::new("on_policy", cfg.num_train_frames, "frames");
     let mut collect_time = 0f64;
     let mut collected = 0u64;
-    let mut fps_clock = (Instant::now(), 0u64);
+    let mut time_offset = 0f64;
+    let (mut tape, mut obs);
+    match &resumed {
+        None => (tape, obs) = EpisodeTape::reset(&mut env)?,
+        Some(l) => {
+            tape = l.tape.clone();
+            obs = tape.replay(&mut env)?;
+            (step, next_eval, episode, ep_reward, ep_len) = (l.step, l.next_eval, l.episode, l.ep_reward, l.ep_len);
+            (last_success, collect_time, collected, time_offset) =
+                (l.last_success, l.collect_time, l.collected, l.elapsed_s);
+        }
+    }
+    let elapsed = || time_offset + start.elapsed().as_secs_f64();
+    let mut bar = Progress::new("on_policy", cfg.num_train_frames, "frames");
+    bar.set(step * repeat);
+    let mut fps_clock = (Instant::now(), step * repeat);
     loop {
         check_interrupt()?;
         let frame = step * repeat;
+        crate::resume::stall_hook(frame);
         if frame >= next_eval || step >= total_steps {
             let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
-            eval_csv.record(&[
-                ("frame", frame.into()),
-                ("step", step.into()),
-                ("episode", episode.into()),
-                ("episode_reward", r.mean_reward.into()),
-                ("episode_success", r.success_rate.into()),
-                ("episode_length", r.mean_length.into()),
-                ("eval_total_time", start.elapsed().as_secs_f64().into()),
-            ])?;
+            r.log(&mut eval_csv, frame, step, episode, elapsed())?;
             if frame == 0 {
                 run.say(&format!("BC-only policy (frame 0): eval success {:.2}", r.success_rate))?;
             }
@@ -431,6 +492,25 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
                 )?;
             }
             next_eval = frame + cfg.eval_every_frames.max(1);
+            if step < total_steps {
+                let mut st = State::new();
+                let agent_state = agent.save_state(&mut st)?;
+                st.set_meta(&LoopState {
+                    step,
+                    next_eval,
+                    episode,
+                    ep_reward,
+                    ep_len,
+                    last_success,
+                    collect_time,
+                    collected,
+                    elapsed_s: elapsed(),
+                    tape: tape.clone(),
+                    agent: agent_state,
+                    csv: CsvMarks::of(&[&train_csv, &eval_csv, &update_csv, &pretrain_csv]),
+                })?;
+                st.save(&run.file(crate::resume::FILE))?;
+            }
         }
         if step >= total_steps {
             break;
@@ -445,6 +525,7 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         for _ in 0..steps_this {
             let (a, logp) = agent.sample(&obs)?;
             let out = env.step(&a)?;
+            tape.record(&a);
             rows.push((obs, a, logp, out.reward, out.done));
             next_obs.extend_from_slice(&out.obs);
             ep_reward += f64::from(out.reward);
@@ -463,10 +544,10 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
                     ("episode_reward", ep_reward.into()),
                     ("episode_length", (ep_len * repeat).into()),
                     ("fps", fps.into()),
-                    ("total_time", start.elapsed().as_secs_f64().into()),
+                    ("total_time", elapsed().into()),
                     ("buffer_size", rows.len().into()),
                 ])?;
-                obs = env.reset()?;
+                (tape, obs) = EpisodeTape::reset(&mut env)?;
                 ep_reward = 0.0;
                 ep_len = 0;
             }
@@ -522,7 +603,7 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         bar.set(step * repeat);
     }
     bar.finish();
-    let wall = start.elapsed().as_secs_f64();
+    let wall = elapsed();
     run.say(&format!(
         "on_policy done: {} frames in {:.1} s ({:.0} frames/s overall; rollout collection {:.0} agent steps/s), final eval success {:.2}",
         cfg.num_train_frames,
@@ -532,6 +613,10 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         last_success
     ))?;
     Ok(())
+}
+
+fn repeat_of(cfg: &OnPolicyConfig) -> u64 {
+    cfg.env.action_repeat.max(1) as u64
 }
 
 /// `hammerlab eval RUN_DIR` for PPO runs.

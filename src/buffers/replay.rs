@@ -55,6 +55,18 @@ pub struct Batch {
     pub discount: Tensor,
 }
 
+/// The non-array part of a replay buffer's resume snapshot.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReplayState {
+    /// Transitions of each stored episode, oldest first, then of the unfinished one.
+    pub lengths: Vec<usize>,
+    /// Whether the last entry of `lengths` is the unfinished episode.
+    pub pending: bool,
+    /// Running index of the oldest stored transition.
+    pub first: usize,
+    pub rng: crate::resume::RngState,
+}
+
 /// One n-step transition, unbatched (see [`ReplayBuffer::window`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Transition {
@@ -99,6 +111,17 @@ impl ReplayBuffer {
 
     pub fn config(&self) -> &ReplayConfig {
         &self.cfg
+    }
+
+    /// The sampling RNG's position (see [`crate::resume`]).
+    pub fn rng_state(&self) -> crate::resume::RngState {
+        crate::resume::RngState::of(&self.rng)
+    }
+
+    /// Put the sampling RNG back where [`ReplayBuffer::rng_state`] found it.
+    pub fn set_rng_state(&mut self, s: &crate::resume::RngState) -> anyhow::Result<()> {
+        self.rng = s.restore()?;
+        Ok(())
     }
 
     /// Stored (sampleable) transitions.
@@ -231,6 +254,65 @@ impl ReplayBuffer {
             next_obs: Tensor::from_vec(next_obs, (batch_size, od), device)?,
             discount: Tensor::from_vec(disc, (batch_size, 1), device)?,
         })
+    }
+
+    /// Everything the buffer holds, into a resume snapshot under `{key}/...`:
+    /// stored episodes, the unfinished one, the sampling RNG.
+    pub fn save_state(&self, st: &mut crate::resume::State, key: &str) -> anyhow::Result<ReplayState> {
+        let eps: Vec<&Episode> = self.episodes.iter().chain(self.pending.as_ref()).collect();
+        let cat = |f: &dyn Fn(&Episode) -> &[f32]| eps.iter().flat_map(|e| f(e).iter().copied()).collect::<Vec<f32>>();
+        st.put(&format!("{key}/obs"), &cat(&|e| &e.obs))?;
+        st.put(&format!("{key}/act"), &cat(&|e| &e.act))?;
+        st.put(&format!("{key}/rew"), &cat(&|e| &e.rew))?;
+        st.put(&format!("{key}/disc"), &cat(&|e| &e.disc))?;
+        Ok(ReplayState {
+            lengths: eps.iter().map(|e| e.len()).collect(),
+            pending: self.pending.is_some(),
+            first: self.starts.front().copied().unwrap_or(self.end),
+            rng: crate::resume::RngState::of(&self.rng),
+        })
+    }
+
+    /// Restore what [`ReplayBuffer::save_state`] wrote (same config).
+    pub fn load_state(&mut self, st: &crate::resume::State, key: &str, rs: &ReplayState) -> anyhow::Result<()> {
+        let (od, ad) = (self.cfg.obs_dim, self.cfg.act_dim);
+        let obs = st.get(&format!("{key}/obs"))?;
+        let act = st.get(&format!("{key}/act"))?;
+        let rew = st.get(&format!("{key}/rew"))?;
+        let disc = st.get(&format!("{key}/disc"))?;
+        let total: usize = rs.lengths.iter().sum();
+        if rew.len() != total
+            || disc.len() != total
+            || act.len() != total * ad
+            || obs.len() != (total + rs.lengths.len()) * od
+        {
+            anyhow::bail!("resume state: replay arrays do not match its {} episodes", rs.lengths.len());
+        }
+        self.episodes.clear();
+        self.starts.clear();
+        self.pending = None;
+        self.end = rs.first;
+        let (mut o, mut t) = (0, 0);
+        let n = rs.lengths.len();
+        for (k, &len) in rs.lengths.iter().enumerate() {
+            let ep = Episode {
+                obs: obs[o..o + (len + 1) * od].to_vec(),
+                act: act[t * ad..(t + len) * ad].to_vec(),
+                rew: rew[t..t + len].to_vec(),
+                disc: disc[t..t + len].to_vec(),
+            };
+            (o, t) = (o + (len + 1) * od, t + len);
+            if rs.pending && k + 1 == n {
+                self.pending = Some(ep);
+            } else {
+                // Stored as they were: no eviction on reload.
+                self.starts.push_back(self.end);
+                self.end += ep.len();
+                self.episodes.push_back(ep);
+            }
+        }
+        self.rng = rs.rng.restore()?;
+        Ok(())
     }
 
     /// Transition `t` of stored episode `episode` (0 = oldest) exactly as the

@@ -209,6 +209,14 @@ impl HammerEnv {
     pub fn data_mut(&mut self) -> &mut Data {
         &mut self.data
     }
+    /// The env's RNG (resets draw from it).
+    pub fn rng(&self) -> &ChaCha8Rng {
+        &self.rng
+    }
+    /// Replace the env's RNG (to replay a recorded episode, see [`crate::resume::EpisodeTape`]).
+    pub fn set_rng(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
     /// Agent steps taken in this episode.
     pub fn t(&self) -> usize {
         self.t

@@ -82,6 +82,8 @@ pub struct CsvLog {
     columns: Vec<&'static str>,
     out: BufWriter<File>,
     rows: u64,
+    /// Bytes in the file (header included): everything written is flushed.
+    bytes: u64,
 }
 
 impl CsvLog {
@@ -89,10 +91,45 @@ impl CsvLog {
     pub fn create(path: impl AsRef<Path>, columns: &[&'static str]) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         let file = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
-        let mut log = CsvLog { path, columns: columns.to_vec(), out: BufWriter::new(file), rows: 0 };
+        let mut log = CsvLog { path, columns: columns.to_vec(), out: BufWriter::new(file), rows: 0, bytes: 0 };
         let header = columns.join(",");
         writeln!(log.out, "{header}").and_then(|_| log.out.flush()).with_context(|| log.io_context())?;
+        log.bytes = header.len() as u64 + 1;
         Ok(log)
+    }
+
+    /// Reopen a log written by [`CsvLog::create`] to continue it after its
+    /// first `bytes` bytes (a length [`CsvLog::bytes`] returned): what follows
+    /// them (rows written after that point, a half-written last row) is cut
+    /// off. The header must be this schema's.
+    pub fn resume(path: impl AsRef<Path>, columns: &[&'static str], bytes: u64) -> Result<Self> {
+        use std::io::{Read, Seek, SeekFrom};
+        let path = path.as_ref().to_path_buf();
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(&path)
+            .with_context(|| format!("cannot reopen {} to resume", path.display()))?;
+        let len = file.metadata().with_context(|| format!("cannot read {}", path.display()))?.len();
+        if len < bytes {
+            bail!("{} has {len} bytes, fewer than the {bytes} of the resume point: it was changed", path.display());
+        }
+        let mut kept = vec![0u8; bytes as usize];
+        file.read_exact(&mut kept).with_context(|| format!("cannot read {}", path.display()))?;
+        let header = columns.join(",");
+        let text = String::from_utf8_lossy(&kept);
+        if text.lines().next() != Some(header.as_str()) || !text.ends_with('\n') {
+            bail!("{}: its first {bytes} bytes are not a '{header}' log cut at a row end", path.display());
+        }
+        let rows = text.matches('\n').count() as u64 - 1;
+        file.set_len(bytes).with_context(|| format!("cannot truncate {}", path.display()))?;
+        file.seek(SeekFrom::Start(bytes))?;
+        Ok(CsvLog { path, columns: columns.to_vec(), out: BufWriter::new(file), rows, bytes })
+    }
+
+    /// Bytes in the file so far, header included.
+    pub fn bytes(&self) -> u64 {
+        self.bytes
     }
 
     /// The schema.
@@ -136,6 +173,7 @@ impl CsvLog {
         line.push(b'\n');
         self.out.write_all(&line).and_then(|_| self.out.flush()).with_context(|| self.io_context())?;
         self.rows += 1;
+        self.bytes += line.len() as u64;
         Ok(())
     }
 
@@ -175,6 +213,34 @@ mod tests {
         assert!(log.record(&[("frame", 1i64.into())]).is_err());
         let text = std::fs::read_to_string(&p).unwrap();
         assert_eq!(text, "frame,step,x,name\n0,0,0.1,\"a,b\"\n4,2,,c\n");
+        assert_eq!(log.bytes(), text.len() as u64);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn resume_cuts_back_to_the_mark() {
+        let dir = std::env::temp_dir().join(format!("hl-csv-resume-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("t.csv");
+        let cols = &["frame", "step"];
+        let mut log = CsvLog::create(&p, cols).unwrap();
+        log.row(&[1i64.into(), 1i64.into()]).unwrap();
+        let mark = log.bytes();
+        log.row(&[2i64.into(), 2i64.into()]).unwrap();
+        drop(log);
+        // A torn row after the full one.
+        std::fs::write(&p, [std::fs::read(&p).unwrap(), b"3,".to_vec()].concat()).unwrap();
+        let mut log = CsvLog::resume(&p, cols, mark).unwrap();
+        assert_eq!(log.rows(), 1);
+        log.row(&[5i64.into(), 5i64.into()]).unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "frame,step\n1,1\n5,5\n");
+        assert_eq!(log.bytes(), 19);
+        drop(log);
+        // A mark past the end, a mark inside a row and another schema are refused.
+        assert!(CsvLog::resume(&p, cols, 100).is_err());
+        assert!(CsvLog::resume(&p, cols, 13).is_err());
+        assert!(CsvLog::resume(&p, &["frame", "x"], 15).is_err());
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "frame,step\n1,1\n5,5\n");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -9,6 +9,8 @@ use std::path::{Path, PathBuf};
 /// A run's folder and its text log.
 pub struct RunDir {
     pub path: PathBuf,
+    /// `resume=true`: continue from the folder's resume snapshot when it has one.
+    pub resume: bool,
     log: File,
 }
 
@@ -60,7 +62,7 @@ impl RunDir {
             .append(true)
             .open(&log_path)
             .with_context(|| format!("cannot create {}", log_path.display()))?;
-        Ok(RunDir { path, log })
+        Ok(RunDir { path, resume: false, log })
     }
 
     /// A file inside the run directory.

@@ -108,6 +108,26 @@ impl Adam {
         &self.vars
     }
 
+    /// First and second moments and step counts, one entry per parameter.
+    pub fn state(&self) -> (&[Vec<f32>], &[Vec<f32>], &[u64]) {
+        (&self.m, &self.v, &self.t)
+    }
+
+    /// Restore what [`Adam::state`] returned (same parameters, same sizes).
+    pub fn set_state(&mut self, m: Vec<Vec<f32>>, v: Vec<Vec<f32>>, t: Vec<u64>) -> Result<()> {
+        let n = self.vars.len();
+        if m.len() != n || v.len() != n || t.len() != n {
+            bail!("adam state for {}/{}/{} parameters, optimiser has {n}", m.len(), v.len(), t.len());
+        }
+        for (i, var) in self.vars.iter().enumerate() {
+            if m[i].len() != var.elem_count() || v[i].len() != var.elem_count() {
+                bail!("adam state of parameter {i}: {} values, parameter has {}", m[i].len(), var.elem_count());
+            }
+        }
+        (self.m, self.v, self.t) = (m, v, t);
+        Ok(())
+    }
+
     pub fn set_lr(&mut self, lr: f64) {
         self.cfg.lr = lr;
     }

@@ -106,13 +106,21 @@ fn spawn(sweep: &Sweep, dir: &Path, index: usize, exe: &Path) -> Result<Child> {
     let job = &sweep.jobs[index];
     let run_dir = job.dir(dir);
     std::fs::create_dir_all(&run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
-    let stdout = std::fs::File::create(run_dir.join("stdout.txt")).context("cannot create stdout.txt")?;
-    let stderr = std::fs::File::create(run_dir.join("stderr.txt")).context("cannot create stderr.txt")?;
+    // Appended to: a re-run continues the job (resume=true) and its output.
+    let open = |name: &str| {
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(run_dir.join(name))
+            .with_context(|| format!("cannot open {name}"))
+    };
+    let (stdout, stderr) = (open("stdout.txt")?, open("stderr.txt")?);
     Command::new(exe)
         .arg("--config")
         .arg(&sweep.config)
         .args(&job.overrides)
         .arg(format!("run_dir={}", run_dir.display()))
+        .arg("resume=true")
         .current_dir(&sweep.cwd)
         .env("HAMMERLAB_PLAIN", "1")
         .env("HAMMERLAB_CFGS", &sweep.cfgs)

@@ -257,6 +257,8 @@ fn validate_jobs(cfgs: &Path, name: &str, jobs: &[Vec<String>]) -> Result<String
 /// validate every job, create (or reopen) the sweep directory and launch.
 pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArgs, print: bool) -> Result<()> {
     let (overrides, explicit_dir) = crate::cli::split_run_dir(overrides);
+    // Jobs always run with resume=true (a re-run continues them): the flag is not a grid axis.
+    let (overrides, _) = crate::cli::split_resume(&overrides)?;
     let grid = expand::expand(&overrides)?;
     let name = validate_jobs(cfgs, config, &grid)?;
     if print {

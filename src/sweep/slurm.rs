@@ -93,7 +93,8 @@ rm -f "$run_dir/exit_code"
 # On scancel or the time limit the run gets SIGTERM and stops cleanly; the
 # trap keeps this shell alive to record its exit code.
 trap : TERM INT
-{exe} --config {config} "$@" "run_dir=$run_dir" >"$run_dir/stdout.txt" 2>"$run_dir/stderr.txt"
+# resume=true: a resubmitted job continues from its last snapshot.
+{exe} --config {config} "$@" "run_dir=$run_dir" resume=true >>"$run_dir/stdout.txt" 2>>"$run_dir/stderr.txt"
 code=$?
 echo "$code" >"$run_dir/exit_code"
 exit "$code"

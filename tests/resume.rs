@@ -1,0 +1,276 @@
+//! Exact resume: a short off-policy run and a short PPO run, each SIGKILLed
+//! part-way (after snapshots, with rows written since the last one) and then
+//! continued with `resume=true`, must leave CSVs equal, row for row, to those
+//! of an uninterrupted run with the same seed, in every column but the
+//! wall-clock ones.
+//!
+//! The kill point is fixed with `HAMMERLAB_STALL_AT_FRAME` (the loop stops
+//! there until killed), so the test does not race the run.
+
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const WALL_CLOCK: &[&str] = &["fps", "total_time", "eval_total_time"];
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hammerlab"));
+    c.current_dir(root()).env("HAMMERLAB_PLAIN", "1").env_remove("HAMMERLAB_STALL_AT_FRAME");
+    c
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hl-resume-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn run_ok(args: &[String]) -> String {
+    let out = bin().args(args).output().unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "hammerlab {args:?} failed:\n{text}");
+    text
+}
+
+/// Start a run that stops at `frame`, wait until it says so, SIGKILL it.
+fn run_and_kill(args: &[String], frame: u64) {
+    let mut child = bin()
+        .args(args)
+        .env("HAMMERLAB_STALL_AT_FRAME", frame.to_string())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let t0 = Instant::now();
+    let mut seen = Vec::new();
+    loop {
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(l) if l.contains("HAMMERLAB_STALL_AT_FRAME") => break,
+            Ok(l) => seen.push(l),
+            Err(_) => {
+                if let Some(status) = child.try_wait().unwrap() {
+                    panic!("run ended ({status}) before frame {frame}:\n{}", seen.join("\n"));
+                }
+                assert!(t0.elapsed() < Duration::from_secs(300), "run did not reach frame {frame}");
+            }
+        }
+    }
+    // SIGKILL: no handler, no flush, no clean-up.
+    child.kill().unwrap();
+    child.wait().unwrap();
+}
+
+/// Rows of a CSV with the wall-clock columns blanked.
+fn rows(path: &Path) -> (String, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().to_string();
+    let skip: Vec<bool> = header.split(',').map(|c| WALL_CLOCK.contains(&c)).collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',').zip(&skip).map(|(v, &s)| if s { String::new() } else { v.to_string() }).collect::<Vec<_>>()
+        })
+        .collect();
+    (header, rows)
+}
+
+fn assert_same_csvs(a: &Path, b: &Path, files: &[&str]) {
+    for f in files {
+        let (ha, ra) = rows(&a.join(f));
+        let (hb, rb) = rows(&b.join(f));
+        assert_eq!(ha, hb, "{f}: headers differ");
+        assert!(!ra.is_empty(), "{f}: no rows");
+        for (i, (x, y)) in ra.iter().zip(&rb).enumerate() {
+            assert_eq!(x, y, "{f}: row {} differs ({ha})", i + 1);
+        }
+        assert_eq!(ra.len(), rb.len(), "{f}: {} rows uninterrupted, {} resumed", ra.len(), rb.len());
+    }
+}
+
+/// The kill leaves the last row whole (the loop was stalled); tear it as a
+/// crash during a write would, to check the resumed run cuts it off.
+fn tear_last_row(path: &Path) {
+    let mut f = std::fs::OpenOptions::new().append(true).open(path).unwrap();
+    f.write_all(b"12345,6,0.5").unwrap();
+}
+
+fn check_resume(config: &str, overrides: &[&str], stall_frame: u64, snapshot_frame: u64, files: &[&str]) {
+    let args = |dir: &Path| {
+        let mut v: Vec<String> = vec!["--config".into(), config.into()];
+        v.extend(overrides.iter().map(|s| s.to_string()));
+        v.push(format!("run_dir={}", dir.display()));
+        v
+    };
+    let whole = tmp(&format!("{config}-whole"));
+    run_ok(&args(&whole));
+
+    let cut = tmp(&format!("{config}-cut"));
+    run_and_kill(&args(&cut), stall_frame);
+    assert!(cut.join("resume.safetensors").is_file(), "no snapshot before the kill");
+    assert!(!cut.join("done").exists());
+    tear_last_row(&cut.join("train.csv"));
+    let mut resume = args(&cut);
+    resume.push("resume=true".into());
+    let out = run_ok(&resume);
+    assert!(out.contains(&format!("resuming at frame {snapshot_frame} ")), "{out}");
+    assert!(cut.join("done").is_file());
+    assert_same_csvs(&whole, &cut, files);
+
+    // Resuming a finished run does nothing and says so.
+    let again = run_ok(&resume);
+    assert!(again.contains("nothing to resume"), "{again}");
+    assert_same_csvs(&whole, &cut, files);
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&cut);
+}
+
+#[test]
+fn off_policy_killed_and_resumed_matches_uninterrupted() {
+    // Evaluations (and snapshots) every 260 frames: 520 is mid-episode
+    // (episodes are 100 frames), so the env is rebuilt from its tape. Killed
+    // at 650: rows for frames 521..650 exist and must be redone, not repeated.
+    check_resume(
+        "off_policy",
+        &[
+            "seed=3",
+            "num_train_frames=1000",
+            "eval_every_frames=260",
+            "num_eval_episodes=2",
+            "pretrain_steps=20",
+            "batch_size=16",
+            "agent.hidden_dim=16",
+            "agent.num_critics=3",
+            "utd=2",
+            "warmup=200",
+            "log_every_frames=100",
+            "eval_workers=2",
+        ],
+        650,
+        520,
+        &["train.csv", "eval.csv", "learner.csv", "pretrain.csv"],
+    );
+}
+
+#[test]
+fn on_policy_killed_and_resumed_matches_uninterrupted() {
+    // Rollouts of 70 agent steps (140 frames) cut episodes in the middle;
+    // evaluations at rollout boundaries ≥ every 200 frames: 0, 280, 560, 840,
+    // 1120. Killed at the rollout starting at frame 700.
+    check_resume(
+        "on_policy",
+        &[
+            "seed=2",
+            "num_train_frames=1200",
+            "rollout_length=70",
+            "batch_size=32",
+            "pretrain_steps=20",
+            "eval_every_frames=200",
+            "num_eval_episodes=2",
+            "agent.hidden_dim=16",
+            "agent.ppo_epochs=2",
+            "eval_workers=1",
+        ],
+        700,
+        560,
+        &["train.csv", "eval.csv", "ppo.csv", "pretrain.csv"],
+    );
+}
+
+#[test]
+fn resume_refuses_what_it_cannot_continue() {
+    // No run_dir: which run?
+    let out = bin().args(["--config", "gridworld", "resume=true"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("resume=true needs run_dir="));
+    // Not a boolean.
+    let out = bin().args(["--config", "gridworld", "resume=maybe", "run_dir=/tmp/x"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("resume=maybe"));
+    // A different config than the run's own.
+    let dir = tmp("mismatch");
+    run_ok(&["--config".into(), "gridworld".into(), "scenario=1".into(), format!("run_dir={}", dir.display())]);
+    std::fs::remove_file(dir.join("done")).unwrap();
+    let out = bin()
+        .args(["--config", "gridworld", "scenario=2", &format!("run_dir={}", dir.display()), "resume=true"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("differs") && err.contains("'scenario'"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn rerunning_a_sweep_resumes_its_stopped_job() {
+    // A one-job off-policy sweep stopped (SIGTERM to the sweep, forwarded to
+    // the job) while the job waits at frame 650; `hammerlab sweep run DIR`
+    // then continues the job from its snapshot at 520, and the CSVs equal an
+    // uninterrupted run's.
+    let overrides = [
+        "seed=3",
+        "num_train_frames=1000",
+        "eval_every_frames=260",
+        "num_eval_episodes=2",
+        "pretrain_steps=20",
+        "batch_size=16",
+        "agent.hidden_dim=16",
+        "agent.num_critics=3",
+        "warmup=200",
+        "eval_workers=1",
+    ];
+    let whole = tmp("sweep-whole");
+    let mut args: Vec<String> = vec!["--config".into(), "off_policy".into()];
+    args.extend(overrides.iter().map(|s| s.to_string()));
+    let mut single = args.clone();
+    single.push(format!("run_dir={}", whole.display()));
+    run_ok(&single);
+
+    let dir = tmp("sweep");
+    let mut sweep = args.clone();
+    sweep.extend(["-m".to_string(), format!("run_dir={}", dir.display())]);
+    let mut child = bin()
+        .args(&sweep)
+        .env("HAMMERLAB_STALL_AT_FRAME", "650")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let job_stderr = || {
+        std::fs::read_dir(&dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.path().join("stderr.txt"))
+            .find(|p| p.is_file())
+            .and_then(|p| std::fs::read_to_string(p).ok())
+            .unwrap_or_default()
+    };
+    while !job_stderr().contains("HAMMERLAB_STALL_AT_FRAME") {
+        assert!(t0.elapsed() < Duration::from_secs(300), "the job did not reach frame 650");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    assert_eq!(child.wait().unwrap().code(), Some(130));
+
+    let out = run_ok(&["sweep".into(), "run".into(), dir.display().to_string()]);
+    assert!(out.contains("all 1 jobs done") || out.contains("done"), "{out}");
+    let job = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.path()).find(|p| p.join("done").is_file()).unwrap();
+    let stdout = std::fs::read_to_string(job.join("stdout.txt")).unwrap();
+    assert!(stdout.contains("resuming at frame 520 "), "{stdout}");
+    assert_same_csvs(&whole, &job, &["train.csv", "eval.csv", "learner.csv", "pretrain.csv"]);
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&dir);
+}
