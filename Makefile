@@ -40,7 +40,9 @@ analysis: deps
 # --workspace: a workspace build unifies features across both crates, so its
 # artifacts would match neither `build` nor `analysis` and polars and candle
 # would each be compiled twice.
+# The analysis binary first: the SLURM sweep test runs `hammerlab summary` on its jobs.
 test: deps
+	$(CARGO) build --release -j$(JOBS) -p hammerlab-analysis
 	$(CARGO) test --release -j$(JOBS)
 	$(CARGO) test --release -j$(JOBS) -p hammerlab-analysis
 

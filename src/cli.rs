@@ -204,21 +204,32 @@ enum ResumeCheck {
     Go,
 }
 
+/// A run directory with a snapshot (or a finished run) continues only with
+/// its own config; one with neither starts over, whatever it held.
 fn check_resume(composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigError> {
     let cfg_path = dir.join("config.yaml");
+    let done = dir.join("done").is_file();
+    let snapshot = dir.join(crate::resume::FILE).is_file();
+    if !done && !snapshot {
+        return Ok(ResumeCheck::Go);
+    }
     if let Ok(text) = std::fs::read_to_string(&cfg_path) {
         let old: serde_yaml::Value =
             serde_yaml::from_str(&text).map_err(|e| ConfigError(format!("{}: not YAML ({e})", cfg_path.display())))?;
         let new: serde_yaml::Value = serde_yaml::from_str(&composed.to_yaml())
             .map_err(|e| ConfigError(format!("resolved config is not YAML ({e})")))?;
         if let Some(key) = first_difference(&old, &new, "") {
+            let what = if done { "a finished run" } else { "a snapshot" };
             return Err(ConfigError(format!(
-                "resume=true: the config differs from {} at '{key}'; resume with the run's own overrides",
-                cfg_path.display()
+                "resume=true: the config differs from {} at '{key}' ({} holds {what}); resume with the run's own \
+                 overrides, or delete {} to start over",
+                cfg_path.display(),
+                dir.display(),
+                if done { "the folder".to_string() } else { crate::resume::FILE.to_string() }
             )));
         }
     }
-    Ok(if dir.join("done").is_file() { ResumeCheck::Done } else { ResumeCheck::Go })
+    Ok(if done { ResumeCheck::Done } else { ResumeCheck::Go })
 }
 
 pub fn job_of(composed: &Composed) -> Result<String, ConfigError> {
@@ -267,14 +278,21 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
             }
             let mut run = open_run_dir(&composed, run_dir)?;
             run.resume = resume;
+            if !resume {
+                // A fresh run in an old folder: an old snapshot must not be resumed later.
+                let _ = std::fs::remove_file(run.file(crate::resume::FILE));
+            }
             let t0 = std::time::Instant::now();
             let result = $run(&cfg, &mut run);
-            let wall = t0.elapsed().as_secs_f64();
+            // The whole run's wall time, segments before a resume included.
+            let wall = run.resumed_after_s + t0.elapsed().as_secs_f64();
             match &result {
                 Ok(_) => {
                     run.say(&format!("done in {wall:.1} s; results in {}", run.path.display()))?;
                     // Marks a finished run (sweeps skip these on re-runs).
                     std::fs::write(run.file("done"), format!("wall_time_s: {wall:.3}\n"))?;
+                    // A finished run is never resumed: its snapshot would only take space.
+                    let _ = std::fs::remove_file(run.file(crate::resume::FILE));
                 }
                 Err(e) => {
                     let _ = run.log(&format!("stopped after {wall:.1} s: {}", one_line(e)));

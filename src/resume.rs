@@ -133,7 +133,17 @@ impl State {
         map.insert(META_KEY.to_string(), Tensor::from_vec(bytes, n, &Device::Cpu)?);
         let tmp = path.with_extension("tmp");
         candle_core::safetensors::save(&map, &tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+        // On disk before it replaces the old snapshot, and the rename on disk
+        // too, so that a power cut leaves one whole snapshot or the other.
+        std::fs::File::open(&tmp)
+            .and_then(|f| f.sync_all())
+            .with_context(|| format!("cannot sync {}", tmp.display()))?;
         std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::File::open(dir)
+                .and_then(|f| f.sync_all())
+                .with_context(|| format!("cannot sync {}", dir.display()))?;
+        }
         Ok(())
     }
 
@@ -172,8 +182,8 @@ impl RngState {
 
     pub fn restore(&self) -> Result<ChaCha8Rng> {
         use rand::SeedableRng;
-        if self.seed.len() != 64 {
-            bail!("resume state: RNG seed of {} hex digits, expected 64", self.seed.len());
+        if self.seed.len() != 64 || !self.seed.is_ascii() {
+            bail!("resume state: RNG seed '{}' is not 64 hex digits", self.seed);
         }
         let mut seed = [0u8; 32];
         for (i, b) in seed.iter_mut().enumerate() {
@@ -193,14 +203,23 @@ pub struct EpisodeTape {
     pub rng_before_reset: RngState,
     /// Actions of this episode, flattened (`len × act_dim`).
     pub actions: Vec<f32>,
+    /// In a snapshot: the observation the actions lead to, checked on replay
+    /// (a changed scene, MuJoCo build or CPU would not replay to it).
+    #[serde(default)]
+    pub obs: Vec<f32>,
 }
 
 impl EpisodeTape {
     /// Reset `env`, remembering its RNG first.
     pub fn reset(env: &mut HammerEnv) -> Result<(Self, [f32; 39])> {
-        let tape = EpisodeTape { rng_before_reset: RngState::of(env.rng()), actions: Vec::new() };
+        let tape = EpisodeTape { rng_before_reset: RngState::of(env.rng()), actions: Vec::new(), obs: Vec::new() };
         let obs = env.reset()?;
         Ok((tape, obs))
+    }
+
+    /// The tape for a snapshot, with `obs`, the env's current observation.
+    pub fn snapshot(&self, obs: &[f32]) -> Self {
+        EpisodeTape { obs: obs.to_vec(), ..self.clone() }
     }
 
     /// Record an action that was just stepped.
@@ -211,6 +230,9 @@ impl EpisodeTape {
     /// Bring a fresh `env` to where the taped episode stands; returns the
     /// current observation.
     pub fn replay(&self, env: &mut HammerEnv) -> Result<[f32; 39]> {
+        if self.actions.len() % HammerEnv::ACT_DIM != 0 {
+            bail!("resume state: {} taped action values, not whole actions", self.actions.len());
+        }
         env.set_rng(self.rng_before_reset.restore()?);
         let mut obs = env.reset()?;
         for a in self.actions.chunks_exact(HammerEnv::ACT_DIM) {
@@ -219,6 +241,12 @@ impl EpisodeTape {
                 bail!("resume state: the taped episode ends before its last action");
             }
             obs = out.obs;
+        }
+        if !self.obs.is_empty() && self.obs != obs {
+            bail!(
+                "resume state: replaying the current episode does not reach the saved observation \
+                 (scene, MuJoCo or CPU changed since the snapshot?); cannot resume exactly"
+            );
         }
         Ok(obs)
     }
@@ -229,15 +257,16 @@ impl EpisodeTape {
 pub struct CsvMarks(pub BTreeMap<String, u64>);
 
 impl CsvMarks {
-    pub fn of(logs: &[&CsvLog]) -> Self {
-        CsvMarks(
-            logs.iter()
-                .map(|l| {
-                    let name = l.path().file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-                    (name, l.bytes())
-                })
-                .collect(),
-        )
+    /// The logs' current lengths, after syncing them to disk (a snapshot
+    /// must never mark bytes a power cut could lose).
+    pub fn of(logs: &[&CsvLog]) -> Result<Self> {
+        let mut marks = BTreeMap::new();
+        for l in logs {
+            l.sync()?;
+            let name = l.path().file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            marks.insert(name, l.bytes());
+        }
+        Ok(CsvMarks(marks))
     }
 
     /// Reopen `name` in `dir` cut back to its mark, or create it when there is no snapshot.
@@ -250,6 +279,30 @@ impl CsvMarks {
             }
         }
     }
+}
+
+/// A digest (FNV-1a, 64 bits) of the `demo_*.npz` files in `dir`, names and
+/// contents in name order: a snapshot records it so that a resume with other
+/// demos is refused.
+pub fn fingerprint_demos(dir: &Path) -> Result<String> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot read demos folder {}", dir.display()))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("demo_") && n.ends_with(".npz"))
+        })
+        .collect();
+    files.sort();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for f in &files {
+        let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let bytes = std::fs::read(f).with_context(|| format!("cannot read {}", f.display()))?;
+        for b in name.bytes().chain([0u8]).chain(bytes) {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    Ok(format!("{h:016x}"))
 }
 
 /// Testing aid for resume: with `HAMMERLAB_STALL_AT_FRAME=F` set, a training

@@ -123,9 +123,23 @@ fn check_resume(config: &str, overrides: &[&str], stall_frame: u64, snapshot_fra
     tear_last_row(&cut.join("train.csv"));
     let mut resume = args(&cut);
     resume.push("resume=true".into());
+
+    // A snapshot that does not load stops the resume before any CSV is cut.
+    let snap = cut.join("resume.safetensors");
+    let good = std::fs::read(&snap).unwrap();
+    let before: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(cut.join(f)).unwrap()).collect();
+    std::fs::write(&snap, &good[..good.len() / 2]).unwrap();
+    let out = bin().args(&resume).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("resume state"), "{}", String::from_utf8_lossy(&out.stderr));
+    let after: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(cut.join(f)).unwrap()).collect();
+    assert!(before == after, "a failed resume changed the CSVs");
+    std::fs::write(&snap, &good).unwrap();
+
     let out = run_ok(&resume);
     assert!(out.contains(&format!("resuming at frame {snapshot_frame} ")), "{out}");
     assert!(cut.join("done").is_file());
+    assert!(!snap.exists(), "a finished run keeps no snapshot");
     assert_same_csvs(&whole, &cut, files);
 
     // Resuming a finished run does nothing and says so.
@@ -198,17 +212,30 @@ fn resume_refuses_what_it_cannot_continue() {
     let out = bin().args(["--config", "gridworld", "resume=maybe", "run_dir=/tmp/x"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("resume=maybe"));
-    // A different config than the run's own.
+    // A finished run, or one with a snapshot, continues only with its own config.
     let dir = tmp("mismatch");
-    run_ok(&["--config".into(), "gridworld".into(), "scenario=1".into(), format!("run_dir={}", dir.display())]);
-    std::fs::remove_file(dir.join("done")).unwrap();
-    let out = bin()
-        .args(["--config", "gridworld", "scenario=2", &format!("run_dir={}", dir.display()), "resume=true"])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("differs") && err.contains("'scenario'"), "{err}");
+    let rd = format!("run_dir={}", dir.display());
+    run_ok(&["--config".into(), "gridworld".into(), "scenario=1".into(), rd.clone()]);
+    let other = ["--config", "gridworld", "scenario=2", &rd, "resume=true"];
+    for case in ["finished", "snapshot"] {
+        if case == "snapshot" {
+            std::fs::remove_file(dir.join("done")).unwrap();
+            std::fs::write(dir.join("resume.safetensors"), b"x").unwrap();
+        }
+        let out = bin().args(other).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{case}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("differs") && err.contains("'scenario'") && err.contains(case), "{case}: {err}");
+    }
+    // Neither: the folder starts over with the new config (and drops no snapshot it has not got).
+    std::fs::remove_file(dir.join("resume.safetensors")).unwrap();
+    run_ok(&other.map(String::from));
+    let cfg = std::fs::read_to_string(dir.join("config.yaml")).unwrap();
+    assert!(cfg.contains("scenario: 2") || cfg.contains("scenario: '2'"), "{cfg}");
+    // A fresh run (no resume=true) in a folder with an old snapshot deletes it.
+    std::fs::write(dir.join("resume.safetensors"), b"x").unwrap();
+    run_ok(&["--config".into(), "gridworld".into(), "scenario=2".into(), rd.clone()]);
+    assert!(!dir.join("resume.safetensors").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
 

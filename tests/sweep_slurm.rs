@@ -6,7 +6,9 @@
 //! /etc/slurm is never used or changed. A 4-job
 //! gridworld sweep goes in as one `sbatch --array=0-3`; the test waits (at
 //! most 120 s) until `hammerlab sweep status` reports all 4 done, then checks
-//! each job's CSVs and markers, resubmits one job and checks it alone runs.
+//! each job's CSVs and markers, reads the sweep with `hammerlab summary`
+//! (the `hammerlab-analysis` binary, which `make test` builds first),
+//! resubmits one job and checks it alone runs.
 //!
 //! `HAMMERLAB_SKIP_SLURM_TEST=1` skips it, saying so on stderr; otherwise a
 //! machine where SLURM cannot be set up fails this test.
@@ -137,6 +139,20 @@ fn four_job_sweep_through_slurm() {
         let eval = std::fs::read_to_string(jd.join("eval.csv")).unwrap();
         assert_eq!(eval.lines().count(), 2, "{eval}");
     }
+
+    // The summary reads all four jobs as one setting of 4 seeds.
+    let analysis = Path::new(env!("CARGO_BIN_EXE_hammerlab")).with_file_name("hammerlab-analysis");
+    assert!(
+        analysis.is_file(),
+        "{} is not built; `make test` builds it first (cargo build --release -p hammerlab-analysis)",
+        analysis.display()
+    );
+    let out = bin(&conf).args(["summary", dir.to_str().unwrap(), "--metric", "episode_reward"]).output().unwrap();
+    let table = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "{table}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(table.contains("4 runs in 1 setting"), "{table}");
+    let row: Vec<&str> = table.lines().find(|l| l.starts_with("all ")).unwrap_or_default().split_whitespace().collect();
+    assert_eq!(row.get(1), Some(&"4"), "expected one setting 'all' of 4 seeds:\n{table}");
 
     // A job that lost its marker is resubmitted alone; then a finished sweep submits nothing.
     let job2 = dir.join(y["jobs"][2]["run_dir"].as_str().unwrap());

@@ -327,6 +327,8 @@ struct LoopState {
     agent: AgentState,
     replay: ReplayState,
     demo_rng: RngState,
+    /// Of the demo files (BC batches are drawn from them after a resume too).
+    demos_fingerprint: String,
     csv: CsvMarks,
 }
 
@@ -426,9 +428,46 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     let mut demo_buf = demo_buffer(&demos_dir, &ReplayConfig { nstep: 1, ..replay_cfg("demos") })?;
     let device = agent.device().clone();
 
-    // A snapshot to continue from (`resume=true`), else a fresh start.
+    let repeat = cfg.env.action_repeat.max(1) as u64;
+    let total_steps = cfg.num_train_frames / repeat;
+    let demos_fingerprint = crate::resume::fingerprint_demos(&demos_dir)?;
+
+    // A snapshot to continue from (`resume=true`), else a fresh start. All of
+    // it is restored and checked before any CSV is touched, so a snapshot that
+    // does not load costs no rows.
     let snapshot = if run.resume { State::load(&run.file(crate::resume::FILE))? } else { None };
     let resumed: Option<LoopState> = snapshot.as_ref().map(|s| s.meta()).transpose()?;
+    let mut env = HammerEnv::with_model(model.clone(), &env_cfg, derive(cfg.seed, "train_env", 0))?;
+    let (mut tape, mut obs);
+    let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
+    let mut means = Means::default();
+    let mut last_success = f64::NAN;
+    let (mut first_step, mut time_offset) = (0u64, 0f64);
+    match (&snapshot, &resumed) {
+        (Some(st), Some(l)) => {
+            if l.step >= total_steps {
+                bail!("resume state is at step {}, past this run's {total_steps} steps", l.step);
+            }
+            if l.demos_fingerprint != demos_fingerprint {
+                bail!("the demos in {} changed since the snapshot; cannot resume exactly", demos_dir.display());
+            }
+            agent.load_state(st, &l.agent)?;
+            replay.load_state(st, "replay", &l.replay)?;
+            demo_buf.set_rng_state(&l.demo_rng)?;
+            // The replay buffer holds the unfinished episode already.
+            tape = l.tape.clone();
+            obs = tape.replay(&mut env)?;
+            (episode, ep_reward, ep_len, last_success) = (l.episode, l.ep_reward, l.ep_len, l.last_success);
+            means = Means { sums: l.means_sums, counts: l.means_counts };
+            (first_step, time_offset) = (l.step, l.elapsed_s);
+            run.resumed_after_s = l.elapsed_s;
+        }
+        _ => {
+            (tape, obs) = EpisodeTape::reset(&mut env)?;
+            replay.start_episode(&obs)?;
+        }
+    }
+
     let marks = resumed.as_ref().map(|l| &l.csv);
     let mut train_csv = CsvMarks::open(marks, &run.path, "train.csv", TRAIN_COLUMNS)?;
     let mut eval_csv = CsvMarks::open(marks, &run.path, "eval.csv", EVAL_COLUMNS)?;
@@ -442,15 +481,10 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
         cfg.utd,
         cfg.num_train_frames
     ))?;
-
-    if let (Some(st), Some(l)) = (&snapshot, &resumed) {
-        agent.load_state(st, &l.agent)?;
-        replay.load_state(st, "replay", &l.replay)?;
-        demo_buf.set_rng_state(&l.demo_rng)?;
+    if resumed.is_some() {
         run.say(&format!(
-            "resuming at frame {} (step {}) from {}",
-            l.step * cfg.env.action_repeat.max(1) as u64,
-            l.step,
+            "resuming at frame {} (step {first_step}) from {}",
+            first_step * repeat,
             crate::resume::FILE
         ))?;
     }
@@ -470,29 +504,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     bar.finish();
 
     // 2. RL with the replay buffer.
-    let repeat = cfg.env.action_repeat.max(1) as u64;
-    let total_steps = cfg.num_train_frames / repeat;
     let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
-    let mut env = HammerEnv::with_model(model.clone(), &env_cfg, derive(cfg.seed, "train_env", 0))?;
-    let (mut tape, mut obs);
-    let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
-    let mut means = Means::default();
-    let mut last_success = f64::NAN;
-    let (mut first_step, mut time_offset) = (0u64, 0f64);
-    match &resumed {
-        None => {
-            (tape, obs) = EpisodeTape::reset(&mut env)?;
-            replay.start_episode(&obs)?;
-        }
-        Some(l) => {
-            // The replay buffer holds the unfinished episode already.
-            tape = l.tape.clone();
-            obs = tape.replay(&mut env)?;
-            (episode, ep_reward, ep_len, last_success) = (l.episode, l.ep_reward, l.ep_len, l.last_success);
-            means = Means { sums: l.means_sums, counts: l.means_counts };
-            (first_step, time_offset) = (l.step, l.elapsed_s);
-        }
-    }
     let elapsed = || time_offset + start.elapsed().as_secs_f64();
     let mut bar = Progress::new("off_policy", cfg.num_train_frames, "frames");
     bar.set(first_step * repeat);
@@ -533,11 +545,12 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
                     means_sums: means.sums,
                     means_counts: means.counts,
                     elapsed_s: elapsed(),
-                    tape: tape.clone(),
+                    tape: tape.snapshot(&obs),
                     agent: agent_state,
                     replay: replay_state,
                     demo_rng: demo_buf.rng_state(),
-                    csv: CsvMarks::of(&[&train_csv, &eval_csv, &learner_csv, &pretrain_csv]),
+                    demos_fingerprint: demos_fingerprint.clone(),
+                    csv: CsvMarks::of(&[&train_csv, &eval_csv, &learner_csv, &pretrain_csv])?,
                 })?;
                 st.save(&run.file(crate::resume::FILE))?;
             }

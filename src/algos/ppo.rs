@@ -395,9 +395,38 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     let device = Device::Cpu;
     let (demo_obs, demo_act) = demo_pairs(&crate::sim::resolve_path(Path::new(&cfg.demos)))?;
     let n_demo = demo_act.len() / ACT;
-    // A snapshot to continue from (`resume=true`), else a fresh start.
+    let repeat = cfg.env.action_repeat.max(1) as u64;
+    let total_steps = cfg.num_train_frames / repeat;
+    // A snapshot to continue from (`resume=true`), else a fresh start. All of
+    // it is restored and checked before any CSV is touched, so a snapshot that
+    // does not load costs no rows.
     let snapshot = if run.resume { State::load(&run.file(crate::resume::FILE))? } else { None };
     let resumed: Option<LoopState> = snapshot.as_ref().map(|s| s.meta()).transpose()?;
+    let mut env = HammerEnv::with_model(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
+    let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
+    let mut step = 0u64;
+    let mut next_eval = 0u64;
+    let mut last_success = f64::NAN;
+    let mut collect_time = 0f64;
+    let mut collected = 0u64;
+    let mut time_offset = 0f64;
+    let (mut tape, mut obs);
+    match (&snapshot, &resumed) {
+        (Some(st), Some(l)) => {
+            if l.step >= total_steps {
+                bail!("resume state is at step {}, past this run's {total_steps} steps", l.step);
+            }
+            // Pretraining is skipped; the reference comes from the snapshot too.
+            agent.load_state(st, &l.agent)?;
+            tape = l.tape.clone();
+            obs = tape.replay(&mut env)?;
+            (step, next_eval, episode, ep_reward, ep_len) = (l.step, l.next_eval, l.episode, l.ep_reward, l.ep_len);
+            (last_success, collect_time, collected, time_offset) =
+                (l.last_success, l.collect_time, l.collected, l.elapsed_s);
+            run.resumed_after_s = l.elapsed_s;
+        }
+        _ => (tape, obs) = EpisodeTape::reset(&mut env)?,
+    }
     let marks = resumed.as_ref().map(|l| &l.csv);
     let mut train_csv = CsvMarks::open(marks, &run.path, "train.csv", TRAIN_COLUMNS)?;
     let mut eval_csv = CsvMarks::open(marks, &run.path, "eval.csv", EVAL_COLUMNS)?;
@@ -427,41 +456,15 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         }
     }
     bar.finish();
-    agent.freeze_reference()?;
-    if let (Some(st), Some(l)) = (&snapshot, &resumed) {
-        agent.load_state(st, &l.agent)?;
-        run.say(&format!(
-            "resuming at frame {} (step {}) from {}",
-            l.step * repeat_of(cfg),
-            l.step,
-            crate::resume::FILE
-        ))?;
+    if resumed.is_some() {
+        run.say(&format!("resuming at frame {} (step {step}) from {}", step * repeat, crate::resume::FILE))?;
+    } else {
+        agent.freeze_reference()?;
     }
 
     // 2. PPO.
-    let repeat = cfg.env.action_repeat.max(1) as u64;
-    let total_steps = cfg.num_train_frames / repeat;
     let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
-    let mut env = HammerEnv::with_model(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
     let mut roll = RolloutBuffer::new(OBS, ACT, cfg.rollout_length);
-    let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
-    let mut step = 0u64;
-    let mut next_eval = 0u64;
-    let mut last_success = f64::NAN;
-    let mut collect_time = 0f64;
-    let mut collected = 0u64;
-    let mut time_offset = 0f64;
-    let (mut tape, mut obs);
-    match &resumed {
-        None => (tape, obs) = EpisodeTape::reset(&mut env)?,
-        Some(l) => {
-            tape = l.tape.clone();
-            obs = tape.replay(&mut env)?;
-            (step, next_eval, episode, ep_reward, ep_len) = (l.step, l.next_eval, l.episode, l.ep_reward, l.ep_len);
-            (last_success, collect_time, collected, time_offset) =
-                (l.last_success, l.collect_time, l.collected, l.elapsed_s);
-        }
-    }
     let elapsed = || time_offset + start.elapsed().as_secs_f64();
     let mut bar = Progress::new("on_policy", cfg.num_train_frames, "frames");
     bar.set(step * repeat);
@@ -505,9 +508,9 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
                     collect_time,
                     collected,
                     elapsed_s: elapsed(),
-                    tape: tape.clone(),
+                    tape: tape.snapshot(&obs),
                     agent: agent_state,
-                    csv: CsvMarks::of(&[&train_csv, &eval_csv, &update_csv, &pretrain_csv]),
+                    csv: CsvMarks::of(&[&train_csv, &eval_csv, &update_csv, &pretrain_csv])?,
                 })?;
                 st.save(&run.file(crate::resume::FILE))?;
             }
@@ -613,10 +616,6 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         last_success
     ))?;
     Ok(())
-}
-
-fn repeat_of(cfg: &OnPolicyConfig) -> u64 {
-    cfg.env.action_repeat.max(1) as u64
 }
 
 /// `hammerlab eval RUN_DIR` for PPO runs.

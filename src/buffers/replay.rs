@@ -280,12 +280,13 @@ impl ReplayBuffer {
         let act = st.get(&format!("{key}/act"))?;
         let rew = st.get(&format!("{key}/rew"))?;
         let disc = st.get(&format!("{key}/disc"))?;
-        let total: usize = rs.lengths.iter().sum();
-        if rew.len() != total
-            || disc.len() != total
-            || act.len() != total * ad
-            || obs.len() != (total + rs.lengths.len()) * od
-        {
+        // Checked arithmetic: the lengths come from a file.
+        let total = rs.lengths.iter().try_fold(0usize, |a, &l| a.checked_add(l));
+        let sizes =
+            total.and_then(|t| Some((t, t.checked_mul(ad)?, t.checked_add(rs.lengths.len())?.checked_mul(od)?)));
+        let fits =
+            sizes.is_some_and(|(t, ta, to)| rew.len() == t && disc.len() == t && act.len() == ta && obs.len() == to);
+        if !fits || (rs.pending && rs.lengths.is_empty()) || rs.first.checked_add(total.unwrap_or(0)).is_none() {
             anyhow::bail!("resume state: replay arrays do not match its {} episodes", rs.lengths.len());
         }
         self.episodes.clear();

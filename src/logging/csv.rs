@@ -127,6 +127,11 @@ impl CsvLog {
         Ok(CsvLog { path, columns: columns.to_vec(), out: BufWriter::new(file), rows, bytes })
     }
 
+    /// Make what was written durable (`fsync`; rows are already flushed).
+    pub fn sync(&self) -> Result<()> {
+        self.out.get_ref().sync_data().with_context(|| format!("cannot sync {}", self.path.display()))
+    }
+
     /// Bytes in the file so far, header included.
     pub fn bytes(&self) -> u64 {
         self.bytes

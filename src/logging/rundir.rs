@@ -11,6 +11,8 @@ pub struct RunDir {
     pub path: PathBuf,
     /// `resume=true`: continue from the folder's resume snapshot when it has one.
     pub resume: bool,
+    /// Wall time of the run before this process resumed it (0 for a fresh run).
+    pub resumed_after_s: f64,
     log: File,
 }
 
@@ -62,7 +64,7 @@ impl RunDir {
             .append(true)
             .open(&log_path)
             .with_context(|| format!("cannot create {}", log_path.display()))?;
-        Ok(RunDir { path, resume: false, log })
+        Ok(RunDir { path, resume: false, resumed_after_s: 0.0, log })
     }
 
     /// A file inside the run directory.
