@@ -230,7 +230,7 @@ impl EpisodeTape {
     /// Bring a fresh `env` to where the taped episode stands; returns the
     /// current observation.
     pub fn replay(&self, env: &mut HammerEnv) -> Result<[f32; 39]> {
-        if self.actions.len() % HammerEnv::ACT_DIM != 0 {
+        if !self.actions.len().is_multiple_of(HammerEnv::ACT_DIM) {
             bail!("resume state: {} taped action values, not whole actions", self.actions.len());
         }
         env.set_rng(self.rng_before_reset.restore()?);

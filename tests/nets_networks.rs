@@ -163,7 +163,7 @@ fn one_critic_update_changes_all_critics_and_tracks_targets() {
         let before: Vec<Vec<f32>> = l.critics.vars().iter().map(|v| values(v.as_tensor())).collect();
         let target_before: Vec<Vec<f32>> = l.targets.vars().iter().map(|v| values(v.as_tensor())).collect();
         assert_eq!(before, target_before, "target starts as a copy");
-        l.update_critic(&batch(11)).unwrap().critic_loss;
+        l.update_critic(&batch(11)).unwrap();
         for m in 0..4 {
             let changed = l.critics.member_vars(m).iter().any(|v| {
                 let i = l.critics.vars().iter().position(|w| w.id() == v.id()).unwrap();

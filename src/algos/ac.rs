@@ -515,7 +515,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
         crate::resume::stall_hook(frame);
         // A resumed run's first step was evaluated before the snapshot.
         let evaluated = resumed.is_some() && step == first_step;
-        if (frame % cfg.eval_every_frames.max(1) == 0 || step == total_steps) && !evaluated {
+        if (frame.is_multiple_of(cfg.eval_every_frames.max(1)) || step == total_steps) && !evaluated {
             let t0 = Instant::now();
             let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
             r.log(&mut eval_csv, frame, step, episode, elapsed())?;

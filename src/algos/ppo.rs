@@ -523,7 +523,7 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         let t0 = Instant::now();
         roll.clear();
         let steps_this = (cfg.rollout_length as u64).min(total_steps - step) as usize;
-        let mut rows: Vec<([f32; OBS], [f32; ACT], f32, f32, bool)> = Vec::with_capacity(steps_this);
+        let mut rows: Vec<Collected> = Vec::with_capacity(steps_this);
         let mut next_obs: Vec<f32> = Vec::with_capacity(steps_this * OBS);
         for _ in 0..steps_this {
             let (a, logp) = agent.sample(&obs)?;
@@ -617,6 +617,9 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     ))?;
     Ok(())
 }
+
+/// One collected step: observation, action, log-prob, reward, episode end.
+type Collected = ([f32; OBS], [f32; ACT], f32, f32, bool);
 
 /// `hammerlab eval RUN_DIR` for PPO runs.
 pub fn eval_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path) -> Result<EvalResult> {
