@@ -150,31 +150,28 @@ fn check_resume(config: &str, overrides: &[&str], stall_frame: u64, snapshot_fra
     let _ = std::fs::remove_dir_all(&cut);
 }
 
+/// A short off-policy run: 1000 frames, evaluations (and snapshots) every 260.
+const SMALL_OFF_POLICY: &[&str] = &[
+    "seed=3",
+    "num_train_frames=1000",
+    "eval_every_frames=260",
+    "num_eval_episodes=2",
+    "pretrain_steps=20",
+    "batch_size=16",
+    "agent.hidden_dim=16",
+    "agent.num_critics=3",
+    "utd=2",
+    "warmup=200",
+    "log_every_frames=100",
+    "eval_workers=2",
+];
+
 #[test]
 fn off_policy_killed_and_resumed_matches_uninterrupted() {
     // Evaluations (and snapshots) every 260 frames: 520 is mid-episode
     // (episodes are 100 frames), so the env is rebuilt from its tape. Killed
     // at 650: rows for frames 521..650 exist and must be redone, not repeated.
-    check_resume(
-        "off_policy",
-        &[
-            "seed=3",
-            "num_train_frames=1000",
-            "eval_every_frames=260",
-            "num_eval_episodes=2",
-            "pretrain_steps=20",
-            "batch_size=16",
-            "agent.hidden_dim=16",
-            "agent.num_critics=3",
-            "utd=2",
-            "warmup=200",
-            "log_every_frames=100",
-            "eval_workers=2",
-        ],
-        650,
-        520,
-        &["train.csv", "eval.csv", "learner.csv", "pretrain.csv"],
-    );
+    check_resume("off_policy", SMALL_OFF_POLICY, 650, 520, &["train.csv", "eval.csv", "learner.csv", "pretrain.csv"]);
 }
 
 #[test]
@@ -245,18 +242,7 @@ fn rerunning_a_sweep_resumes_its_stopped_job() {
     // the job) while the job waits at frame 650; `hammerlab sweep run DIR`
     // then continues the job from its snapshot at 520, and the CSVs equal an
     // uninterrupted run's.
-    let overrides = [
-        "seed=3",
-        "num_train_frames=1000",
-        "eval_every_frames=260",
-        "num_eval_episodes=2",
-        "pretrain_steps=20",
-        "batch_size=16",
-        "agent.hidden_dim=16",
-        "agent.num_critics=3",
-        "warmup=200",
-        "eval_workers=1",
-    ];
+    let overrides = SMALL_OFF_POLICY;
     let whole = tmp("sweep-whole");
     let mut args: Vec<String> = vec!["--config".into(), "off_policy".into()];
     args.extend(overrides.iter().map(|s| s.to_string()));
