@@ -165,35 +165,19 @@ pub fn split_resume(overrides: &[String]) -> Result<(Vec<String>, bool), ConfigE
     Ok((rest, resume))
 }
 
-/// The first dotted key at which two config trees differ.
-fn first_difference(a: &serde_yaml::Value, b: &serde_yaml::Value, prefix: &str) -> Option<String> {
+/// The first dotted key at which two config trees differ: the first key (in
+/// the order of [`config::all_keys`], `a`'s keys before those only in `b`)
+/// whose values differ and are not both mappings.
+fn first_difference(a: &serde_yaml::Value, b: &serde_yaml::Value) -> Option<String> {
     use serde_yaml::Value;
-    match (a, b) {
-        (Value::Mapping(x), Value::Mapping(y)) => {
-            for (k, va) in x {
-                let name = k.as_str().map(String::from).unwrap_or_else(|| format!("{k:?}"));
-                let key = if prefix.is_empty() { name } else { format!("{prefix}.{name}") };
-                match y.get(k) {
-                    None => return Some(key),
-                    Some(vb) => {
-                        if let Some(d) = first_difference(va, vb, &key) {
-                            return Some(d);
-                        }
-                    }
-                }
-            }
-            y.keys().find(|k| !x.contains_key(*k)).map(|k| {
-                let name = k.as_str().map(String::from).unwrap_or_else(|| format!("{k:?}"));
-                if prefix.is_empty() {
-                    name
-                } else {
-                    format!("{prefix}.{name}")
-                }
-            })
-        }
-        _ if a == b => None,
-        _ => Some(if prefix.is_empty() { "(top level)".into() } else { prefix.to_string() }),
-    }
+    let mut keys = config::all_keys(a);
+    keys.extend(config::all_keys(b));
+    keys.into_iter()
+        .find(|k| {
+            let (x, y) = (config::lookup(a, k), config::lookup(b, k));
+            x != y && !matches!((x, y), (Some(Value::Mapping(_)), Some(Value::Mapping(_))))
+        })
+        .or_else(|| (a != b).then(|| "(top level)".to_string()))
 }
 
 /// What `resume=true` finds in the run directory.
@@ -218,7 +202,7 @@ fn check_resume(composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigEr
             serde_yaml::from_str(&text).map_err(|e| ConfigError(format!("{}: not YAML ({e})", cfg_path.display())))?;
         let new: serde_yaml::Value = serde_yaml::from_str(&composed.to_yaml())
             .map_err(|e| ConfigError(format!("resolved config is not YAML ({e})")))?;
-        if let Some(key) = first_difference(&old, &new, "") {
+        if let Some(key) = first_difference(&old, &new) {
             let what = if done { "a finished run" } else { "a snapshot" };
             return Err(ConfigError(format!(
                 "resume=true: the config differs from {} at '{key}' ({} holds {what}); resume with the run's own \

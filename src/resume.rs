@@ -61,11 +61,13 @@ impl State {
         Ok(t.flatten_all()?.to_vec1::<f32>()?)
     }
 
-    /// Store the parameters of networks under `{name}/{param}`.
+    /// Store the parameters of networks under `{name}/{param}`. The tensors
+    /// share the parameters' storage (no copy, as in
+    /// [`crate::nets::save_checkpoint`]): save the state before training goes on.
     pub fn put_nets(&mut self, nets: &[(&str, &dyn Params)]) {
         for (name, net) in nets {
             for (k, v) in net.named_vars() {
-                self.arrays.insert(format!("{name}/{k}"), v.as_tensor().copy().expect("cpu copy"));
+                self.arrays.insert(format!("{name}/{k}"), v.as_tensor().clone());
             }
         }
     }
@@ -162,6 +164,26 @@ impl State {
         let meta = serde_yaml::from_str(&text).context("resume metadata is not YAML")?;
         Ok(Some(State { arrays, meta: Some(meta) }))
     }
+}
+
+/// The snapshot of `run` with its metadata, when the run was started with
+/// `resume=true` and has one. The arrays are dropped once the caller has
+/// restored from them.
+pub fn load<T: DeserializeOwned>(run: &crate::logging::RunDir) -> Result<Option<(State, T)>> {
+    if !run.resume {
+        return Ok(None);
+    }
+    let Some(st) = State::load(&run.file(FILE))? else { return Ok(None) };
+    let meta = st.meta()?;
+    Ok(Some((st, meta)))
+}
+
+/// A snapshot is only written before a run's last step; one at or past it is not this run's.
+pub fn ensure_before_end(step: u64, total_steps: u64) -> Result<()> {
+    if step >= total_steps {
+        bail!("resume state is at step {step}, past this run's {total_steps} steps");
+    }
+    Ok(())
 }
 
 /// A ChaCha8 generator's exact position: seed, stream and word offset.

@@ -358,7 +358,7 @@ pub const LEARNER_COLUMNS: &[&str] =
 pub const PRETRAIN_COLUMNS: &[&str] = &["frame", "step", "bc_loss"];
 
 /// Running means of learner metrics between two log rows.
-#[derive(Default, Clone, Copy)]
+#[derive(Default)]
 struct Means {
     sums: [f64; 5],
     counts: [u64; 5],
@@ -435,24 +435,20 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     // A snapshot to continue from (`resume=true`), else a fresh start. All of
     // it is restored and checked before any CSV is touched, so a snapshot that
     // does not load costs no rows.
-    let snapshot = if run.resume { State::load(&run.file(crate::resume::FILE))? } else { None };
-    let resumed: Option<LoopState> = snapshot.as_ref().map(|s| s.meta()).transpose()?;
     let mut env = HammerEnv::with_model(model.clone(), &env_cfg, derive(cfg.seed, "train_env", 0))?;
     let (mut tape, mut obs);
     let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
     let mut means = Means::default();
     let mut last_success = f64::NAN;
     let (mut first_step, mut time_offset) = (0u64, 0f64);
-    match (&snapshot, &resumed) {
-        (Some(st), Some(l)) => {
-            if l.step >= total_steps {
-                bail!("resume state is at step {}, past this run's {total_steps} steps", l.step);
-            }
+    let resumed = match crate::resume::load::<LoopState>(run)? {
+        Some((st, l)) => {
+            crate::resume::ensure_before_end(l.step, total_steps)?;
             if l.demos_fingerprint != demos_fingerprint {
                 bail!("the demos in {} changed since the snapshot; cannot resume exactly", demos_dir.display());
             }
-            agent.load_state(st, &l.agent)?;
-            replay.load_state(st, "replay", &l.replay)?;
+            agent.load_state(&st, &l.agent)?;
+            replay.load_state(&st, "replay", &l.replay)?;
             demo_buf.set_rng_state(&l.demo_rng)?;
             // The replay buffer holds the unfinished episode already.
             tape = l.tape.clone();
@@ -461,12 +457,14 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
             means = Means { sums: l.means_sums, counts: l.means_counts };
             (first_step, time_offset) = (l.step, l.elapsed_s);
             run.resumed_after_s = l.elapsed_s;
+            Some(l)
         }
-        _ => {
+        None => {
             (tape, obs) = EpisodeTape::reset(&mut env)?;
             replay.start_episode(&obs)?;
+            None
         }
-    }
+    };
 
     let marks = resumed.as_ref().map(|l| &l.csv);
     let mut train_csv = CsvMarks::open(marks, &run.path, "train.csv", TRAIN_COLUMNS)?;

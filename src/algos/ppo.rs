@@ -400,8 +400,6 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     // A snapshot to continue from (`resume=true`), else a fresh start. All of
     // it is restored and checked before any CSV is touched, so a snapshot that
     // does not load costs no rows.
-    let snapshot = if run.resume { State::load(&run.file(crate::resume::FILE))? } else { None };
-    let resumed: Option<LoopState> = snapshot.as_ref().map(|s| s.meta()).transpose()?;
     let mut env = HammerEnv::with_model(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
     let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
     let mut step = 0u64;
@@ -411,22 +409,24 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     let mut collected = 0u64;
     let mut time_offset = 0f64;
     let (mut tape, mut obs);
-    match (&snapshot, &resumed) {
-        (Some(st), Some(l)) => {
-            if l.step >= total_steps {
-                bail!("resume state is at step {}, past this run's {total_steps} steps", l.step);
-            }
+    let resumed = match crate::resume::load::<LoopState>(run)? {
+        Some((st, l)) => {
+            crate::resume::ensure_before_end(l.step, total_steps)?;
             // Pretraining is skipped; the reference comes from the snapshot too.
-            agent.load_state(st, &l.agent)?;
+            agent.load_state(&st, &l.agent)?;
             tape = l.tape.clone();
             obs = tape.replay(&mut env)?;
             (step, next_eval, episode, ep_reward, ep_len) = (l.step, l.next_eval, l.episode, l.ep_reward, l.ep_len);
             (last_success, collect_time, collected, time_offset) =
                 (l.last_success, l.collect_time, l.collected, l.elapsed_s);
             run.resumed_after_s = l.elapsed_s;
+            Some(l)
         }
-        _ => (tape, obs) = EpisodeTape::reset(&mut env)?,
-    }
+        None => {
+            (tape, obs) = EpisodeTape::reset(&mut env)?;
+            None
+        }
+    };
     let marks = resumed.as_ref().map(|l| &l.csv);
     let mut train_csv = CsvMarks::open(marks, &run.path, "train.csv", TRAIN_COLUMNS)?;
     let mut eval_csv = CsvMarks::open(marks, &run.path, "eval.csv", EVAL_COLUMNS)?;
