@@ -27,4 +27,5 @@ replay_buffer_size: 1000000
 demos: demos
 save_video: false
 eval_workers: 0           # threads for eval episodes; 0 = all cores
+eval_fresh_starts: false  # false: every evaluation uses the same seeded start states
 log_every_frames: 1000

@@ -42,3 +42,4 @@ num_eval_episodes: 50
 demos: demos
 save_video: false
 eval_workers: 0
+eval_fresh_starts: false  # false: every evaluation uses the same seeded start states

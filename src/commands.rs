@@ -1,7 +1,6 @@
-//! The subcommands besides training: demos, render, bench, eval, sweep, and
+//! The subcommands besides training: demos, render, bench, eval, and
 //! summary/plot, which hand over to the separate `hammerlab-analysis` binary.
 
-use crate::cli::Command;
 use crate::config::{self, ConfigError};
 use crate::envs::hammer::HammerConfig;
 use crate::sim::render::RenderConfig;
@@ -32,52 +31,45 @@ pub struct RenderJobConfig {
     pub out: PathBuf,
 }
 
-pub fn run(cmd: Command, dir: &Path) -> Result<()> {
-    match cmd {
-        Command::Demos { overrides } => {
-            let cfg: DemosConfig = config::compose(dir, "demos", &overrides)?.typed()?;
-            let files = crate::envs::expert::write_demos(&cfg.env, cfg.num_demos, cfg.seed, &cfg.out_dir)?;
-            let lens: Vec<String> =
-                files.iter().filter_map(|p| p.file_stem()?.to_str()?.rsplit('_').next().map(String::from)).collect();
-            println!("wrote {} demos to {} (lengths {})", files.len(), cfg.out_dir.display(), lens.join(" "));
-            Ok(())
-        }
-        Command::Render { policy, overrides } => {
-            let cfg: RenderJobConfig = config::compose(dir, "render", &overrides)?.typed()?;
-            if policy != "expert" {
-                return Err(ConfigError(format!("--policy {policy}: only 'expert' renders here; for a trained run use `hammerlab eval RUN_DIR save_video=true`")).into());
-            }
-            crate::envs::expert::render_expert_video(&cfg.env, &cfg.render, cfg.episodes, cfg.seed, &cfg.out)?;
-            println!("video: {}", cfg.out.display());
-            Ok(())
-        }
-        Command::Bench { what, amount } => {
-            let report = match what.as_str() {
-                "env" => crate::bench_env::bench_env(&HammerConfig::default(), amount.unwrap_or(3.0))?,
-                "rollout" => {
-                    let cfg: crate::algos::ppo::OnPolicyConfig = config::compose(dir, "on_policy", &[])?.typed()?;
-                    crate::bench_rollout::bench_rollout(
-                        &cfg.env,
-                        &cfg.agent,
-                        amount.map(|a| a as usize).unwrap_or(4000),
-                    )?
-                }
-                _ => crate::bench_learner::bench_learner(amount.map(|a| a as usize).unwrap_or(20))?,
-            };
-            println!("{report}");
-            Ok(())
-        }
-        Command::Eval { run_dir, overrides } => eval(&run_dir, dir, &overrides),
-        Command::Sweep(cmd) => crate::sweep::command(cmd),
-        Command::Summary { args } => analysis("summary", &args),
-        Command::Plot { args } => analysis("plot", &args),
+/// `hammerlab demos`: the scripted expert's successful demos.
+pub fn demos(dir: &Path, overrides: &[String]) -> Result<()> {
+    let cfg: DemosConfig = config::compose(dir, "demos", overrides)?.typed()?;
+    let files = crate::envs::expert::write_demos(&cfg.env, cfg.num_demos, cfg.seed, &cfg.out_dir)?;
+    let lens: Vec<String> =
+        files.iter().filter_map(|p| p.file_stem()?.to_str()?.rsplit('_').next().map(String::from)).collect();
+    println!("wrote {} demos to {} (lengths {})", files.len(), cfg.out_dir.display(), lens.join(" "));
+    Ok(())
+}
+
+/// `hammerlab render --policy expert`: MP4s of the scripted expert.
+pub fn render(dir: &Path, policy: &str, overrides: &[String]) -> Result<()> {
+    let cfg: RenderJobConfig = config::compose(dir, "render", overrides)?.typed()?;
+    if policy != "expert" {
+        return Err(ConfigError::new(format!("--policy {policy}: only 'expert' renders here; for a trained run use `hammerlab eval RUN_DIR save_video=true`")).into());
     }
+    crate::envs::expert::render_expert_video(&cfg.env, &cfg.render, cfg.episodes, cfg.seed, &cfg.out)?;
+    println!("video: {}", cfg.out.display());
+    Ok(())
+}
+
+/// `hammerlab bench env|learner|rollout`.
+pub fn bench(dir: &Path, what: &str, amount: Option<f64>) -> Result<()> {
+    let report = match what {
+        "env" => crate::bench_env::bench_env(&HammerConfig::default(), amount.unwrap_or(3.0))?,
+        "rollout" => {
+            let cfg: crate::algos::ppo::OnPolicyConfig = config::compose(dir, "on_policy", &[])?.typed()?;
+            crate::bench_rollout::bench_rollout(&cfg.env, &cfg.agent, amount.map(|a| a as usize).unwrap_or(4000))?
+        }
+        _ => crate::bench_learner::bench_learner(amount.map(|a| a as usize).unwrap_or(20))?,
+    };
+    println!("{report}");
+    Ok(())
 }
 
 /// Replace this process with `hammerlab-analysis SUB ARGS..`, found next to
 /// this binary. It is a separate crate so that polars stays out of the
 /// training build.
-fn analysis(sub: &str, args: &[String]) -> Result<()> {
+pub fn analysis(sub: &str, args: &[String]) -> Result<()> {
     use std::os::unix::process::CommandExt;
     let exe =
         std::env::current_exe().context("cannot locate the hammerlab binary")?.with_file_name("hammerlab-analysis");
@@ -88,18 +80,16 @@ fn analysis(sub: &str, args: &[String]) -> Result<()> {
     Err(err).with_context(|| format!("cannot run {}", exe.display()))
 }
 
-fn eval(run_dir: &Path, dir: &Path, overrides: &[String]) -> Result<()> {
+/// `hammerlab eval RUN_DIR`: re-evaluate a run's checkpoint with its own config.
+pub fn eval(run_dir: &Path, dir: &Path, overrides: &[String]) -> Result<()> {
     let cfg_path = run_dir.join("config.yaml");
     if !cfg_path.is_file() {
-        return Err(ConfigError(format!("{} has no config.yaml: not a run directory", run_dir.display())).into());
+        return Err(ConfigError::new(format!("{} has no config.yaml: not a run directory", run_dir.display())).into());
     }
     let composed = config::compose(dir, cfg_path.to_str().context("non-UTF-8 path")?, overrides)?;
-    let job = crate::cli::job_of(&composed)?;
-    let r = match job.as_str() {
-        "off_policy" => crate::algos::ac::eval_checkpoint(&composed.typed()?, run_dir)?,
-        "on_policy" => crate::algos::ppo::eval_checkpoint(&composed.typed()?, run_dir)?,
-        other => return Err(ConfigError(format!("job '{other}' has no checkpoint to evaluate")).into()),
-    };
+    let job = crate::jobs::of(&composed)?;
+    (job.validate)(&composed)?;
+    let r = (job.eval)(&composed, run_dir)?;
     println!(
         "{}: {} episodes, success {:.3}, mean reward {:.3}, mean length {:.1}",
         run_dir.display(),

@@ -18,23 +18,13 @@
 
 use serde::de::DeserializeOwned;
 use serde_yaml::{Mapping, Value};
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// A configuration error; its `Display` is a single line.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ConfigError(pub String);
-
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "config error: {}", self.0)
-    }
-}
-
-impl std::error::Error for ConfigError {}
+pub use crate::error::ConfigError;
 
 fn err<T>(msg: impl Into<String>) -> Result<T, ConfigError> {
-    Err(ConfigError(msg.into()))
+    Err(ConfigError::new(msg))
 }
 
 /// Where the `cfgs/` folder is: `$HAMMERLAB_CFGS`, else `./cfgs` when it
@@ -95,9 +85,9 @@ pub fn typed<T: DeserializeOwned>(tree: &Value) -> Result<T, ConfigError> {
         let inner = e.into_inner().to_string();
         // serde_yaml appends " at line L column C" for text input; trees have none.
         if path.is_empty() || path == "." {
-            ConfigError(inner)
+            ConfigError::new(inner)
         } else {
-            ConfigError(format!("key '{path}': {inner}"))
+            ConfigError { message: format!("key '{path}': {inner}"), key: Some(path) }
         }
     })
 }
@@ -156,9 +146,9 @@ fn resolve_name(dir: &Path, name: &str) -> Result<(PathBuf, String), ConfigError
 
 fn read_yaml(path: &Path) -> Result<Value, ConfigError> {
     let text =
-        std::fs::read_to_string(path).map_err(|e| ConfigError(format!("cannot read {}: {e}", path.display())))?;
+        std::fs::read_to_string(path).map_err(|e| ConfigError::new(format!("cannot read {}: {e}", path.display())))?;
     let v: Value =
-        serde_yaml::from_str(&text).map_err(|e| ConfigError(format!("{}: invalid YAML: {e}", path.display())))?;
+        serde_yaml::from_str(&text).map_err(|e| ConfigError::new(format!("{}: invalid YAML: {e}", path.display())))?;
     match v {
         Value::Null => Ok(Value::Mapping(Mapping::new())),
         Value::Mapping(_) => Ok(v),
@@ -203,7 +193,7 @@ fn compose_file(dir: &Path, path: &Path, choices: &[(String, String)], depth: us
             }
             Value::String(s) => {
                 let sub = compose_file(dir, &dir.join(format!("{s}.yaml")), choices, depth + 1)
-                    .map_err(|e| ConfigError(format!("{} (in defaults of {})", e.0, path.display())))?;
+                    .map_err(|e| ConfigError { message: format!("{} (in defaults of {})", e.message, path.display()), ..e })?;
                 merge(&mut out, sub);
             }
             Value::Mapping(m) => {
@@ -338,7 +328,7 @@ fn parse_value(raw: &str) -> Result<Value, ConfigError> {
     if raw.trim().is_empty() {
         return Ok(Value::String(String::new()));
     }
-    serde_yaml::from_str(raw).map_err(|e| ConfigError(format!("cannot parse value '{raw}': {e}")))
+    serde_yaml::from_str(raw).map_err(|e| ConfigError::new(format!("cannot parse value '{raw}': {e}")))
 }
 
 fn scalar_text(v: &Value) -> String {

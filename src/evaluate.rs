@@ -10,7 +10,8 @@ use anyhow::Result;
 use rand::SeedableRng;
 use std::sync::Arc;
 
-/// Seeds of `n` evaluation episodes: the same start states at every evaluation.
+/// Seeds of `n` evaluation episodes under `seed` (the hammer jobs use the
+/// same ones at every evaluation, see [`crate::harness::eval`]).
 pub fn eval_seeds(seed: u64, n: usize) -> Vec<u64> {
     (0..n as u64).map(|k| crate::seeding::derive(seed, "eval", k)).collect()
 }
@@ -54,26 +55,6 @@ pub struct EvalResult {
 }
 
 impl EvalResult {
-    /// The row of the hammer jobs' `eval.csv` ([`crate::logging::HAMMER_EVAL_COLUMNS`]).
-    pub fn log(
-        &self,
-        csv: &mut crate::logging::CsvLog,
-        frame: u64,
-        step: u64,
-        episode: u64,
-        elapsed_s: f64,
-    ) -> Result<()> {
-        csv.record(&[
-            ("frame", frame.into()),
-            ("step", step.into()),
-            ("episode", episode.into()),
-            ("episode_reward", self.mean_reward.into()),
-            ("episode_success", self.success_rate.into()),
-            ("episode_length", self.mean_length.into()),
-            ("eval_total_time", elapsed_s.into()),
-        ])
-    }
-
     fn from(episodes: Vec<EpisodeStats>) -> Self {
         let n = episodes.len().max(1) as f64;
         EvalResult {

@@ -1,6 +1,11 @@
 //! hammerlab: a headless, MuJoCo-backed experiment runner for online RL.
 //!
-//! Layering (one way only): `cli → algos → {nets, buffers, envs, logging} → sim`.
+//! Layering (one way only, top to bottom):
+//!
+//! - `cli` (clap, `main`) → `commands`, `sweep`, `launch` (one run's lifecycle)
+//! - `jobs` (the job table) → `algos` (one file per algorithm)
+//! - `harness` (what the training loops share) → `evaluate`, `buffers`, `envs`
+//! - `snapshot` (resume files) → `nets`, `logging`; `sim`, `config`, `error` below all.
 
 pub mod algos;
 pub mod bench_env;
@@ -11,11 +16,15 @@ pub mod cli;
 pub mod commands;
 pub mod config;
 pub mod envs;
+pub mod error;
 pub mod evaluate;
+pub mod harness;
+pub mod jobs;
+pub mod launch;
 pub mod logging;
 pub mod nets;
 pub mod npz;
-pub mod resume;
+pub mod snapshot;
 pub mod seeding;
 pub mod sim;
 pub mod sweep;

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # A single-node SLURM cluster on this machine, for the SLURM launcher's test
-# (tests/sweep_slurm.rs) and for trying `--launcher slurm` by hand.
+# (tests/it/sweep_slurm.rs) and for trying `--launcher slurm` by hand.
 #
 # Installs Debian 12's slurm-wlm + munge when missing and runs a private
 # cluster out of one directory ($HAMMERLAB_SLURM_DIR, default

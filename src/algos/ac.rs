@@ -11,27 +11,31 @@
 //!   batches and, after `warmup` frames, one actor update, plus a BC step every
 //!   `bc_freq` agent steps. The replay buffer starts with the demos.
 
-use crate::buffers::replay::{Batch, ReplayBuffer, ReplayConfig, ReplayState};
-use crate::envs::hammer::{HammerConfig, HammerEnv};
-use crate::evaluate::{evaluate, mean_action, workers, EvalResult};
-use crate::logging::{check_interrupt, Cell, Progress, RunDir};
-use crate::nets::{
-    join, load_checkpoint, save_checkpoint, soft_update, Actor, ActorConfig, Adam, AdamConfig, CriticConfig,
-    CriticEnsemble, Grad, Params,
+use crate::buffers::replay::{Batch, ReplayConfig};
+use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
+use crate::envs::tape::TapedEnv;
+use crate::error::ConfigError;
+use crate::evaluate::{mean_action, EvalResult};
+use crate::harness::{
+    demos::{pretrain, Demos},
+    episodes::Episodes,
+    eval::{At, Evaluator},
+    logs::HammerLogs,
+    require, restore,
+    schedule::{Every, Until},
+    stall_hook, Clock, JobConfig,
 };
-use crate::resume::{CsvMarks, EpisodeTape, RngState, State};
-use crate::seeding::derive;
-use anyhow::{bail, Context, Result};
+use crate::logging::{check_interrupt, Mean, Progress, RunDir};
+use crate::nets::{
+    join, soft_update, Actor, ActorConfig, Adam, AdamConfig, Checkpoint, CriticConfig, CriticEnsemble, Grad, Params,
+};
+use crate::{seeding::derive, seeding::RngState, snapshot::PlainState, snapshot::Resumable, snapshot::State};
+use anyhow::{bail, Result};
 use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
-use std::sync::Arc;
-use std::time::Instant;
-
-const OBS: usize = 39;
-const ACT: usize = 4;
+use std::{path::Path, sync::Arc};
 
 /// `agent.*` of `cfgs/off_policy.yaml`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -90,6 +94,20 @@ pub struct OffPolicyConfig {
     pub eval_workers: usize,
     /// Learner metrics are averaged and written every this many frames.
     pub log_every_frames: u64,
+    /// `false` (default): every evaluation starts from the same seeded start
+    /// states; `true`: new ones per evaluation.
+    #[serde(default)]
+    pub eval_fresh_starts: bool,
+}
+
+impl JobConfig for OffPolicyConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        require(self.agent.num_critics >= 2, "agent.num_critics", "must be ≥ 2 (the target takes a min over two)")?;
+        for (key, v) in [("utd", self.utd), ("batch_size", self.batch_size), ("nstep", self.nstep)] {
+            require(v >= 1, key, "must be ≥ 1")?;
+        }
+        self.env.validate().map_err(|e| ConfigError::new(format!("env: {e}")))
+    }
 }
 
 /// Actor, critics, targets and their optimisers.
@@ -104,6 +122,17 @@ pub struct Agent {
     cfg: AgentConfig,
     rng: ChaCha8Rng,
     device: Device,
+}
+
+/// The TD target of a batch (see [`Agent::td_target`]).
+pub struct TdTarget {
+    /// r + γⁿ·min(Q̄_i, Q̄_j)(s′, a′), `[B, 1]`, no gradient.
+    pub y: Tensor,
+    /// min(Q̄_i, Q̄_j)(s′, a′), `[B, 1]`.
+    pub min_q: Tensor,
+    /// a′ ~ π(s′), `[B, act]`.
+    pub next_act: Tensor,
+    pub pair: [usize; 2],
 }
 
 /// What one critic update measured.
@@ -150,23 +179,25 @@ impl Agent {
         Ok(value)
     }
 
-    /// One critic update on `batch`, then the EMA of the targets.
-    pub fn update_critic(&mut self, batch: &Batch) -> Result<CriticMetrics> {
-        let (n, std, clip, tau) =
-            (self.critics.len(), self.cfg.stddev, self.cfg.stddev_clip, self.cfg.critic_target_tau);
-        let split = self.cfg.learner_threads > 1;
+    /// The TD target of `batch`: y = r + γⁿ·min(Q̄_i, Q̄_j)(s′, a′) with a′ ~ π(s′)
+    /// (noise clipped) and i ≠ j drawn at random from the target critics;
+    /// `[B, 1]`, with the min term, a′ and the pair.
+    pub fn td_target(&mut self, batch: &Batch) -> Result<TdTarget> {
+        let (std, clip) = (self.cfg.stddev, self.cfg.stddev_clip);
         let next_act =
             self.actor.dist_with(&batch.next_obs, Some(std), Grad::Frozen)?.sample(Some(clip), &mut self.rng)?;
-        let [i, j] = self.targets.random_pair(&mut self.rng);
-        let xn = CriticEnsemble::input(&batch.next_obs, &next_act)?;
-        let targets = &self.targets;
-        let (qi, qj) = if split {
-            join(|| targets.forward_member(i, &xn, Grad::Frozen), || targets.forward_member(j, &xn, Grad::Frozen))
-        } else {
-            (targets.forward_member(i, &xn, Grad::Frozen), targets.forward_member(j, &xn, Grad::Frozen))
-        };
-        let target_q = qi?.minimum(&qj?)?;
+        let parallel = self.cfg.learner_threads > 1;
+        let (target_q, pair) = self.targets.min_of_random_pair(&batch.next_obs, &next_act, &mut self.rng, parallel)?;
         let y = (&batch.rew + (&batch.discount * &target_q)?)?.detach();
+        Ok(TdTarget { y, min_q: target_q, next_act, pair })
+    }
+
+    /// One critic update on `batch`, then the EMA of the targets.
+    pub fn update_critic(&mut self, batch: &Batch) -> Result<CriticMetrics> {
+        let (n, tau) = (self.critics.len(), self.cfg.critic_target_tau);
+        let split = self.cfg.learner_threads > 1;
+        let TdTarget { y, min_q: target_q, pair: [i, j], .. } = self.td_target(batch)?;
+        let targets = &self.targets;
         let x = CriticEnsemble::input(&batch.obs, &batch.act)?;
         let (critics, y_ref, x_ref) = (&self.critics, &y, &x);
         // Members lo..lo+k: Σ_i MSE(Q_i, y), one backward, each member's Adam
@@ -255,46 +286,34 @@ impl Agent {
         Ok(value)
     }
 
-    fn nets(&self) -> [(&'static str, &dyn Params); 3] {
-        [("actor", &self.actor), ("critic", &self.critics), ("critic_target", &self.targets)]
-    }
-
-    /// Save the networks (atomically, see [`save_checkpoint`]).
-    pub fn save(&self, path: &Path) -> Result<()> {
-        save_checkpoint(path, &self.nets()).with_context(|| format!("cannot write checkpoint {}", path.display()))
-    }
-
-    /// Load networks saved by [`Agent::save`].
-    pub fn load(&mut self, path: &Path) -> Result<()> {
-        load_checkpoint(path, &self.nets()).with_context(|| format!("cannot load checkpoint {}", path.display()))
-    }
-
     pub fn device(&self) -> &Device {
         &self.device
     }
+}
 
-    /// Networks, targets, optimiser moments and RNG into a resume snapshot.
-    pub fn save_state(&self, st: &mut State) -> Result<AgentState> {
-        st.put_nets(&self.nets());
-        let actor_adam = st.put_adam("adam/actor", &self.actor_opt)?;
+/// Networks, targets, optimiser moments and RNG.
+impl Resumable for Agent {
+    fn save_state(&self, st: &mut State, key: &str) -> Result<()> {
+        st.put_nets(key, &self.nets());
+        let actor_adam = st.put_adam(&format!("{key}/adam/actor"), &self.actor_opt)?;
         let critic_adams = self
             .critic_opts
             .iter()
             .enumerate()
-            .map(|(i, o)| st.put_adam(&format!("adam/critic{i}"), o))
+            .map(|(i, o)| st.put_adam(&format!("{key}/adam/critic{i}"), o))
             .collect::<Result<Vec<_>>>()?;
-        Ok(AgentState { rng: RngState::of(&self.rng), actor_adam, critic_adams })
+        st.put_meta(key, &AgentState { rng: RngState::of(&self.rng), actor_adam, critic_adams })
     }
 
-    /// Restore what [`Agent::save_state`] wrote (same config).
-    pub fn load_state(&mut self, st: &State, s: &AgentState) -> Result<()> {
-        st.load_nets(&self.nets())?;
-        st.load_adam("adam/actor", &mut self.actor_opt, &s.actor_adam)?;
+    fn load_state(&mut self, st: &State, key: &str) -> Result<()> {
+        let s: AgentState = st.meta(key)?;
+        st.load_nets(key, &self.nets())?;
+        st.load_adam(&format!("{key}/adam/actor"), &mut self.actor_opt, &s.actor_adam)?;
         if s.critic_adams.len() != self.critic_opts.len() {
             bail!("resume state has {} critic optimisers, the agent {}", s.critic_adams.len(), self.critic_opts.len());
         }
         for (i, (o, t)) in self.critic_opts.iter_mut().zip(&s.critic_adams).enumerate() {
-            st.load_adam(&format!("adam/critic{i}"), o, t)?;
+            st.load_adam(&format!("{key}/adam/critic{i}"), o, t)?;
         }
         self.rng = s.rng.restore()?;
         Ok(())
@@ -309,28 +328,37 @@ pub struct AgentState {
     critic_adams: Vec<Vec<u64>>,
 }
 
-/// Everything the training loop needs, besides arrays, to continue exactly
-/// (saved after each evaluation; see [`crate::resume`]).
-#[derive(Debug, Clone, Serialize, Deserialize)]
+impl Checkpoint for Agent {
+    fn nets(&self) -> Vec<(&'static str, &dyn Params)> {
+        vec![("actor", &self.actor), ("critic", &self.critics), ("critic_target", &self.targets)]
+    }
+}
+
+crate::csv_row! {
+    /// `learner.csv`: learner metrics, averaged over the steps since the last row.
+    #[derive(Debug, Default, Clone, Serialize, Deserialize)]
+    pub struct LearnerRow {
+        pub frame: u64,
+        pub step: u64,
+        pub critic_loss: Mean,
+        pub critic_q_mean: Mean,
+        pub target_q_mean: Mean,
+        pub actor_loss: Mean,
+        pub bc_loss: Mean,
+    }
+}
+
+/// The loop's own counters (saved after each evaluation).
+#[derive(Debug, Default, Serialize, Deserialize)]
 struct LoopState {
     /// The agent step whose evaluation was the last thing done.
     step: u64,
-    episode: u64,
-    ep_reward: f64,
-    ep_len: u64,
-    last_success: f64,
-    means_sums: [f64; 5],
-    means_counts: [u64; 5],
-    /// Wall time of the run so far (continues `total_time`).
-    elapsed_s: f64,
-    tape: EpisodeTape,
-    agent: AgentState,
-    replay: ReplayState,
-    demo_rng: RngState,
-    /// Of the demo files (BC batches are drawn from them after a resume too).
-    demos_fingerprint: String,
-    csv: CsvMarks,
+    episodes: Episodes,
+    /// The learner metrics since the last `learner.csv` row.
+    means: LearnerRow,
 }
+
+impl PlainState for LoopState {}
 
 fn finite(t: &Tensor, name: &str) -> Result<f64> {
     let v = t.to_scalar::<f32>()? as f64;
@@ -340,137 +368,47 @@ fn finite(t: &Tensor, name: &str) -> Result<f64> {
     Ok(v)
 }
 
-/// Evaluate the agent's mean action.
-pub fn evaluate_agent(
-    agent: &Agent,
-    model: &Arc<crate::sim::Model>,
-    cfg: &OffPolicyConfig,
-    seeds: &[u64],
-) -> Result<EvalResult> {
-    let policy = mean_action(&agent.actor, Some(cfg.agent.stddev));
-    evaluate(model, &cfg.env, seeds, workers(cfg.eval_workers), &policy)
-}
-
-pub const TRAIN_COLUMNS: &[&str] = crate::logging::HAMMER_TRAIN_COLUMNS;
-pub const EVAL_COLUMNS: &[&str] = crate::logging::HAMMER_EVAL_COLUMNS;
-pub const LEARNER_COLUMNS: &[&str] =
-    &["frame", "step", "critic_loss", "critic_q_mean", "target_q_mean", "actor_loss", "bc_loss"];
-pub const PRETRAIN_COLUMNS: &[&str] = &["frame", "step", "bc_loss"];
-
-/// Running means of learner metrics between two log rows.
-#[derive(Default)]
-struct Means {
-    sums: [f64; 5],
-    counts: [u64; 5],
-}
-
-impl Means {
-    fn add(&mut self, k: usize, v: f64) {
-        self.sums[k] += v;
-        self.counts[k] += 1;
-    }
-    fn take(&mut self) -> [Cell; 5] {
-        let out = std::array::from_fn(|k| {
-            if self.counts[k] == 0 {
-                Cell::Missing
-            } else {
-                Cell::Float(self.sums[k] / self.counts[k] as f64)
-            }
-        });
-        *self = Means::default();
-        out
-    }
-}
-
-/// Load the demos into a fresh replay buffer (SPEC §4).
-fn demo_buffer(dir: &Path, cfg: &ReplayConfig) -> Result<ReplayBuffer> {
-    let demos = crate::npz::load_demos(dir)?;
-    if demos.is_empty() {
-        bail!("no demo_*.npz files in {} (run `hammerlab demos`)", dir.display());
-    }
-    let mut buf = ReplayBuffer::new(cfg.clone());
-    for d in &demos {
-        add_demo(&mut buf, d)?;
-    }
-    Ok(buf)
-}
-
-/// A demo of L rows (course layout, see [`crate::npz::Demo`]) is an episode of
-/// L − 1 transitions: observations rows 0..L, actions/rewards rows 1..L.
-fn add_demo(buf: &mut ReplayBuffer, d: &crate::npz::Demo) -> Result<()> {
-    let l = d.obs.len();
-    if l < 2 {
-        return Ok(());
-    }
-    buf.add_episode(&d.obs, &d.act[1..], &d.rew[1..], &d.discount[1..])?;
-    Ok(())
-}
-
 /// The `off_policy` job.
 pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
-    let start = Instant::now();
-    anyhow::ensure!(cfg.agent.num_critics >= 2, "agent.num_critics must be ≥ 2 (the target takes a min over two)");
-    anyhow::ensure!(cfg.utd >= 1 && cfg.batch_size >= 1 && cfg.nstep >= 1, "utd, batch_size and nstep must be ≥ 1");
-    let env_cfg = cfg.env.clone();
-    let model = HammerEnv::load_model(&env_cfg)?;
+    let mut clock = Clock::start();
+    let model = HammerEnv::load_model(&cfg.env)?;
     let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
-    let demos_dir = crate::sim::resolve_path(Path::new(&cfg.demos));
-    let replay_cfg = |stream: &str| ReplayConfig {
+    let mut demos = Demos::load(&cfg.demos)?;
+    let replay_cfg = |stream: &str, nstep: usize| ReplayConfig {
         obs_dim: OBS,
         act_dim: ACT,
         capacity: cfg.replay_buffer_size,
-        nstep: cfg.nstep,
+        nstep,
         gamma: cfg.discount,
         seed: derive(cfg.seed, stream, 0),
     };
-    let mut replay = demo_buffer(&demos_dir, &replay_cfg("replay"))?;
+    let mut replay = demos.replay_buffer(replay_cfg("replay", cfg.nstep))?;
     // BC batches come from the demos only (one-step windows: only (s, a) is used).
-    let mut demo_buf = demo_buffer(&demos_dir, &ReplayConfig { nstep: 1, ..replay_cfg("demos") })?;
-    let device = agent.device().clone();
-
-    let repeat = cfg.env.action_repeat.max(1) as u64;
-    let total_steps = cfg.num_train_frames / repeat;
-    let demos_fingerprint = crate::resume::fingerprint_demos(&demos_dir)?;
-
-    // A snapshot to continue from (`resume=true`), else a fresh start. All of
-    // it is restored and checked before any CSV is touched, so a snapshot that
-    // does not load costs no rows.
-    let mut env = HammerEnv::with_model(model.clone(), &env_cfg, derive(cfg.seed, "train_env", 0))?;
-    let (mut tape, mut obs);
-    let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
-    let mut means = Means::default();
-    let mut last_success = f64::NAN;
-    let (mut first_step, mut time_offset) = (0u64, 0f64);
-    let resumed = match crate::resume::load::<LoopState>(run)? {
-        Some((st, l)) => {
-            crate::resume::ensure_before_end(l.step, total_steps)?;
-            if l.demos_fingerprint != demos_fingerprint {
-                bail!("the demos in {} changed since the snapshot; cannot resume exactly", demos_dir.display());
-            }
-            agent.load_state(&st, &l.agent)?;
-            replay.load_state(&st, "replay", &l.replay)?;
-            demo_buf.set_rng_state(&l.demo_rng)?;
-            // The replay buffer holds the unfinished episode already.
-            tape = l.tape.clone();
-            obs = tape.replay(&mut env)?;
-            (episode, ep_reward, ep_len, last_success) = (l.episode, l.ep_reward, l.ep_len, l.last_success);
-            means = Means { sums: l.means_sums, counts: l.means_counts };
-            (first_step, time_offset) = (l.step, l.elapsed_s);
-            run.resumed_after_s = l.elapsed_s;
-            Some(l)
-        }
-        None => {
-            (tape, obs) = EpisodeTape::reset(&mut env)?;
-            replay.start_episode(&obs)?;
-            None
-        }
-    };
-
-    let marks = resumed.as_ref().map(|l| &l.csv);
-    let mut train_csv = CsvMarks::open(marks, &run.path, "train.csv", TRAIN_COLUMNS)?;
-    let mut eval_csv = CsvMarks::open(marks, &run.path, "eval.csv", EVAL_COLUMNS)?;
-    let mut learner_csv = CsvMarks::open(marks, &run.path, "learner.csv", LEARNER_COLUMNS)?;
-    let mut pretrain_csv = CsvMarks::open(marks, &run.path, "pretrain.csv", PRETRAIN_COLUMNS)?;
+    let mut demo_buf = demos.replay_buffer(replay_cfg("demos", 1))?;
+    let mut env = TapedEnv::new(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
+    let until = Until::frames(cfg.num_train_frames, cfg.env.action_repeat);
+    let (eval_every, log_every) = (Every::new(cfg.eval_every_frames), Every::new(cfg.log_every_frames));
+    let mut ls = LoopState::default();
+    // The replay buffer's unfinished episode is in the snapshot too.
+    let marks = restore(
+        run,
+        &mut clock,
+        &mut [
+            ("agent", &mut agent),
+            ("replay", &mut replay),
+            ("demo_rng", demo_buf.rng_mut()),
+            ("demos", &mut demos),
+            ("env", &mut env),
+            ("loop", &mut ls),
+        ],
+    )?;
+    let resumed = marks.is_some();
+    if resumed {
+        crate::snapshot::ensure_before_end(ls.step, until.total_steps)?;
+    } else {
+        replay.start_episode(env.obs())?;
+    }
+    let mut logs = HammerLogs::open::<LearnerRow>(&run.path, marks.as_ref(), "learner.csv")?;
     run.say(&format!(
         "off_policy: {} demos ({} transitions), N={} critics, utd={}, {} frames",
         demo_buf.num_episodes(),
@@ -479,111 +417,58 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
         cfg.utd,
         cfg.num_train_frames
     ))?;
-    if resumed.is_some() {
-        run.say(&format!(
-            "resuming at frame {} (step {first_step}) from {}",
-            first_step * repeat,
-            crate::resume::FILE
-        ))?;
+    if resumed {
+        let at = (until.frame(ls.step), ls.step, crate::snapshot::FILE);
+        run.say(&format!("resuming at frame {} (step {}) from {}", at.0, at.1, at.2))?;
     }
 
     // 1. Behaviour cloning on the demos (done already when resuming).
-    let pretrain_steps = if resumed.is_some() { 0 } else { cfg.pretrain_steps };
-    let mut bar = Progress::new("bc pretrain", pretrain_steps as u64, "steps");
-    for i in 0..pretrain_steps {
-        check_interrupt()?;
-        let loss = agent.bc(&demo_buf.sample(cfg.batch_size, &device)?)?;
-        if i % 100 == 0 || i + 1 == cfg.pretrain_steps {
-            pretrain_csv.row(&[0i64.into(), (i as i64).into(), loss.into()])?;
-            bar.set(i as u64 + 1);
-            bar.message(format!("bc_loss {loss:.3}"));
-        }
-    }
-    bar.finish();
+    let device = agent.device().clone();
+    let steps = if resumed { 0 } else { cfg.pretrain_steps };
+    pretrain(steps, &mut logs.pretrain, || agent.bc(&demo_buf.sample(cfg.batch_size, &device)?))?;
 
     // 2. RL with the replay buffer.
-    let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
-    let elapsed = || time_offset + start.elapsed().as_secs_f64();
+    let evaluator = evaluator(cfg, model.clone());
+    let (mut last_success, first_step) = (f64::NAN, ls.step);
     let mut bar = Progress::new("off_policy", cfg.num_train_frames, "frames");
-    bar.set(first_step * repeat);
-    let mut fps_clock = (Instant::now(), first_step * repeat);
-    for step in first_step..=total_steps {
+    bar.set(until.frame(ls.step));
+    ls.episodes.start_clock(until.frame(ls.step));
+    for step in first_step..=until.total_steps {
         check_interrupt()?;
-        let frame = step * repeat;
-        crate::resume::stall_hook(frame);
+        let frame = until.frame(step);
+        stall_hook(frame);
         // A resumed run's first step was evaluated before the snapshot.
-        let evaluated = resumed.is_some() && step == first_step;
-        if (frame.is_multiple_of(cfg.eval_every_frames.max(1)) || step == total_steps) && !evaluated {
-            let t0 = Instant::now();
-            let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
-            r.log(&mut eval_csv, frame, step, episode, elapsed())?;
+        let evaluated = resumed && step == first_step;
+        if (eval_every.at(frame) || step == until.total_steps) && !evaluated {
+            let last = step == until.total_steps;
+            ls.step = step;
+            let at = At { frame, step, episode: ls.episodes.count, last };
+            let policy = mean_action(&agent.actor, Some(cfg.agent.stddev));
+            let parts: [(&str, &dyn Resumable); 6] = [
+                ("agent", &agent),
+                ("replay", &replay),
+                ("demo_rng", demo_buf.rng()),
+                ("demos", &demos),
+                ("env", &env),
+                ("loop", &ls),
+            ];
+            let r = evaluator.step(run, &mut logs, &policy, at, &clock, |p| agent.save(p), &parts)?;
             last_success = r.success_rate;
             bar.message(format!("eval success {:.2}", r.success_rate));
-            run.log(&format!(
-                "eval frame {frame}: success {:.3} reward {:.3} ({:.1}s)",
-                r.success_rate,
-                r.mean_reward,
-                t0.elapsed().as_secs_f64()
-            ))?;
-            agent.save(&run.file("checkpoint.safetensors"))?;
-            if cfg.save_video {
-                let video = run.file(&format!("videos/eval_{frame}.mp4"));
-                record_video(&agent, &model, &env_cfg, cfg.agent.stddev, seeds.first().copied().unwrap_or(0), &video)?;
-            }
-            if step < total_steps {
-                let mut st = State::new();
-                let agent_state = agent.save_state(&mut st)?;
-                let replay_state = replay.save_state(&mut st, "replay")?;
-                st.set_meta(&LoopState {
-                    step,
-                    episode,
-                    ep_reward,
-                    ep_len,
-                    last_success,
-                    means_sums: means.sums,
-                    means_counts: means.counts,
-                    elapsed_s: elapsed(),
-                    tape: tape.snapshot(&obs),
-                    agent: agent_state,
-                    replay: replay_state,
-                    demo_rng: demo_buf.rng_state(),
-                    demos_fingerprint: demos_fingerprint.clone(),
-                    csv: CsvMarks::of(&[&train_csv, &eval_csv, &learner_csv, &pretrain_csv])?,
-                })?;
-                st.save(&run.file(crate::resume::FILE))?;
-            }
         }
-        if step == total_steps {
+        if step == until.total_steps {
             break;
         }
 
         // Act and store.
-        let a = agent.act(&obs, false)?;
+        let a = agent.act(env.obs(), false)?;
         let out = env.step(&a)?;
-        tape.record(&a);
         replay.push(&a, out.reward, 1.0, &out.obs, out.done)?;
-        ep_reward += f64::from(out.reward);
-        ep_len += 1;
-        obs = out.obs;
+        ls.episodes.step(out.reward);
+        let next = until.frame(step + 1);
         if out.done {
-            episode += 1;
-            let (t, f0) = fps_clock;
-            let fps = (frame + repeat - f0) as f64 / t.elapsed().as_secs_f64().max(1e-9);
-            fps_clock = (Instant::now(), frame + repeat);
-            train_csv.record(&[
-                ("frame", (frame + repeat).into()),
-                ("step", (step + 1).into()),
-                ("episode", episode.into()),
-                ("episode_reward", ep_reward.into()),
-                ("episode_length", (ep_len * repeat).into()),
-                ("fps", fps.into()),
-                ("total_time", elapsed().into()),
-                ("buffer_size", replay.len().into()),
-            ])?;
-            (tape, obs) = EpisodeTape::reset(&mut env)?;
-            replay.start_episode(&obs)?;
-            ep_reward = 0.0;
-            ep_len = 0;
+            ls.episodes.end(&mut logs.train, (next, step + 1), until.repeat, clock.elapsed(), replay.len())?;
+            replay.start_episode(env.reset()?)?;
         }
 
         // Learn.
@@ -591,65 +476,40 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
         for _ in 0..cfg.utd {
             let batch = replay.sample(cfg.batch_size, &device)?;
             let m = agent.update_critic(&batch)?;
-            means.add(0, m.critic_loss);
-            means.add(1, m.critic_q_mean);
-            means.add(2, m.target_q_mean);
+            ls.means.critic_loss.add(m.critic_loss);
+            ls.means.critic_q_mean.add(m.critic_q_mean);
+            ls.means.target_q_mean.add(m.target_q_mean);
             last_batch = Some(batch);
         }
         if frame >= cfg.warmup {
             let batch = last_batch.expect("utd ≥ 1");
-            means.add(3, agent.update_actor(&batch.obs)?);
+            ls.means.actor_loss.add(agent.update_actor(&batch.obs)?);
             if step % cfg.bc_freq.max(1) == 0 {
-                means.add(4, agent.bc(&demo_buf.sample(cfg.batch_size, &device)?)?);
+                ls.means.bc_loss.add(agent.bc(&demo_buf.sample(cfg.batch_size, &device)?)?);
             }
         }
-        let next = frame + repeat;
-        if next % cfg.log_every_frames.max(1) < repeat {
-            let [a, b, c, d, e] = means.take();
-            learner_csv.row(&[next.into(), (step + 1).into(), a, b, c, d, e])?;
+        if log_every.crossed(frame, next) {
+            let means = std::mem::take(&mut ls.means);
+            logs.learner.write(&LearnerRow { frame: next, step: step + 1, ..means })?;
         }
         bar.set(next);
     }
     bar.finish();
-    let wall = elapsed();
-    run.say(&format!(
-        "off_policy done: {} frames in {:.1} s ({:.0} frames/s), final eval success {:.2}",
-        cfg.num_train_frames,
-        wall,
-        cfg.num_train_frames as f64 / wall.max(1e-9),
-        last_success
-    ))?;
+    crate::harness::say_done(run, "off_policy", cfg.num_train_frames, &clock, last_success, "")?;
     Ok(())
-}
-
-/// Render one evaluation episode (mean action) to an MP4.
-pub fn record_video(
-    agent: &Agent,
-    model: &Arc<crate::sim::Model>,
-    env_cfg: &HammerConfig,
-    std: f64,
-    seed: u64,
-    path: &Path,
-) -> Result<()> {
-    let policy = mean_action(&agent.actor, Some(std));
-    crate::evaluate::record_episode(model, env_cfg, &crate::sim::render::RenderConfig::default(), seed, &policy, path)
-        .map(|_| ())
 }
 
 /// `hammerlab eval RUN_DIR`: re-evaluate a run's checkpoint.
 pub fn eval_checkpoint(cfg: &OffPolicyConfig, run_dir: &Path) -> Result<EvalResult> {
-    let env_cfg = cfg.env.clone();
-    let model = HammerEnv::load_model(&env_cfg)?;
-    let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
+    let agent = Agent::new(&cfg.agent, cfg.seed)?;
     agent.load(&run_dir.join("checkpoint.safetensors"))?;
-    let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
-    let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
-    if cfg.save_video {
-        for (k, s) in seeds.iter().enumerate().take(3) {
-            let path = run_dir.join(format!("videos/reeval_{k}.mp4"));
-            record_video(&agent, &model, &env_cfg, cfg.agent.stddev, *s, &path)?;
-            println!("video: {}", path.display());
-        }
-    }
-    Ok(r)
+    let evaluator = evaluator(cfg, HammerEnv::load_model(&cfg.env)?);
+    let r = evaluator.reevaluate(run_dir, &mean_action(&agent.actor, Some(cfg.agent.stddev)));
+    r
+}
+
+/// How this job evaluates (the config's `num_eval_episodes`, `eval_*`, `save_video`).
+fn evaluator(cfg: &OffPolicyConfig, model: Arc<crate::sim::Model>) -> Evaluator {
+    let (n, workers) = (cfg.num_eval_episodes, cfg.eval_workers);
+    Evaluator { model, env: cfg.env.clone(), seed: cfg.seed, episodes: n, workers, fresh_starts: cfg.eval_fresh_starts, save_video: cfg.save_video }
 }

@@ -27,17 +27,24 @@
 //! (the estimate reaches 10²–10⁸), which wrecks standard-cadence PPO. `agent.min_std=1e-5`
 //! is the course's actor.
 
-use crate::buffers::rollout::{ppo_clip_loss, RolloutBuffer, RolloutStep};
-use crate::envs::hammer::{HammerConfig, HammerEnv};
-use crate::evaluate::{evaluate, mean_action, workers, EvalResult};
-use crate::logging::{check_interrupt, Cell, Progress, RunDir};
+use crate::buffers::rollout::{ppo_clip_loss, RolloutBatch, RolloutBuffer, RolloutStep};
+use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
+use crate::envs::tape::TapedEnv;
+use crate::error::ConfigError;
+use crate::evaluate::{mean_action, EvalResult};
+use crate::harness::demos::{pretrain, Demos};
+use crate::harness::episodes::Episodes;
+use crate::harness::eval::{At, Evaluator};
+use crate::harness::logs::HammerLogs;
+use crate::harness::schedule::{Every, Until};
+use crate::harness::{require, restore, stall_hook, Clock, JobConfig};
+use crate::logging::{check_interrupt, Progress, RunDir};
 use crate::nets::{
-    clip_grad_norm, load_checkpoint, save_checkpoint, Actor, ActorConfig, Adam, AdamConfig, Grad, Params, Std,
-    StdBounds, StdMode, ValueNet,
+    clip_grad_norm, Actor, ActorConfig, Adam, AdamConfig, Checkpoint, Grad, Params, Std, StdBounds, StdMode, ValueNet,
 };
-use crate::resume::{CsvMarks, EpisodeTape, RngState, State};
-use crate::seeding::derive;
-use anyhow::{bail, Context, Result};
+use crate::seeding::{derive, RngState};
+use crate::snapshot::{PlainState, Resumable, State};
+use anyhow::{bail, Result};
 use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -45,9 +52,6 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
-
-const OBS: usize = 39;
-const ACT: usize = 4;
 
 /// `agent.*` of `cfgs/on_policy.yaml`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -88,25 +92,9 @@ fn course_max_std() -> f64 {
 }
 
 impl AgentConfig {
-    /// The actor's σ bounds, checked.
+    /// The actor's σ bounds, checked (see [`StdBounds::checked`]).
     pub fn std_bounds(&self) -> Result<StdBounds> {
-        let (min, max) = (self.min_std, self.max_std);
-        // σ is computed in f32: both bounds must be normal, finite f32 values
-        // (a min_std of 1e-50 would round to 0 and log σ to −inf).
-        let f32_ok = |v: f64| v >= f32::MIN_POSITIVE as f64 && v <= f32::MAX as f64;
-        if !(min < max && f32_ok(min) && f32_ok(max)) {
-            // Plain notation unless that would be a wall of zeros.
-            let show =
-                |v: f64| if v != 0.0 && !(1e-6..1e9).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") };
-            bail!(
-                "agent.min_std={} and agent.max_std={}: need 0 < min_std < max_std, both finite and within f32 range ({:e} … {:e})",
-                show(min),
-                show(max),
-                f32::MIN_POSITIVE,
-                f32::MAX
-            );
-        }
-        Ok(StdBounds { min, max, soft: self.soft_std_bounds })
+        StdBounds::checked(self.min_std, self.max_std, self.soft_std_bounds)
     }
 }
 
@@ -143,6 +131,19 @@ pub struct OnPolicyConfig {
     pub demos: String,
     pub save_video: bool,
     pub eval_workers: usize,
+    /// `false` (default): every evaluation starts from the same seeded start
+    /// states; `true`: new ones per evaluation.
+    #[serde(default)]
+    pub eval_fresh_starts: bool,
+}
+
+impl JobConfig for OnPolicyConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        require(self.rollout_length >= 1, "rollout_length", "must be ≥ 1")?;
+        require(self.batch_size >= 1, "batch_size", "must be ≥ 1")?;
+        self.agent.std_bounds().map_err(|e| ConfigError::at("agent.min_std", e))?;
+        self.env.validate().map_err(|e| ConfigError::new(format!("env: {e}")))
+    }
 }
 
 /// Actor, value net, the frozen reference and one Adam over actor + value.
@@ -164,6 +165,14 @@ pub struct UpdateMetrics {
     pub entropy: f64,
     pub reverse_kl: f64,
     pub grad_norm: f64,
+}
+
+/// Sums of an update's metrics over its minibatches (`count`) and optimiser steps.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Sums {
+    pub m: UpdateMetrics,
+    pub count: usize,
+    pub steps: usize,
 }
 
 /// The course's reverse-KL estimate on rollout actions: mean(ρ · (log π(a) − log π_ref(a))).
@@ -234,12 +243,9 @@ impl Agent {
         Ok(self.value.forward(&o, Grad::Frozen)?.flatten_all()?.to_vec1::<f32>()?)
     }
 
-    /// The loss of one minibatch and its metrics.
-    fn minibatch_loss(
-        &self,
-        b: &crate::buffers::rollout::RolloutBatch,
-        cfg: &AgentConfig,
-    ) -> Result<(Tensor, UpdateMetrics)> {
+    /// The loss of one minibatch and its metrics:
+    /// `clip + value_coef·MSE(V, ret) − entropy_coef·H + reverse_kl_coef·KL`.
+    pub fn minibatch_loss(&self, b: &RolloutBatch, cfg: &AgentConfig) -> Result<(Tensor, UpdateMetrics)> {
         let dist = self.actor.dist(&b.obs, None)?;
         let logp = dist.log_prob(&b.act)?.sum_keepdim(D::Minus1)?; // [B,1]
         let ratio = (&logp - &b.log_prob)?.exp()?;
@@ -264,66 +270,77 @@ impl Agent {
 
     /// `ppo_epochs` epochs over shuffled minibatches of the rollout.
     pub fn update(&mut self, roll: &RolloutBuffer, cfg: &OnPolicyConfig) -> Result<UpdateMetrics> {
-        let mut sum = UpdateMetrics::default();
-        let mut count = 0usize;
-        let mut steps = 0usize;
+        let mut sum = Sums::default();
         for _ in 0..cfg.agent.ppo_epochs {
             let batches = roll.minibatches(cfg.batch_size, &mut self.rng, &self.device)?;
-            // Course cadence: gradients summed over the epoch's minibatches.
-            let mut acc: Vec<Option<Tensor>> = vec![None; self.params.len()];
-            for b in &batches {
-                let (loss, m) = self.minibatch_loss(b, &cfg.agent)?;
-                let grads = loss.backward()?;
-                sum.policy_loss += m.policy_loss;
-                sum.value_loss += m.value_loss;
-                sum.entropy += m.entropy;
-                sum.reverse_kl += m.reverse_kl;
-                count += 1;
-                if cfg.ppo.step_per_minibatch {
-                    let (norm, scale) = clip_grad_norm(&grads, &self.params, cfg.agent.max_grad_norm)?;
-                    sum.grad_norm += norm;
-                    steps += 1;
-                    self.opt.step_scaled(&[&grads], scale)?;
-                } else {
-                    for (slot, var) in acc.iter_mut().zip(&self.params) {
-                        if let Some(g) = grads.get(var.as_tensor()) {
-                            *slot = Some(match slot.take() {
-                                Some(s) => (s + g)?,
-                                None => g.clone(),
-                            });
-                        }
-                    }
-                }
-            }
-            if !cfg.ppo.step_per_minibatch {
-                // A surrogate whose gradient is the accumulated one: Σ_v ⟨v, sg(g_v)⟩.
-                let mut total: Option<Tensor> = None;
-                for (g, var) in acc.iter().zip(&self.params) {
-                    if let Some(g) = g {
-                        let term = (var.as_tensor() * g.detach())?.sum_all()?;
-                        total = Some(match total {
-                            Some(t) => (t + term)?,
-                            None => term,
+            self.epoch_step(&batches, cfg, &mut sum)?;
+        }
+        let n = sum.count.max(1) as f64;
+        Ok(UpdateMetrics {
+            policy_loss: sum.m.policy_loss / n,
+            value_loss: sum.m.value_loss / n,
+            entropy: sum.m.entropy / n,
+            reverse_kl: sum.m.reverse_kl / n,
+            grad_norm: sum.m.grad_norm / sum.steps.max(1) as f64,
+        })
+    }
+
+    /// One epoch over `batches`: with `ppo.step_per_minibatch` one clipped
+    /// Adam step per minibatch (standard PPO); without (the course), the
+    /// minibatches' gradients summed, clipped as a whole, one step.
+    pub fn epoch_step(&mut self, batches: &[RolloutBatch], cfg: &OnPolicyConfig, sum: &mut Sums) -> Result<()> {
+        let mut acc: Vec<Option<Tensor>> = vec![None; self.params.len()];
+        for b in batches {
+            let (loss, m) = self.minibatch_loss(b, &cfg.agent)?;
+            let grads = loss.backward()?;
+            sum.m.policy_loss += m.policy_loss;
+            sum.m.value_loss += m.value_loss;
+            sum.m.entropy += m.entropy;
+            sum.m.reverse_kl += m.reverse_kl;
+            sum.count += 1;
+            if cfg.ppo.step_per_minibatch {
+                let (norm, scale) = clip_grad_norm(&grads, &self.params, cfg.agent.max_grad_norm)?;
+                sum.m.grad_norm += norm;
+                sum.steps += 1;
+                self.opt.step_scaled(&[&grads], scale)?;
+            } else {
+                for (slot, var) in acc.iter_mut().zip(&self.params) {
+                    if let Some(g) = grads.get(var.as_tensor()) {
+                        *slot = Some(match slot.take() {
+                            Some(s) => (s + g)?,
+                            None => g.clone(),
                         });
                     }
                 }
-                if let Some(total) = total {
-                    let grads = total.backward()?;
-                    let (norm, scale) = clip_grad_norm(&grads, &self.params, cfg.agent.max_grad_norm)?;
-                    sum.grad_norm += norm;
-                    steps += 1;
-                    self.opt.step_scaled(&[&grads], scale)?;
-                }
             }
         }
-        let n = count.max(1) as f64;
-        Ok(UpdateMetrics {
-            policy_loss: sum.policy_loss / n,
-            value_loss: sum.value_loss / n,
-            entropy: sum.entropy / n,
-            reverse_kl: sum.reverse_kl / n,
-            grad_norm: sum.grad_norm / steps.max(1) as f64,
-        })
+        if cfg.ppo.step_per_minibatch {
+            return Ok(());
+        }
+        // A surrogate whose gradient is the accumulated one: Σ_v ⟨v, sg(g_v)⟩.
+        let mut total: Option<Tensor> = None;
+        for (g, var) in acc.iter().zip(&self.params) {
+            if let Some(g) = g {
+                let term = (var.as_tensor() * g.detach())?.sum_all()?;
+                total = Some(match total {
+                    Some(t) => (t + term)?,
+                    None => term,
+                });
+            }
+        }
+        if let Some(total) = total {
+            let grads = total.backward()?;
+            let (norm, scale) = clip_grad_norm(&grads, &self.params, cfg.agent.max_grad_norm)?;
+            sum.m.grad_norm += norm;
+            sum.steps += 1;
+            self.opt.step_scaled(&[&grads], scale)?;
+        }
+        Ok(())
+    }
+
+    /// The parameters the optimiser steps (actor, then value net).
+    pub fn params(&self) -> &[Var] {
+        &self.params
     }
 
     /// σ of the policy on a batch of observations: (mean over all, smallest
@@ -339,30 +356,26 @@ impl Agent {
         }
     }
 
-    fn nets(&self) -> [(&'static str, &dyn Params); 3] {
-        [("actor", &self.actor), ("value", &self.value), ("reference", &self.reference)]
+}
+
+impl Checkpoint for Agent {
+    fn nets(&self) -> Vec<(&'static str, &dyn Params)> {
+        vec![("actor", &self.actor), ("value", &self.value), ("reference", &self.reference)]
+    }
+}
+
+/// Networks (reference included), Adam moments and RNG.
+impl Resumable for Agent {
+    fn save_state(&self, st: &mut State, key: &str) -> Result<()> {
+        st.put_nets(key, &self.nets());
+        let adam = st.put_adam(&format!("{key}/adam"), &self.opt)?;
+        st.put_meta(key, &AgentState { rng: RngState::of(&self.rng), adam })
     }
 
-    /// Save the networks (atomically, see [`save_checkpoint`]).
-    pub fn save(&self, path: &Path) -> Result<()> {
-        save_checkpoint(path, &self.nets()).with_context(|| format!("cannot write checkpoint {}", path.display()))
-    }
-
-    pub fn load(&mut self, path: &Path) -> Result<()> {
-        load_checkpoint(path, &self.nets()).with_context(|| format!("cannot load checkpoint {}", path.display()))
-    }
-
-    /// Networks (reference included), Adam moments and RNG into a resume snapshot.
-    pub fn save_state(&self, st: &mut State) -> Result<AgentState> {
-        st.put_nets(&self.nets());
-        let adam = st.put_adam("adam", &self.opt)?;
-        Ok(AgentState { rng: RngState::of(&self.rng), adam })
-    }
-
-    /// Restore what [`Agent::save_state`] wrote (same config).
-    pub fn load_state(&mut self, st: &State, s: &AgentState) -> Result<()> {
-        st.load_nets(&self.nets())?;
-        st.load_adam("adam", &mut self.opt, &s.adam)?;
+    fn load_state(&mut self, st: &State, key: &str) -> Result<()> {
+        let s: AgentState = st.meta(key)?;
+        st.load_nets(key, &self.nets())?;
+        st.load_adam(&format!("{key}/adam"), &mut self.opt, &s.adam)?;
         self.rng = s.rng.restore()?;
         Ok(())
     }
@@ -375,45 +388,46 @@ pub struct AgentState {
     adam: Vec<u64>,
 }
 
-/// What the PPO loop needs, besides arrays, to continue exactly (saved after
-/// each evaluation, which falls between rollouts; see [`crate::resume`]).
-#[derive(Debug, Clone, Serialize, Deserialize)]
+/// The loop's own counters (saved after each evaluation, which falls between rollouts).
+#[derive(Debug, Default, Serialize, Deserialize)]
 struct LoopState {
     step: u64,
+    /// The first frame due for the next evaluation.
     next_eval: u64,
-    episode: u64,
-    ep_reward: f64,
-    ep_len: u64,
-    last_success: f64,
+    episodes: Episodes,
+    /// Seconds spent collecting rollouts, and the agent steps collected.
     collect_time: f64,
     collected: u64,
-    elapsed_s: f64,
-    tape: EpisodeTape,
-    agent: AgentState,
-    csv: CsvMarks,
 }
 
-pub const TRAIN_COLUMNS: &[&str] = crate::logging::HAMMER_TRAIN_COLUMNS;
-pub const EVAL_COLUMNS: &[&str] = crate::logging::HAMMER_EVAL_COLUMNS;
-pub const UPDATE_COLUMNS: &[&str] = &[
-    "frame",
-    "step",
-    "policy_loss",
-    "value_loss",
-    "entropy",
-    "reverse_kl",
-    "batch_reward",
-    "advantage_mean",
-    "advantage_std",
-    "raw_advantage_mean",
-    "raw_advantage_std",
-    "returns_mean",
-    "returns_std",
-    "actor_std",
-    "actor_std_min",
-    "grad_norm",
-];
-pub const PRETRAIN_COLUMNS: &[&str] = &["frame", "step", "bc_loss"];
+impl PlainState for LoopState {}
+
+crate::csv_row! {
+    /// `ppo.csv`: one row per PPO update (means over its minibatches).
+    pub struct PpoRow {
+        pub frame: u64,
+        pub step: u64,
+        pub policy_loss: f64,
+        pub value_loss: f64,
+        pub entropy: f64,
+        pub reverse_kl: f64,
+        /// Mean reward per step of the rollout.
+        pub batch_reward: f64,
+        /// Of the normalised advantages.
+        pub advantage_mean: f64,
+        pub advantage_std: f64,
+        /// Of the advantages before normalisation.
+        pub raw_advantage_mean: f64,
+        pub raw_advantage_std: f64,
+        pub returns_mean: f64,
+        pub returns_std: f64,
+        /// σ of the policy on the rollout's first 256 observations: the mean,
+        /// and the smallest per-dimension mean.
+        pub actor_std: f64,
+        pub actor_std_min: f64,
+        pub grad_norm: f64,
+    }
+}
 
 fn mean_std(x: &[f32]) -> (f64, f64) {
     let n = x.len().max(1) as f64;
@@ -422,202 +436,95 @@ fn mean_std(x: &[f32]) -> (f64, f64) {
     (m, var.sqrt())
 }
 
-/// Demo (s, a) pairs as two tensors (the course's files hold the observation
-/// before each action on the same row).
-fn demo_pairs(dir: &Path) -> Result<(Vec<f32>, Vec<f32>)> {
-    let demos = crate::npz::load_demos(dir)?;
-    if demos.is_empty() {
-        bail!("no demo_*.npz files in {} (run `hammerlab demos`)", dir.display());
-    }
-    let (mut obs, mut act) = (Vec::new(), Vec::new());
-    for d in &demos {
-        let pairs = crate::npz::demo_transitions(d);
-        for (o, a) in pairs {
-            obs.extend_from_slice(&o);
-            act.extend_from_slice(&a);
-        }
-    }
-    Ok((obs, act))
-}
-
-/// Evaluate the actor's mean action.
-pub fn evaluate_agent(
-    agent: &Agent,
-    model: &Arc<crate::sim::Model>,
-    cfg: &OnPolicyConfig,
-    seeds: &[u64],
-) -> Result<EvalResult> {
-    let policy = mean_action(&agent.actor, None);
-    evaluate(model, &cfg.env, seeds, workers(cfg.eval_workers), &policy)
-}
-
 /// The `on_policy` job.
 pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
-    let start = Instant::now();
-    anyhow::ensure!(cfg.rollout_length >= 1 && cfg.batch_size >= 1, "rollout_length and batch_size must be ≥ 1");
+    let mut clock = Clock::start();
     let model = HammerEnv::load_model(&cfg.env)?;
     let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
     let device = Device::Cpu;
-    let (demo_obs, demo_act) = demo_pairs(&crate::sim::resolve_path(Path::new(&cfg.demos)))?;
+    let (demo_obs, demo_act) = Demos::load(&cfg.demos)?.pairs();
     let n_demo = demo_act.len() / ACT;
-    let repeat = cfg.env.action_repeat.max(1) as u64;
-    let total_steps = cfg.num_train_frames / repeat;
-    // A snapshot to continue from (`resume=true`), else a fresh start. All of
-    // it is restored and checked before any CSV is touched, so a snapshot that
-    // does not load costs no rows.
-    let mut env = HammerEnv::with_model(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
-    let (mut episode, mut ep_reward, mut ep_len) = (0u64, 0f64, 0u64);
-    let mut step = 0u64;
-    let mut next_eval = 0u64;
-    let mut last_success = f64::NAN;
-    let mut collect_time = 0f64;
-    let mut collected = 0u64;
-    let mut time_offset = 0f64;
-    let (mut tape, mut obs);
-    let resumed = match crate::resume::load::<LoopState>(run)? {
-        Some((st, l)) => {
-            crate::resume::ensure_before_end(l.step, total_steps)?;
-            // Pretraining is skipped; the reference comes from the snapshot too.
-            agent.load_state(&st, &l.agent)?;
-            tape = l.tape.clone();
-            obs = tape.replay(&mut env)?;
-            (step, next_eval, episode, ep_reward, ep_len) = (l.step, l.next_eval, l.episode, l.ep_reward, l.ep_len);
-            (last_success, collect_time, collected, time_offset) =
-                (l.last_success, l.collect_time, l.collected, l.elapsed_s);
-            run.resumed_after_s = l.elapsed_s;
-            Some(l)
-        }
-        None => {
-            (tape, obs) = EpisodeTape::reset(&mut env)?;
-            None
-        }
-    };
-    let marks = resumed.as_ref().map(|l| &l.csv);
-    let mut train_csv = CsvMarks::open(marks, &run.path, "train.csv", TRAIN_COLUMNS)?;
-    let mut eval_csv = CsvMarks::open(marks, &run.path, "eval.csv", EVAL_COLUMNS)?;
-    let mut update_csv = CsvMarks::open(marks, &run.path, "ppo.csv", UPDATE_COLUMNS)?;
-    let mut pretrain_csv = CsvMarks::open(marks, &run.path, "pretrain.csv", PRETRAIN_COLUMNS)?;
+    let until = Until::frames(cfg.num_train_frames, cfg.env.action_repeat);
+    let eval_every = Every::new(cfg.eval_every_frames);
+    let mut env = TapedEnv::new(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
+    let mut ls = LoopState::default();
+    // Pretraining is skipped on resume; the reference comes from the snapshot too.
+    let marks = restore(run, &mut clock, &mut [("agent", &mut agent), ("env", &mut env), ("loop", &mut ls)])?;
+    let resumed = marks.is_some();
+    if resumed {
+        crate::snapshot::ensure_before_end(ls.step, until.total_steps)?;
+    }
+    let mut logs = HammerLogs::open::<PpoRow>(&run.path, marks.as_ref(), "ppo.csv")?;
     run.say(&format!(
         "on_policy: {n_demo} demo pairs, rollout {} steps, {} frames",
         cfg.rollout_length, cfg.num_train_frames
     ))?;
+    if resumed {
+        let at = (until.frame(ls.step), ls.step, crate::snapshot::FILE);
+        run.say(&format!("resuming at frame {} (step {}) from {}", at.0, at.1, at.2))?;
+    }
 
     // 1. BC pretraining, then freeze the reference (done already when resuming).
-    let pretrain_steps = if resumed.is_some() { 0 } else { cfg.pretrain_steps };
     let mut bc_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "bc", 0));
-    let mut bar = Progress::new("bc pretrain", pretrain_steps as u64, "steps");
-    for i in 0..pretrain_steps {
-        check_interrupt()?;
+    let steps = if resumed { 0 } else { cfg.pretrain_steps };
+    pretrain(steps, &mut logs.pretrain, || {
         let idx: Vec<usize> =
             (0..cfg.pretrain_batch_size).map(|_| rand::Rng::gen_range(&mut bc_rng, 0..n_demo)).collect();
         let o: Vec<f32> = idx.iter().flat_map(|&k| demo_obs[k * OBS..(k + 1) * OBS].iter().copied()).collect();
         let a: Vec<f32> = idx.iter().flat_map(|&k| demo_act[k * ACT..(k + 1) * ACT].iter().copied()).collect();
         let b = idx.len();
-        let loss = agent.bc(&Tensor::from_vec(o, (b, OBS), &device)?, &Tensor::from_vec(a, (b, ACT), &device)?)?;
-        if i % 100 == 0 || i + 1 == cfg.pretrain_steps {
-            pretrain_csv.row(&[0i64.into(), (i as i64).into(), loss.into()])?;
-            bar.set(i as u64 + 1);
-            bar.message(format!("bc_loss {loss:.3}"));
-        }
-    }
-    bar.finish();
-    if resumed.is_some() {
-        run.say(&format!("resuming at frame {} (step {step}) from {}", step * repeat, crate::resume::FILE))?;
-    } else {
+        agent.bc(&Tensor::from_vec(o, (b, OBS), &device)?, &Tensor::from_vec(a, (b, ACT), &device)?)
+    })?;
+    if !resumed {
         agent.freeze_reference()?;
     }
 
     // 2. PPO.
-    let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
+    let evaluator = evaluator(cfg, model.clone());
+    let mut last_success = f64::NAN;
     let mut roll = RolloutBuffer::new(OBS, ACT, cfg.rollout_length);
-    let elapsed = || time_offset + start.elapsed().as_secs_f64();
     let mut bar = Progress::new("on_policy", cfg.num_train_frames, "frames");
-    bar.set(step * repeat);
-    let mut fps_clock = (Instant::now(), step * repeat);
+    bar.set(until.frame(ls.step));
+    ls.episodes.start_clock(until.frame(ls.step));
     loop {
         check_interrupt()?;
-        let frame = step * repeat;
-        crate::resume::stall_hook(frame);
-        if frame >= next_eval || step >= total_steps {
-            let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
-            r.log(&mut eval_csv, frame, step, episode, elapsed())?;
+        let frame = until.frame(ls.step);
+        stall_hook(frame);
+        let last = ls.step >= until.total_steps;
+        if frame >= ls.next_eval || last {
+            ls.next_eval = eval_every.after(frame);
+            let at = At { frame, step: ls.step, episode: ls.episodes.count, last };
+            let policy = mean_action(&agent.actor, None);
+            let parts: [(&str, &dyn Resumable); 3] = [("agent", &agent), ("env", &env), ("loop", &ls)];
+            let r = evaluator.step(run, &mut logs, &policy, at, &clock, |p| agent.save(p), &parts)?;
             if frame == 0 {
                 run.say(&format!("BC-only policy (frame 0): eval success {:.2}", r.success_rate))?;
             }
             last_success = r.success_rate;
             bar.message(format!("eval success {:.2}", r.success_rate));
-            agent.save(&run.file("checkpoint.safetensors"))?;
-            if cfg.save_video {
-                let policy = mean_action(&agent.actor, None);
-                let path = run.file(&format!("videos/eval_{frame}.mp4"));
-                crate::evaluate::record_episode(
-                    &model,
-                    &cfg.env,
-                    &Default::default(),
-                    seeds.first().copied().unwrap_or(0),
-                    &policy,
-                    &path,
-                )?;
-            }
-            next_eval = frame + cfg.eval_every_frames.max(1);
-            if step < total_steps {
-                let mut st = State::new();
-                let agent_state = agent.save_state(&mut st)?;
-                st.set_meta(&LoopState {
-                    step,
-                    next_eval,
-                    episode,
-                    ep_reward,
-                    ep_len,
-                    last_success,
-                    collect_time,
-                    collected,
-                    elapsed_s: elapsed(),
-                    tape: tape.snapshot(&obs),
-                    agent: agent_state,
-                    csv: CsvMarks::of(&[&train_csv, &eval_csv, &update_csv, &pretrain_csv])?,
-                })?;
-                st.save(&run.file(crate::resume::FILE))?;
-            }
         }
-        if step >= total_steps {
+        if last {
             break;
         }
 
         // Collect a rollout (sampled actions, old log-probs), then values under no gradient.
         let t0 = Instant::now();
         roll.clear();
-        let steps_this = (cfg.rollout_length as u64).min(total_steps - step) as usize;
+        let steps_this = (cfg.rollout_length as u64).min(until.total_steps - ls.step) as usize;
         let mut rows: Vec<Collected> = Vec::with_capacity(steps_this);
         let mut next_obs: Vec<f32> = Vec::with_capacity(steps_this * OBS);
         for _ in 0..steps_this {
+            let obs = *env.obs();
             let (a, logp) = agent.sample(&obs)?;
             let out = env.step(&a)?;
-            tape.record(&a);
             rows.push((obs, a, logp, out.reward, out.done));
             next_obs.extend_from_slice(&out.obs);
-            ep_reward += f64::from(out.reward);
-            ep_len += 1;
-            step += 1;
-            obs = out.obs;
+            ls.episodes.step(out.reward);
+            ls.step += 1;
             if out.done {
-                episode += 1;
-                let (t, f0) = fps_clock;
-                let fps = (step * repeat - f0) as f64 / t.elapsed().as_secs_f64().max(1e-9);
-                fps_clock = (Instant::now(), step * repeat);
-                train_csv.record(&[
-                    ("frame", (step * repeat).into()),
-                    ("step", step.into()),
-                    ("episode", episode.into()),
-                    ("episode_reward", ep_reward.into()),
-                    ("episode_length", (ep_len * repeat).into()),
-                    ("fps", fps.into()),
-                    ("total_time", elapsed().into()),
-                    ("buffer_size", rows.len().into()),
-                ])?;
-                (tape, obs) = EpisodeTape::reset(&mut env)?;
-                ep_reward = 0.0;
-                ep_len = 0;
+                let at = (until.frame(ls.step), ls.step);
+                ls.episodes.end(&mut logs.train, at, until.repeat, clock.elapsed(), rows.len())?;
+                env.reset()?;
             }
         }
         let obs_all: Vec<f32> = rows.iter().flat_map(|r| r.0).collect();
@@ -635,52 +542,43 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
                 episode_end: *done,
             })?;
         }
-        let steps_this = steps_this as u64;
-        collect_time += t0.elapsed().as_secs_f64();
-        collected += steps_this;
+        ls.collect_time += t0.elapsed().as_secs_f64();
+        ls.collected += steps_this as u64;
 
         // GAE and the update.
         let raw = roll.finish(cfg.agent.gamma as f32, cfg.agent.gae_lambda as f32).to_vec();
-        let (raw_mean, raw_std) = mean_std(&raw);
-        let (ret_mean, ret_std) = mean_std(roll.returns());
+        let (raw_advantage_mean, raw_advantage_std) = mean_std(&raw);
+        let (returns_mean, returns_std) = mean_std(roll.returns());
         let batch_reward = roll.rewards().iter().map(|&r| r as f64).sum::<f64>() / roll.len().max(1) as f64;
         roll.normalize_advantages();
-        let (adv_mean, adv_std) = mean_std(roll.advantages());
+        let (advantage_mean, advantage_std) = mean_std(roll.advantages());
         let m = agent.update(&roll, cfg)?;
-        let probe =
-            Tensor::from_slice(&roll.observations()[..OBS * roll.len().min(256)], (roll.len().min(256), OBS), &device)?;
+        let n_probe = roll.len().min(256);
+        let probe = Tensor::from_slice(&roll.observations()[..OBS * n_probe], (n_probe, OBS), &device)?;
         let (actor_std, actor_std_min) = agent.actor_std(&probe)?;
-        let cells: Vec<Cell> = vec![
-            (step * repeat).into(),
-            step.into(),
-            m.policy_loss.into(),
-            m.value_loss.into(),
-            m.entropy.into(),
-            m.reverse_kl.into(),
-            batch_reward.into(),
-            adv_mean.into(),
-            adv_std.into(),
-            raw_mean.into(),
-            raw_std.into(),
-            ret_mean.into(),
-            ret_std.into(),
-            actor_std.into(),
-            actor_std_min.into(),
-            m.grad_norm.into(),
-        ];
-        update_csv.row(&cells)?;
-        bar.set(step * repeat);
+        logs.learner.write(&PpoRow {
+            frame: until.frame(ls.step),
+            step: ls.step,
+            policy_loss: m.policy_loss,
+            value_loss: m.value_loss,
+            entropy: m.entropy,
+            reverse_kl: m.reverse_kl,
+            batch_reward,
+            advantage_mean,
+            advantage_std,
+            raw_advantage_mean,
+            raw_advantage_std,
+            returns_mean,
+            returns_std,
+            actor_std,
+            actor_std_min,
+            grad_norm: m.grad_norm,
+        })?;
+        bar.set(until.frame(ls.step));
     }
     bar.finish();
-    let wall = elapsed();
-    run.say(&format!(
-        "on_policy done: {} frames in {:.1} s ({:.0} frames/s overall; rollout collection {:.0} agent steps/s), final eval success {:.2}",
-        cfg.num_train_frames,
-        wall,
-        cfg.num_train_frames as f64 / wall.max(1e-9),
-        collected as f64 / collect_time.max(1e-9),
-        last_success
-    ))?;
+    let collection = format!("; rollout collection {:.0} agent steps/s", ls.collected as f64 / ls.collect_time.max(1e-9));
+    crate::harness::say_done(run, "on_policy", cfg.num_train_frames, &clock, last_success, &collection)?;
     Ok(())
 }
 
@@ -711,13 +609,13 @@ pub fn std_profile(actor: &Actor, obs: &[f32]) -> Result<Vec<(f64, f64)>> {
 /// `hammerlab eval RUN_DIR` for PPO runs; also prints σ per action dimension
 /// of the policy and of the BC reference on the demo states.
 pub fn eval_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path) -> Result<EvalResult> {
-    let model = HammerEnv::load_model(&cfg.env)?;
-    let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
+    let agent = Agent::new(&cfg.agent, cfg.seed)?;
     agent.load(&run_dir.join("checkpoint.safetensors"))?;
     // The σ lines are extra information: without the demos they are skipped
     // with a warning, and the evaluation itself still runs.
-    match demo_pairs(&crate::sim::resolve_path(Path::new(&cfg.demos))) {
-        Ok((demo_obs, _)) => {
+    match Demos::load(&cfg.demos) {
+        Ok(demos) => {
+            let (demo_obs, _) = demos.pairs();
             for (name, actor) in [("policy", &agent.actor), ("reference", &agent.reference)] {
                 let cells: Vec<String> = std_profile(actor, &demo_obs)?
                     .iter()
@@ -727,17 +625,15 @@ pub fn eval_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path) -> Result<EvalResul
                 println!("{name} σ on the demo states, median per dimension: {}", cells.join(", "));
             }
         }
-        Err(e) => eprintln!("hammerlab: σ per dimension skipped: {}", crate::cli::one_line(&e)),
+        Err(e) => eprintln!("hammerlab: σ per dimension skipped: {}", crate::error::one_line(&e)),
     }
-    let seeds = crate::evaluate::eval_seeds(cfg.seed, cfg.num_eval_episodes);
-    let r = evaluate_agent(&agent, &model, cfg, &seeds)?;
-    if cfg.save_video {
-        let policy = mean_action(&agent.actor, None);
-        for (k, s) in seeds.iter().enumerate().take(3) {
-            let path = run_dir.join(format!("videos/reeval_{k}.mp4"));
-            crate::evaluate::record_episode(&model, &cfg.env, &Default::default(), *s, &policy, &path)?;
-            println!("video: {}", path.display());
-        }
-    }
-    Ok(r)
+    let evaluator = evaluator(cfg, HammerEnv::load_model(&cfg.env)?);
+    let r = evaluator.reevaluate(run_dir, &mean_action(&agent.actor, None));
+    r
+}
+
+/// How this job evaluates (the config's `num_eval_episodes`, `eval_*`, `save_video`).
+fn evaluator(cfg: &OnPolicyConfig, model: Arc<crate::sim::Model>) -> Evaluator {
+    let (n, workers) = (cfg.num_eval_episodes, cfg.eval_workers);
+    Evaluator { model, env: cfg.env.clone(), seed: cfg.seed, episodes: n, workers, fresh_starts: cfg.eval_fresh_starts, save_video: cfg.save_video }
 }

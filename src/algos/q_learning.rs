@@ -206,6 +206,13 @@ pub fn selected(cfg: &QLearningConfig) -> Result<Vec<String>> {
     Ok(vec![want])
 }
 
+impl crate::harness::JobConfig for QLearningConfig {
+    fn validate(&self) -> Result<(), crate::error::ConfigError> {
+        let key = Some("scenario".to_string());
+        selected(self).map(drop).map_err(|e| crate::error::ConfigError { key, message: e.to_string() })
+    }
+}
+
 pub const TRAIN_COLUMNS: &[&str] =
     &["scenario", "episode", "frame", "step", "episode_reward", "episode_length", "outcome", "epsilon"];
 pub const EVAL_COLUMNS: &[&str] = &[

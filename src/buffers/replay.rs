@@ -23,6 +23,7 @@
 
 use std::collections::VecDeque;
 
+use crate::snapshot::{Resumable, State};
 use candle_core::{bail, Device, Result, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -64,7 +65,7 @@ pub struct ReplayState {
     pub pending: bool,
     /// Running index of the oldest stored transition.
     pub first: usize,
-    pub rng: crate::resume::RngState,
+    pub rng: crate::seeding::RngState,
 }
 
 /// One n-step transition, unbatched (see [`ReplayBuffer::window`]).
@@ -113,15 +114,13 @@ impl ReplayBuffer {
         &self.cfg
     }
 
-    /// The sampling RNG's position (see [`crate::resume`]).
-    pub fn rng_state(&self) -> crate::resume::RngState {
-        crate::resume::RngState::of(&self.rng)
+    /// The sampling RNG (a snapshot of a buffer rebuilt from files saves only it).
+    pub fn rng(&self) -> &ChaCha8Rng {
+        &self.rng
     }
 
-    /// Put the sampling RNG back where [`ReplayBuffer::rng_state`] found it.
-    pub fn set_rng_state(&mut self, s: &crate::resume::RngState) -> anyhow::Result<()> {
-        self.rng = s.restore()?;
-        Ok(())
+    pub fn rng_mut(&mut self) -> &mut ChaCha8Rng {
+        &mut self.rng
     }
 
     /// Stored (sampleable) transitions.
@@ -256,25 +255,46 @@ impl ReplayBuffer {
         })
     }
 
-    /// Everything the buffer holds, into a resume snapshot under `{key}/...`:
-    /// stored episodes, the unfinished one, the sampling RNG.
-    pub fn save_state(&self, st: &mut crate::resume::State, key: &str) -> anyhow::Result<ReplayState> {
+    /// Transition `t` of stored episode `episode` (0 = oldest) exactly as the
+    /// sampler would return it.
+    pub fn window(&self, episode: usize, t: usize) -> Transition {
+        let (od, ad) = (self.cfg.obs_dim, self.cfg.act_dim);
+        let ep = &self.episodes[episode];
+        let (rew, discount, n) = self.nstep(ep, t);
+        Transition {
+            obs: ep.obs[t * od..(t + 1) * od].to_vec(),
+            act: ep.act[t * ad..(t + 1) * ad].to_vec(),
+            rew,
+            discount,
+            next_obs: ep.obs[n * od..(n + 1) * od].to_vec(),
+        }
+    }
+}
+
+/// A resume snapshot holds the whole buffer (see [`crate::snapshot`]).
+impl Resumable for ReplayBuffer {
+    /// Everything the buffer holds, under `{key}/...`: stored episodes, the
+    /// unfinished one, the sampling RNG.
+    fn save_state(&self, st: &mut State, key: &str) -> anyhow::Result<()> {
         let eps: Vec<&Episode> = self.episodes.iter().chain(self.pending.as_ref()).collect();
         let cat = |f: &dyn Fn(&Episode) -> &[f32]| eps.iter().flat_map(|e| f(e).iter().copied()).collect::<Vec<f32>>();
         st.put(&format!("{key}/obs"), &cat(&|e| &e.obs))?;
         st.put(&format!("{key}/act"), &cat(&|e| &e.act))?;
         st.put(&format!("{key}/rew"), &cat(&|e| &e.rew))?;
         st.put(&format!("{key}/disc"), &cat(&|e| &e.disc))?;
-        Ok(ReplayState {
-            lengths: eps.iter().map(|e| e.len()).collect(),
-            pending: self.pending.is_some(),
-            first: self.starts.front().copied().unwrap_or(self.end),
-            rng: crate::resume::RngState::of(&self.rng),
-        })
+        st.put_meta(
+            key,
+            &ReplayState {
+                lengths: eps.iter().map(|e| e.len()).collect(),
+                pending: self.pending.is_some(),
+                first: self.starts.front().copied().unwrap_or(self.end),
+                rng: crate::seeding::RngState::of(&self.rng),
+            },
+        )
     }
 
-    /// Restore what [`ReplayBuffer::save_state`] wrote (same config).
-    pub fn load_state(&mut self, st: &crate::resume::State, key: &str, rs: &ReplayState) -> anyhow::Result<()> {
+    fn load_state(&mut self, st: &State, key: &str) -> anyhow::Result<()> {
+        let rs: ReplayState = st.meta(key)?;
         let (od, ad) = (self.cfg.obs_dim, self.cfg.act_dim);
         let obs = st.get(&format!("{key}/obs"))?;
         let act = st.get(&format!("{key}/act"))?;
@@ -314,20 +334,5 @@ impl ReplayBuffer {
         }
         self.rng = rs.rng.restore()?;
         Ok(())
-    }
-
-    /// Transition `t` of stored episode `episode` (0 = oldest) exactly as the
-    /// sampler would return it.
-    pub fn window(&self, episode: usize, t: usize) -> Transition {
-        let (od, ad) = (self.cfg.obs_dim, self.cfg.act_dim);
-        let ep = &self.episodes[episode];
-        let (rew, discount, n) = self.nstep(ep, t);
-        Transition {
-            obs: ep.obs[t * od..(t + 1) * od].to_vec(),
-            act: ep.act[t * ad..(t + 1) * ad].to_vec(),
-            rew,
-            discount,
-            next_obs: ep.obs[n * od..(n + 1) * od].to_vec(),
-        }
     }
 }

@@ -109,6 +109,10 @@ const HAND_LOW: [f64; 3] = [-0.525, 0.348, -0.0525];
 const HAND_HIGH: [f64; 3] = [0.525, 1.025, 0.7];
 /// Goal = site "goal" on the fixed box (0.24, 0.85, 0) + (0, -0.11, 0.11).
 pub const GOAL: [f64; 3] = [0.24, 0.74, 0.11];
+
+/// Observation and action sizes (also `HammerEnv::OBS_DIM`, `HammerEnv::ACT_DIM`).
+pub const OBS: usize = 39;
+pub const ACT: usize = 4;
 const RESET_HAND_STEPS: usize = 50;
 /// qpos/qvel address of the hammer's free joint (after the 9 arm+gripper dofs).
 const HAMMER_QPOS: usize = 9;
@@ -213,7 +217,7 @@ impl HammerEnv {
     pub fn rng(&self) -> &ChaCha8Rng {
         &self.rng
     }
-    /// Replace the env's RNG (to replay a recorded episode, see [`crate::resume::EpisodeTape`]).
+    /// Replace the env's RNG (to replay a recorded episode, see [`crate::envs::tape::EpisodeTape`]).
     pub fn set_rng(&mut self, rng: ChaCha8Rng) {
         self.rng = rng;
     }

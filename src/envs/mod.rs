@@ -1,3 +1,4 @@
 pub mod expert;
 pub mod gridworld;
 pub mod hammer;
+pub mod tape;

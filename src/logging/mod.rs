@@ -3,20 +3,15 @@
 
 pub mod csv;
 pub mod progress;
+pub mod row;
 pub mod rundir;
 
 pub use self::csv::{Cell, CsvLog};
+pub use row::{Mean, Row, ToCell};
 pub use progress::Progress;
 pub use rundir::RunDir;
 
 use std::sync::atomic::{AtomicBool, Ordering};
-
-/// `train.csv` of the hammer jobs: one row per training episode.
-pub const HAMMER_TRAIN_COLUMNS: &[&str] =
-    &["frame", "step", "episode", "episode_reward", "episode_length", "fps", "total_time", "buffer_size"];
-/// `eval.csv` of the hammer jobs: one row per evaluation (means over its episodes).
-pub const HAMMER_EVAL_COLUMNS: &[&str] =
-    &["frame", "step", "episode", "episode_reward", "episode_success", "episode_length", "eval_total_time"];
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
@@ -36,22 +31,10 @@ pub fn interrupted() -> bool {
     INTERRUPTED.load(Ordering::SeqCst)
 }
 
-/// The error a loop returns when it stops on Ctrl-C.
-#[derive(Debug)]
-pub struct Interrupted;
-
-impl std::fmt::Display for Interrupted {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "interrupted by the user; rows written so far are valid")
-    }
-}
-
-impl std::error::Error for Interrupted {}
-
 /// `Err(Interrupted)` if Ctrl-C was pressed.
 pub fn check_interrupt() -> anyhow::Result<()> {
     if interrupted() {
-        Err(Interrupted.into())
+        Err(crate::error::Interrupted.into())
     } else {
         Ok(())
     }

@@ -40,6 +40,27 @@ pub struct StdBounds {
 }
 
 impl StdBounds {
+    /// Bounds `[min, max]` as `agent.min_std` / `agent.max_std` give them,
+    /// checked: 0 < min < max, both normal, finite f32 values.
+    pub fn checked(min: f64, max: f64, soft: bool) -> anyhow::Result<Self> {
+        // σ is computed in f32: both bounds must be normal, finite f32 values
+        // (a min_std of 1e-50 would round to 0 and log σ to −inf).
+        let f32_ok = |v: f64| v >= f32::MIN_POSITIVE as f64 && v <= f32::MAX as f64;
+        if !(min < max && f32_ok(min) && f32_ok(max)) {
+            // Plain notation unless that would be a wall of zeros.
+            let show =
+                |v: f64| if v != 0.0 && !(1e-6..1e9).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") };
+            anyhow::bail!(
+                "agent.min_std={} and agent.max_std={}: need 0 < min_std < max_std, both finite and within f32 range ({:e} … {:e})",
+                show(min),
+                show(max),
+                f32::MIN_POSITIVE,
+                f32::MAX
+            );
+        }
+        Ok(StdBounds { min, max, soft })
+    }
+
     /// The course's PPO actor: exp(head).clamp(1e-5, 1).
     pub const COURSE: StdBounds = StdBounds { min: 1e-5, max: 1.0, soft: false };
 

@@ -87,13 +87,20 @@ impl CriticEnsemble {
     }
 
     /// min(Q_i, Q_j)(obs, act) over two distinct random members, parameters frozen
-    /// (the TD target's critic term): `[B, 1]`, and the pair drawn.
-    pub fn min_of_random_pair(&self, obs: &Tensor, act: &Tensor, rng: &mut impl Rng) -> Result<(Tensor, [usize; 2])> {
+    /// (the TD target's critic term): `[B, 1]`, and the pair drawn. With
+    /// `parallel` the two members run on two threads (same result).
+    pub fn min_of_random_pair(
+        &self,
+        obs: &Tensor,
+        act: &Tensor,
+        rng: &mut impl Rng,
+        parallel: bool,
+    ) -> Result<(Tensor, [usize; 2])> {
         let [i, j] = self.random_pair(rng);
         let x = Self::input(obs, act)?;
-        let qi = self.members[i].forward(&x, Grad::Frozen)?;
-        let qj = self.members[j].forward(&x, Grad::Frozen)?;
-        Ok((qi.minimum(&qj)?, [i, j]))
+        let q = |m: usize| self.members[m].forward(&x, Grad::Frozen);
+        let (qi, qj) = if parallel { super::join(|| q(i), || q(j)) } else { (q(i), q(j)) };
+        Ok((qi?.minimum(&qj?)?, [i, j]))
     }
 
     /// Member i's parameters (for per-member optimisers or thread splits).

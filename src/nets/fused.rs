@@ -6,7 +6,7 @@
 //! slow, and the ReLU backward alone costs four passes. Each op here is one
 //! forward and one backward pass (the matmuls through `gemm` directly). The
 //! values and gradients equal the primitive-op composition
-//! (`tests/nets_fused.rs` checks both against it; the primitive path stays
+//! (`tests/it/fused.rs` checks both against it; the primitive path stays
 //! available as `Mlp::forward_reference`).
 //!
 //! Shapes: `x [B, in]`, `w [in, out]`, `b [out]` → `[B, out]`;

@@ -52,6 +52,24 @@ pub trait Params {
     }
 }
 
+/// An agent's named networks, saved and loaded together as one checkpoint file.
+pub trait Checkpoint {
+    /// The networks by name (the file's key prefixes).
+    fn nets(&self) -> Vec<(&'static str, &dyn Params)>;
+
+    /// Save the networks (atomically, see [`save_checkpoint`]).
+    fn save(&self, path: &Path) -> anyhow::Result<()> {
+        use anyhow::Context;
+        save_checkpoint(path, &self.nets()).with_context(|| format!("cannot write checkpoint {}", path.display()))
+    }
+
+    /// Load networks saved by [`Checkpoint::save`] into these (same shapes).
+    fn load(&self, path: &Path) -> anyhow::Result<()> {
+        use anyhow::Context;
+        load_checkpoint(path, &self.nets()).with_context(|| format!("cannot load checkpoint {}", path.display()))
+    }
+}
+
 /// Save several networks into one safetensors file, each under `{name}/`
 /// (atomically: a temporary file renamed over `path`).
 pub fn save_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> Result<()> {

@@ -10,7 +10,7 @@
 use crate::config::ConfigError;
 
 fn err<T>(msg: impl Into<String>) -> Result<T, ConfigError> {
-    Err(ConfigError(msg.into()))
+    Err(ConfigError::new(msg))
 }
 
 /// The values one override sweeps over: `key=a,b` gives `["key=a", "key=b"]`;
@@ -20,10 +20,10 @@ pub fn expand_override(text: &str) -> Result<Vec<String>, ConfigError> {
         return Ok(vec![text.to_string()]);
     };
     let mut out = Vec::new();
-    for element in split_top_level(value).map_err(|e| ConfigError(format!("override '{text}': {}", e.0)))? {
+    for element in split_top_level(value).map_err(|e| ConfigError::new(format!("override '{text}': {}", e.message)))? {
         match parse_range(element.trim()) {
             Some(range) => {
-                let values = range.map_err(|e| ConfigError(format!("override '{text}': {}", e.0)))?;
+                let values = range.map_err(|e| ConfigError::new(format!("override '{text}': {}", e.message)))?;
                 out.extend(values.into_iter().map(|v| format!("{key}={v}")));
             }
             None => out.push(format!("{key}={element}")),
@@ -104,7 +104,7 @@ fn range_values(inner: &str) -> Result<Vec<i64>, ConfigError> {
         .split(',')
         .map(|a| {
             let a = a.trim();
-            a.parse::<i64>().map_err(|_| ConfigError(format!("range({inner}): '{a}' is not an integer")))
+            a.parse::<i64>().map_err(|_| ConfigError::new(format!("range({inner}): '{a}' is not an integer")))
         })
         .collect::<Result<_, _>>()?;
     let (start, stop, step) = match args[..] {

@@ -7,7 +7,8 @@
 //! waits for them to stop (SIGKILL after 10 s) and records them as interrupted.
 
 use super::{Status, Sweep};
-use crate::logging::{self, Interrupted};
+use crate::error::Interrupted;
+use crate::logging;
 use anyhow::{bail, Context, Result};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::collections::VecDeque;
@@ -63,7 +64,7 @@ pub fn run(sweep: &mut Sweep, dir: &Path) -> Result<()> {
                 }
                 Err(e) => {
                     sweep.jobs[index].status = Status::Failed;
-                    view.ended(sweep, index, &format!("failed to start: {}", crate::cli::one_line(&e)));
+                    view.ended(sweep, index, &format!("failed to start: {}", crate::error::one_line(&e)));
                 }
             }
             sweep.save(dir)?;

@@ -187,7 +187,7 @@ impl Sweep {
     pub fn load(dir: &Path) -> Result<Sweep> {
         let path = dir.join(SWEEP_FILE);
         if !path.is_file() {
-            return Err(ConfigError(format!("{} has no {SWEEP_FILE}: not a sweep directory", dir.display())).into());
+            return Err(ConfigError::new(format!("{} has no {SWEEP_FILE}: not a sweep directory", dir.display())).into());
         }
         let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
         serde_yaml::from_str(&text).with_context(|| format!("{}: not a valid {SWEEP_FILE}", path.display()))
@@ -240,13 +240,13 @@ fn validate_jobs(cfgs: &Path, name: &str, jobs: &[Vec<String>]) -> Result<String
     let mut config_name = String::new();
     for (i, overrides) in jobs.iter().enumerate() {
         let checked = config::compose(cfgs, name, overrides).and_then(|c| {
-            crate::cli::validate(&c)?;
+            crate::jobs::validate(&c)?;
             Ok(c.name)
         });
         match checked {
             Ok(n) => config_name = n,
             Err(e) => {
-                return Err(ConfigError(format!("sweep job {i} ({}): {}", overrides.join(" "), e.0)));
+                return Err(ConfigError { message: format!("sweep job {i} ({}): {}", overrides.join(" "), e.message), ..e });
             }
         }
     }
@@ -256,9 +256,9 @@ fn validate_jobs(cfgs: &Path, name: &str, jobs: &[Vec<String>]) -> Result<String
 /// `hammerlab --config NAME -m OVERRIDES... [--launcher ...]`: expand,
 /// validate every job, create (or reopen) the sweep directory and launch.
 pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArgs, print: bool) -> Result<()> {
-    let (overrides, explicit_dir) = crate::cli::split_run_dir(overrides);
     // Jobs always run with resume=true (a re-run continues them): the flag is not a grid axis.
-    let (overrides, _) = crate::cli::split_resume(&overrides)?;
+    let (overrides, crate::launch::RunOptions { run_dir: explicit_dir, .. }) =
+        crate::launch::RunOptions::split(overrides)?;
     let grid = expand::expand(&overrides)?;
     let name = validate_jobs(cfgs, config, &grid)?;
     if print {
@@ -315,7 +315,7 @@ pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArg
             && old.jobs.len() == sweep.jobs.len()
             && old.jobs.iter().zip(&sweep.jobs).all(|(a, b)| a.overrides == b.overrides);
         if !same {
-            return Err(ConfigError(format!(
+            return Err(ConfigError::new(format!(
                 "{} holds a different sweep ({} jobs of '{}'); choose another run_dir",
                 dir.display(),
                 old.jobs.len(),
@@ -330,7 +330,7 @@ pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArg
         }
         sweep = Sweep { launcher, ..old };
     } else if dir.read_dir().is_ok_and(|mut d| d.next().is_some()) {
-        return Err(ConfigError(format!("{} exists and is not a sweep directory", dir.display())).into());
+        return Err(ConfigError::new(format!("{} exists and is not a sweep directory", dir.display())).into());
     }
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create sweep directory {}", dir.display()))?;
     launch(&mut sweep, &dir)

@@ -68,7 +68,7 @@ pub fn script(sweep: &Sweep, dir: &Path, exe: &Path) -> Result<String, ConfigErr
     options.extend(slurm.mem.map(|m| format!("--mem={m}")));
     options.extend(slurm.sbatch_args);
     if let Some(bad) = options.iter().find(|o| o.contains(char::is_whitespace)) {
-        return Err(ConfigError(format!("SLURM option '{bad}' contains whitespace")));
+        return Err(ConfigError::new(format!("SLURM option '{bad}' contains whitespace")));
     }
     let mut s = String::from("#!/bin/bash\n# Written by hammerlab: SLURM array task i runs job i of sweep.yaml.\n");
     for o in &options {

@@ -1,7 +1,9 @@
 //! Replay n-step windows, GAE and PPO clip-loss vectors (SPEC §5, §6).
 
 use candle_core::{Device, Tensor};
+use hammerlab::buffers::replay::ReplayState;
 use hammerlab::buffers::{compute_gae, compute_gae_split, ppo_clip_loss, ReplayBuffer, ReplayConfig};
+use hammerlab::snapshot::Resumable;
 
 fn buffer(nstep: usize, capacity: usize) -> ReplayBuffer {
     ReplayBuffer::new(ReplayConfig { obs_dim: 2, act_dim: 1, capacity, nstep, gamma: 0.9, seed: 0 })
@@ -94,16 +96,16 @@ fn replay_state_round_trips_through_a_resume_snapshot() {
     a.start_episode(&[7.0, 7.0]).unwrap();
     a.push(&[3.0], 0.5, 1.0, &[8.0, 8.0], false).unwrap();
     a.sample(4, &Device::Cpu).unwrap(); // move the RNG on
-    let mut st = hammerlab::resume::State::new();
-    let rs = a.save_state(&mut st, "replay").unwrap();
+    let mut st = hammerlab::snapshot::State::new();
+    a.save_state(&mut st, "replay").unwrap();
+    let rs: ReplayState = st.meta("replay").unwrap();
     assert_eq!((rs.lengths.clone(), rs.pending, rs.first), (vec![5, 5, 1], true, 5));
-    st.set_meta(&rs).unwrap();
     let path = std::env::temp_dir().join(format!("hl-replay-state-{}.safetensors", std::process::id()));
     st.save(&path).unwrap();
-    let st = hammerlab::resume::State::load(&path).unwrap().unwrap();
+    let st = hammerlab::snapshot::State::load(&path).unwrap().unwrap();
     let _ = std::fs::remove_file(&path);
     let mut b = buffer(3, 11);
-    b.load_state(&st, "replay", &st.meta().unwrap()).unwrap();
+    b.load_state(&st, "replay").unwrap();
     assert_eq!((b.len(), b.num_episodes()), (a.len(), a.num_episodes()));
     for r in [&mut a, &mut b] {
         // Finishing the unfinished episode evicts the oldest in both.

@@ -1,8 +1,7 @@
 //! The binary end to end: bad input gives exit 2 and one line naming the
 //! cause; the gridworld job writes its run directory and valid CSVs.
 
-mod common;
-use common::{bin, tmp};
+use crate::common::{bin, tmp};
 
 use std::process::Command;
 
@@ -143,4 +142,22 @@ fn summary_without_analysis_binary_says_how_to_build_it() {
     assert!(err.contains("make analysis") && err.contains("hammerlab-analysis"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_value_the_job_rejects_exits_2_before_a_run_directory_exists() {
+    for (config, bad, key) in [
+        ("off_policy", "agent.num_critics=1", "agent.num_critics"),
+        ("off_policy", "utd=0", "utd"),
+        ("on_policy", "rollout_length=0", "rollout_length"),
+        ("gridworld", "scenario=7", "scenario"),
+    ] {
+        let dir = tmp("rejected");
+        let out = bin().args(["--config", config, bad]).arg(format!("run_dir={}", dir.display())).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{config} {bad}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{config} {bad}: {err}");
+        assert!(err.contains(key), "{config} {bad}: {err}");
+        assert!(!dir.exists(), "{config} {bad}: a run directory was created");
+    }
 }

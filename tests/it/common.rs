@@ -1,6 +1,4 @@
-//! Helpers shared by the end-to-end tests; each test file that runs the binary
-//! includes this with `mod common;`.
-#![allow(dead_code)]
+//! Helpers shared by the end-to-end tests (`use crate::common::...`).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -18,9 +16,11 @@ pub fn bin() -> Command {
     c
 }
 
-/// A fresh (removed if present) temporary path, unique per test file, process and `name`.
+/// A fresh (removed if present) temporary path, unique per calling test file, process and `name`.
+#[track_caller]
 pub fn tmp(name: &str) -> PathBuf {
-    let file = module_path!().split("::").next().unwrap_or("test");
+    let caller = std::panic::Location::caller().file();
+    let file = Path::new(caller).file_stem().and_then(|s| s.to_str()).unwrap_or("test");
     let p = std::env::temp_dir().join(format!("hl-{file}-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&p);
     p

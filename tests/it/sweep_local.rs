@@ -3,8 +3,7 @@
 //! override in one job failing (exit 2) before any job starts, a failing job
 //! making the sweep fail, and Ctrl-C stopping every job.
 
-mod common;
-use common::{bin, tmp};
+use crate::common::{bin, tmp};
 
 use serde_yaml::Value;
 use std::path::{Path, PathBuf};
@@ -162,17 +161,39 @@ fn bad_override_in_one_job_exits_2_before_any_job_starts() {
 fn a_failing_job_fails_the_sweep_and_the_others_still_run() {
     let dir = tmp("fail");
     let rd = format!("run_dir={}", dir.display());
-    // scenario=9 passes the config check but the run rejects it (exit 1).
-    let out = run(&["--config", "gridworld", "-m", "scenario=9,1", "num_episodes=20", &rd]);
+    // A demos folder that does not exist passes the config check but the run
+    // fails on it (exit 1); the other job (the real demos, no training frames)
+    // finishes.
+    let args = ["num_train_frames=0", "pretrain_steps=0", "num_eval_episodes=1", "eval_workers=1"];
+    let out = run(&[&["--config", "off_policy", "-m", "demos=no_such_demos,demos", &rd][..], &args[..]].concat());
     assert_eq!(out.status.code(), Some(1), "{}", text(&out.stdout));
     assert!(text(&out.stderr).contains("1 of 2 jobs failed"), "{}", text(&out.stderr));
     let y = sweep_yaml(&dir);
     assert_eq!(y["jobs"][0]["status"], Value::from("failed"));
     assert_eq!(y["jobs"][0]["exit_code"], Value::from(1));
     assert_eq!(y["jobs"][1]["status"], Value::from("done"));
-    let err = std::fs::read_to_string(dir.join("0_num_episodes=20,scenario=9/stderr.txt")).unwrap();
-    assert!(err.contains("scenario=9"), "{err}");
+    let job0 = y["jobs"][0]["run_dir"].as_str().unwrap().to_string();
+    let err = std::fs::read_to_string(dir.join(job0).join("stderr.txt")).unwrap();
+    assert!(err.contains("no_such_demos"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_value_the_job_rejects_fails_the_sweep_before_any_job_starts() {
+    let dir = tmp("rejected");
+    let rd = format!("run_dir={}", dir.display());
+    // scenario=9 is a string the types accept; the job's own check rejects it.
+    let out = run(&["--config", "gridworld", "-m", "scenario=1,9", "num_episodes=20", &rd]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stdout));
+    let err = text(&out.stderr);
+    assert!(err.contains("job 1") && err.contains("scenario=9"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(!dir.exists(), "nothing may be written before every job validates");
+    // The same for the off-policy job's ensemble size.
+    let out = run(&["--config", "off_policy", "-m", "agent.num_critics=2,1", &rd]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stdout));
+    assert!(text(&out.stderr).contains("agent.num_critics"), "{}", text(&out.stderr));
+    assert!(!dir.exists());
 }
 
 #[test]

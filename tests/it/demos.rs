@@ -1,6 +1,6 @@
 //! Demo files: `.npz` round trip, and the committed `demos/` are exactly what
 //! `write_demos` generates (course setting, seed 1).
-//! Regenerate them with `HAMMERLAB_WRITE_DEMOS=1 cargo test --release --test sim_demos`.
+//! Regenerate them with `HAMMERLAB_WRITE_DEMOS=1 cargo test --release --test it demos::`.
 
 use hammerlab::envs::expert::write_demos;
 use hammerlab::envs::hammer::HammerConfig;

@@ -7,8 +7,7 @@
 //! The kill point is fixed with `HAMMERLAB_STALL_AT_FRAME` (the loop stops
 //! there until killed), so the test does not race the run.
 
-mod common;
-use common::{bin, tmp};
+use crate::common::{bin, tmp};
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::Path;

@@ -222,7 +222,7 @@ fn target_min_uses_two_distinct_critics() {
     let mut r = rng(3);
     let mut seen = std::collections::HashSet::new();
     for _ in 0..200 {
-        let (m, [i, j]) = c.min_of_random_pair(&obs, &act, &mut r).unwrap();
+        let (m, [i, j]) = c.min_of_random_pair(&obs, &act, &mut r, false).unwrap();
         assert_ne!(i, j);
         seen.insert((i, j));
         let want = all.get(i).unwrap().minimum(&all.get(j).unwrap()).unwrap();

@@ -34,7 +34,7 @@ fn ranges_end_exclusive_with_step() {
     assert_eq!(expand_override("seed=range(1,3),7").unwrap(), strs(&["seed=1", "seed=2", "seed=7"]));
     for bad in ["seed=range(4,1)", "seed=range(1,4,0)", "seed=range(a,4)", "seed=range(1,2,3,4)"] {
         let e = expand_override(bad).unwrap_err();
-        assert!(e.0.contains("range"), "{bad}: {e}");
+        assert!(e.message.contains("range"), "{bad}: {e}");
     }
 }
 

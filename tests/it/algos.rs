@@ -1,11 +1,12 @@
 //! The learning algorithms' own pieces and end-to-end smoke runs of the jobs
 //! (tiny step counts; the learning results live in results/).
 
-mod common;
-use common::{bin, tmp};
+use crate::common::{bin, tmp};
 
 use candle_core::{Device, Tensor, D};
 use hammerlab::algos::{ac, ppo};
+use hammerlab::harness::logs::{EvalRow, TrainRow};
+use hammerlab::logging::Row;
 use hammerlab::buffers::replay::Batch;
 use hammerlab::nets::{Grad, Params};
 use rand::{Rng, SeedableRng};
@@ -189,13 +190,13 @@ fn off_policy_smoke_run_then_eval() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (h, rows) = csv(&dir.join("eval.csv"));
-    assert_eq!(h, ac::EVAL_COLUMNS);
+    assert_eq!(h, EvalRow::COLUMNS);
     assert_eq!(rows.len(), 3, "evals at frames 0, 100, 200");
     let (h, rows) = csv(&dir.join("train.csv"));
-    assert_eq!(h, ac::TRAIN_COLUMNS);
+    assert_eq!(h, TrainRow::COLUMNS);
     assert_eq!(rows.len(), 2, "two 100-frame episodes");
     let (h, rows) = csv(&dir.join("learner.csv"));
-    assert_eq!(h, ac::LEARNER_COLUMNS);
+    assert_eq!(h, ac::LearnerRow::COLUMNS);
     assert_eq!(rows.len(), 4);
     assert!(rows[3][5].parse::<f64>().is_ok(), "actor updates after warmup");
     assert!(rows[0][5].is_empty(), "no actor update before warmup");
@@ -227,7 +228,7 @@ fn on_policy_smoke_run_then_eval() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (h, rows) = csv(&dir.join("ppo.csv"));
-    assert_eq!(h, ppo::UPDATE_COLUMNS);
+    assert_eq!(h, ppo::PpoRow::COLUMNS);
     assert_eq!(rows.len(), 2);
     let (_, rows) = csv(&dir.join("eval.csv"));
     assert_eq!(rows.len(), 3);

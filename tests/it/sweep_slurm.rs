@@ -13,8 +13,7 @@
 //! `HAMMERLAB_SKIP_SLURM_TEST=1` skips it, saying so on stderr; otherwise a
 //! machine where SLURM cannot be set up fails this test.
 
-mod common;
-use common::root;
+use crate::common::root;
 
 use serde_yaml::Value;
 use std::path::{Path, PathBuf};
@@ -24,7 +23,7 @@ use std::time::{Duration, Instant};
 const WAIT: Duration = Duration::from_secs(120);
 
 fn bin(slurm_conf: &str) -> Command {
-    let mut c = common::bin();
+    let mut c = crate::common::bin();
     c.env("SLURM_CONF", slurm_conf);
     c
 }

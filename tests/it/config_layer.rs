@@ -47,7 +47,7 @@ fn group_choice_override_swaps_the_file() {
     let c = compose(&dir, "job", &ov(&["env=metaworld"])).unwrap();
     assert_eq!(lookup(&c.tree, "env.episode_length"), Some(&Value::from(500)));
     let e = compose(&dir, "job", &ov(&["env=nope"])).unwrap_err();
-    assert!(e.0.contains("nope") && e.0.contains("metaworld"), "{e}");
+    assert!(e.message.contains("nope") && e.message.contains("metaworld"), "{e}");
 }
 
 #[test]
@@ -69,9 +69,9 @@ fn plus_adds_and_tilde_deletes() {
     assert_eq!(lookup(&c.tree, "agent.dropout"), Some(&Value::from(0.1)));
     assert!(lookup(&c.tree, "utd").is_none());
     let e = compose(&dir, "job", &ov(&["+utd=3"])).unwrap_err();
-    assert!(e.0.contains("already exists"), "{e}");
+    assert!(e.message.contains("already exists"), "{e}");
     let e = compose(&dir, "job", &ov(&["~agent.nothing"])).unwrap_err();
-    assert!(e.0.contains("agent.nothing"), "{e}");
+    assert!(e.message.contains("agent.nothing"), "{e}");
     let c = compose(&dir, "job", &ov(&["++utd=3", "++fresh=1"])).unwrap();
     assert_eq!(lookup(&c.tree, "utd"), Some(&Value::from(3)));
     assert_eq!(lookup(&c.tree, "fresh"), Some(&Value::from(1)));
@@ -81,8 +81,8 @@ fn plus_adds_and_tilde_deletes() {
 fn unknown_key_suggests_the_closest() {
     let dir = fixture();
     let e = compose(&dir, "job", &ov(&["agent.num_critic=10"])).unwrap_err();
-    assert!(e.0.contains("unknown key 'agent.num_critic'"), "{e}");
-    assert!(e.0.contains("agent.num_critics"), "{e}");
+    assert!(e.message.contains("unknown key 'agent.num_critic'"), "{e}");
+    assert!(e.message.contains("agent.num_critics"), "{e}");
     assert!(!e.to_string().contains('\n'));
 }
 
@@ -90,20 +90,20 @@ fn unknown_key_suggests_the_closest() {
 fn wrong_type_names_key_expected_and_value() {
     let dir = fixture();
     let e = compose(&dir, "job", &ov(&["agent.lr=fast"])).unwrap_err();
-    assert!(e.0.contains("agent.lr") && e.0.contains("number") && e.0.contains("fast"), "{e}");
+    assert!(e.message.contains("agent.lr") && e.message.contains("number") && e.message.contains("fast"), "{e}");
     let e = compose(&dir, "job", &ov(&["utd=2.5"])).unwrap_err();
-    assert!(e.0.contains("utd") && e.0.contains("integer"), "{e}");
+    assert!(e.message.contains("utd") && e.message.contains("integer"), "{e}");
     let e = compose(&dir, "job", &ov(&["agent=3"])).unwrap_err();
-    assert!(e.0.contains("mapping"), "{e}");
+    assert!(e.message.contains("mapping"), "{e}");
 }
 
 #[test]
 fn missing_config_lists_the_available_ones() {
     let dir = fixture();
     let e = compose(&dir, "nosuch", &[]).unwrap_err();
-    assert!(e.0.contains("nosuch") && e.0.contains("job"), "{e}");
+    assert!(e.message.contains("nosuch") && e.message.contains("job"), "{e}");
     let e = compose(&dir, "job", &ov(&["noequals"])).unwrap_err();
-    assert!(e.0.contains("noequals"), "{e}");
+    assert!(e.message.contains("noequals"), "{e}");
 }
 
 fn repo_cfgs() -> PathBuf {
@@ -115,10 +115,10 @@ fn typed_struct_rejects_unknown_fields_and_bad_types() {
     let dir = repo_cfgs();
     let c = compose(&dir, "gridworld", &ov(&["+bogus=1"])).unwrap();
     let e = typed::<QLearningConfig>(&c.tree).unwrap_err();
-    assert!(e.0.contains("bogus"), "{e}");
+    assert!(e.message.contains("bogus"), "{e}");
     let c = compose(&dir, "gridworld", &ov(&["++alpha=high"])).unwrap();
     let e = typed::<QLearningConfig>(&c.tree).unwrap_err();
-    assert!(e.0.contains("alpha"), "{e}");
+    assert!(e.message.contains("alpha"), "{e}");
 }
 
 #[test]
@@ -137,7 +137,7 @@ fn print_config_round_trips() {
 
 #[test]
 fn demos_config_regenerates_the_committed_demos() {
-    // `make demos` must write what tests/sim_demos.rs checks: course env, seed 1.
+    // `make demos` must write what tests/it/demos.rs checks: course env, seed 1.
     let c: hammerlab::commands::DemosConfig = compose(&repo_cfgs(), "demos", &[]).unwrap().typed().unwrap();
     assert_eq!(c.seed, 1);
     assert_eq!(c.env, hammerlab::envs::hammer::HammerConfig::default());

@@ -1,0 +1,89 @@
+//! The errors a run can end with, and the exit code each one means:
+//! 2 for a usage or config error (nothing was written), 130 for Ctrl-C or
+//! SIGTERM (the rows written so far are valid), 1 for anything else.
+
+use std::fmt;
+
+/// A bad config or command line: a misspelt key, a value of the wrong type or
+/// out of range, an unknown config. `key` names the dotted key when there is one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    pub key: Option<String>,
+    pub message: String,
+}
+
+impl ConfigError {
+    /// An error that is not about one key (a missing file, a YAML syntax error).
+    pub fn new(message: impl Into<String>) -> Self {
+        ConfigError { key: None, message: message.into() }
+    }
+
+    /// An error about the value at dotted key `key`; the message names it.
+    pub fn at(key: &str, message: impl fmt::Display) -> Self {
+        ConfigError { key: Some(key.to_string()), message: format!("{key}: {message}") }
+    }
+
+    /// The same error with `prefix: ` before its message (the key is kept).
+    pub fn context(self, prefix: impl fmt::Display) -> Self {
+        ConfigError { key: self.key, message: format!("{prefix}: {}", self.message) }
+    }
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "config error: {}", self.message)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// The error a loop returns when it stops on Ctrl-C or SIGTERM.
+#[derive(Debug)]
+pub struct Interrupted;
+
+impl fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "interrupted by the user; rows written so far are valid")
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// The process exit code for an error that ended a command.
+pub fn exit_code(e: &anyhow::Error) -> i32 {
+    if e.downcast_ref::<ConfigError>().is_some() {
+        2
+    } else if e.downcast_ref::<Interrupted>().is_some() {
+        130
+    } else {
+        1
+    }
+}
+
+/// An error chain on one line, `outer: inner: cause`, dropping a cause whose
+/// text the line already holds.
+pub fn one_line(e: &anyhow::Error) -> String {
+    let mut out: Vec<String> = Vec::new();
+    for p in e.chain().map(|c| c.to_string().replace('\n', " ")) {
+        if out.last().is_none_or(|l| !l.contains(&p)) {
+            out.push(p);
+        }
+    }
+    out.join(": ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_and_lines() {
+        let e: anyhow::Error = ConfigError::at("agent.lr", "must be > 0").into();
+        assert_eq!(exit_code(&e), 2);
+        assert_eq!(one_line(&e), "config error: agent.lr: must be > 0");
+        assert_eq!(exit_code(&anyhow::Error::from(Interrupted)), 130);
+        let e = anyhow::anyhow!("disk full").context("cannot write train.csv");
+        assert_eq!(exit_code(&e), 1);
+        assert_eq!(one_line(&e), "cannot write train.csv: disk full");
+    }
+}

@@ -1,0 +1,78 @@
+//! Training episodes as the hammer jobs count them: reward and length summed
+//! per step, one `train.csv` row per finished episode.
+
+use crate::logging::CsvLog;
+use anyhow::Result;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+crate::csv_row! {
+    /// `train.csv` of the hammer jobs: one row per training episode.
+    pub struct TrainRow {
+        pub frame: u64,
+        pub step: u64,
+        pub episode: u64,
+        pub episode_reward: f64,
+        /// In frames.
+        pub episode_length: u64,
+        /// Frames per second since the previous episode ended.
+        pub fps: f64,
+        pub total_time: f64,
+        /// Transitions in the replay buffer (off-policy) or the rollout so far (PPO).
+        pub buffer_size: usize,
+    }
+}
+
+/// The episodes so far and the one under way.
+#[derive(Debug, Default, Serialize, Deserialize)]
+pub struct Episodes {
+    /// Finished episodes.
+    pub count: u64,
+    reward: f64,
+    /// Agent steps of the current episode.
+    len: u64,
+    /// Since when, and from which frame, the fps column counts.
+    #[serde(skip)]
+    clock: Option<(Instant, u64)>,
+}
+
+impl Episodes {
+    /// Start the fps clock at `frame` (when training starts or resumes).
+    pub fn start_clock(&mut self, frame: u64) {
+        self.clock = Some((Instant::now(), frame));
+    }
+
+    /// One agent step of the current episode.
+    pub fn step(&mut self, reward: f32) {
+        self.reward += f64::from(reward);
+        self.len += 1;
+    }
+
+    /// The current episode ended at `frame` / `step` (counted after its last
+    /// step): write its row and start counting the next.
+    pub fn end(
+        &mut self,
+        log: &mut CsvLog,
+        (frame, step): (u64, u64),
+        repeat: u64,
+        total_time: f64,
+        buffer_size: usize,
+    ) -> Result<()> {
+        self.count += 1;
+        let (t, f0) = self.clock.unwrap_or((Instant::now(), frame));
+        let fps = (frame - f0) as f64 / t.elapsed().as_secs_f64().max(1e-9);
+        self.clock = Some((Instant::now(), frame));
+        log.write(&TrainRow {
+            frame,
+            step,
+            episode: self.count,
+            episode_reward: self.reward,
+            episode_length: self.len * repeat,
+            fps,
+            total_time,
+            buffer_size,
+        })?;
+        (self.reward, self.len) = (0.0, 0);
+        Ok(())
+    }
+}

@@ -1,0 +1,70 @@
+//! A hammer job's CSV set: `train.csv`, `eval.csv`, `pretrain.csv` and the
+//! learner's own log, created fresh or reopened cut back to a snapshot's marks.
+
+use crate::logging::{CsvLog, Row};
+use crate::snapshot::CsvMarks;
+use anyhow::{bail, Result};
+use std::path::Path;
+
+pub use super::episodes::TrainRow;
+
+crate::csv_row! {
+    /// `eval.csv` of the hammer jobs: one row per evaluation, means over its episodes.
+    pub struct EvalRow {
+        pub frame: u64,
+        pub step: u64,
+        /// Training episodes finished so far.
+        pub episode: u64,
+        pub episode_reward: f64,
+        /// Success at the final step (the course's metric).
+        pub episode_success: f64,
+        pub episode_length: f64,
+        pub eval_total_time: f64,
+    }
+}
+
+crate::csv_row! {
+    /// `pretrain.csv`: the BC loss every 100 steps and at the last.
+    pub struct PretrainRow {
+        /// Always 0: pretraining happens before the first frame.
+        pub frame: u64,
+        /// The BC step.
+        pub step: u64,
+        pub bc_loss: f64,
+    }
+}
+
+/// The logs of one hammer run.
+pub struct HammerLogs {
+    pub train: CsvLog,
+    pub eval: CsvLog,
+    pub pretrain: CsvLog,
+    /// `learner.csv` (off-policy) or `ppo.csv`, of the job's own row type.
+    pub learner: CsvLog,
+}
+
+impl HammerLogs {
+    /// Create the logs in `dir`, or with `marks` (a resume) reopen each cut
+    /// back to its mark; the learner's log is `learner_file` with `L`'s columns.
+    pub fn open<L: Row>(dir: &Path, marks: Option<&CsvMarks>, learner_file: &str) -> Result<Self> {
+        let open = |name: &str, columns: &'static [&'static str]| match marks {
+            None => CsvLog::create(dir.join(name), columns),
+            Some(m) => {
+                let Some(&len) = m.0.get(name) else { bail!("resume state has no length for {name}") };
+                CsvLog::resume(dir.join(name), columns, len)
+            }
+        };
+        Ok(HammerLogs {
+            train: open("train.csv", TrainRow::COLUMNS)?,
+            eval: open("eval.csv", EvalRow::COLUMNS)?,
+            pretrain: open("pretrain.csv", PretrainRow::COLUMNS)?,
+            learner: open(learner_file, L::COLUMNS)?,
+        })
+    }
+
+    /// The logs' lengths, synced to disk first (a snapshot must never mark
+    /// bytes a power cut could lose).
+    pub fn marks(&self) -> Result<CsvMarks> {
+        CsvMarks::of(&[&self.train, &self.eval, &self.pretrain, &self.learner])
+    }
+}

@@ -1,0 +1,80 @@
+//! The job table: every job hammerlab runs, one entry each. A config's
+//! `job:` key picks the entry; the entry knows the job's typed config
+//! ([`JobConfig`]: its checks), its run and, for jobs that leave a
+//! checkpoint, how `hammerlab eval` re-evaluates it.
+//!
+//! Adding a job is a cfg file in `cfgs/`, an algorithm file (its config
+//! struct implementing [`JobConfig`], a `run` function), and one entry in [`JOBS`].
+
+use crate::algos::{ac, ac::OffPolicyConfig, ppo, ppo::OnPolicyConfig, q_learning, q_learning::QLearningConfig};
+use crate::config::{self, Composed};
+use crate::error::ConfigError;
+use crate::evaluate::EvalResult;
+use crate::harness::JobConfig;
+use crate::logging::RunDir;
+use anyhow::Result;
+use std::path::Path;
+
+/// One job of the table.
+pub struct Job {
+    /// The value of a config's `job:` key.
+    pub name: &'static str,
+    /// Read the composed config into the job's typed struct and check it.
+    pub validate: fn(&Composed) -> Result<(), ConfigError>,
+    /// Run it (after `validate`) in a run directory.
+    pub run: fn(&Composed, &mut RunDir) -> Result<()>,
+    /// Re-evaluate a run's checkpoint (`hammerlab eval RUN_DIR`).
+    pub eval: fn(&Composed, &Path) -> Result<EvalResult>,
+}
+
+/// Read `composed` into `C` and run its own checks.
+fn check<C: JobConfig>(composed: &Composed) -> Result<(), ConfigError> {
+    composed.typed::<C>()?.validate()
+}
+
+fn no_checkpoint(_: &Composed, _: &Path) -> Result<EvalResult> {
+    Err(ConfigError::new("this job leaves no checkpoint to evaluate").into())
+}
+
+/// Every job, by its `job:` name.
+pub const JOBS: &[Job] = &[
+    Job {
+        name: "gridworld",
+        validate: check::<QLearningConfig>,
+        // Runs take under a second: `resume=true` starts them over.
+        run: |c, run| q_learning::run(&c.typed()?, run).map(drop),
+        eval: no_checkpoint,
+    },
+    Job {
+        name: "off_policy",
+        validate: check::<OffPolicyConfig>,
+        run: |c, run| ac::run(&c.typed()?, run),
+        eval: |c, dir| ac::eval_checkpoint(&c.typed()?, dir),
+    },
+    Job {
+        name: "on_policy",
+        validate: check::<OnPolicyConfig>,
+        run: |c, run| ppo::run(&c.typed()?, run),
+        eval: |c, dir| ppo::eval_checkpoint(&c.typed()?, dir),
+    },
+];
+
+/// The entry a composed config's `job:` key names.
+pub fn of(composed: &Composed) -> Result<&'static Job, ConfigError> {
+    let name = match config::lookup(&composed.tree, "job") {
+        Some(serde_yaml::Value::String(s)) => s,
+        _ => {
+            return Err(ConfigError::new(format!("config '{}' has no 'job:' key naming what to run", composed.name)));
+        }
+    };
+    JOBS.iter().find(|j| j.name == name).ok_or_else(|| {
+        let names: Vec<&str> = JOBS.iter().map(|j| j.name).collect();
+        ConfigError::at("job", format!("unknown job '{name}' in config '{}' (jobs: {})", composed.name, names.join(", ")))
+    })
+}
+
+/// Check a composed config as a run does before it writes anything: its job
+/// exists, the typed struct reads it, the job's own checks pass.
+pub fn validate(composed: &Composed) -> Result<(), ConfigError> {
+    (of(composed)?.validate)(composed)
+}

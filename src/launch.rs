@@ -1,0 +1,144 @@
+//! One run of a job, from a composed config to a finished run directory:
+//! the run-level overrides (`run_dir=`, `resume=`), the resume checks, the
+//! run directory, the wall clock, and the `done` marker or the stop line.
+
+use crate::config::{self, Composed};
+use crate::error::{one_line, ConfigError};
+use crate::jobs::Job;
+use crate::logging::RunDir;
+use anyhow::Result;
+use std::path::{Path, PathBuf};
+
+/// What the command line says about where and how a run goes, besides the
+/// config: `run_dir=PATH` and `resume=true|false`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunOptions {
+    pub run_dir: Option<PathBuf>,
+    /// Continue the run in `run_dir` from its snapshot.
+    pub resume: bool,
+}
+
+impl RunOptions {
+    /// Split `run_dir=` and `resume=` off the overrides; the rest are config overrides.
+    pub fn split(overrides: &[String]) -> Result<(Vec<String>, RunOptions), ConfigError> {
+        let mut rest = Vec::new();
+        let mut opts = RunOptions::default();
+        for o in overrides {
+            if let Some(p) = o.strip_prefix("run_dir=") {
+                opts.run_dir = Some(PathBuf::from(p));
+            } else if let Some(v) = o.strip_prefix("resume=") {
+                opts.resume = match v {
+                    "true" => true,
+                    "false" => false,
+                    _ => {
+                        let message = format!("resume={v}: expected true or false");
+                        return Err(ConfigError { key: Some("resume".into()), message });
+                    }
+                };
+            } else {
+                rest.push(o.clone());
+            }
+        }
+        Ok((rest, opts))
+    }
+}
+
+/// The first dotted key at which two config trees differ: the first key (in
+/// the order of [`config::all_keys`], `a`'s keys before those only in `b`)
+/// whose values differ and are not both mappings.
+fn first_difference(a: &serde_yaml::Value, b: &serde_yaml::Value) -> Option<String> {
+    use serde_yaml::Value;
+    let mut keys = config::all_keys(a);
+    keys.extend(config::all_keys(b));
+    keys.into_iter()
+        .find(|k| {
+            let (x, y) = (config::lookup(a, k), config::lookup(b, k));
+            x != y && !matches!((x, y), (Some(Value::Mapping(_)), Some(Value::Mapping(_))))
+        })
+        .or_else(|| (a != b).then(|| "(top level)".to_string()))
+}
+
+/// What `resume=true` finds in the run directory.
+enum ResumeCheck {
+    /// Finished before: nothing to do.
+    Done,
+    /// Continue (from the snapshot if there is one, else from the start).
+    Go,
+}
+
+/// A run directory with a snapshot (or a finished run) continues only with
+/// its own config; one with neither starts over, whatever it held.
+fn check_resume(composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigError> {
+    let cfg_path = dir.join("config.yaml");
+    let done = dir.join("done").is_file();
+    let snapshot = dir.join(crate::snapshot::FILE).is_file();
+    if !done && !snapshot {
+        return Ok(ResumeCheck::Go);
+    }
+    if let Ok(text) = std::fs::read_to_string(&cfg_path) {
+        let old: serde_yaml::Value =
+            serde_yaml::from_str(&text).map_err(|e| ConfigError::new(format!("{}: not YAML ({e})", cfg_path.display())))?;
+        let new: serde_yaml::Value = serde_yaml::from_str(&composed.to_yaml())
+            .map_err(|e| ConfigError::new(format!("resolved config is not YAML ({e})")))?;
+        if let Some(key) = first_difference(&old, &new) {
+            let what = if done { "a finished run" } else { "a snapshot" };
+            return Err(ConfigError::new(format!(
+                "resume=true: the config differs from {} at '{key}' ({} holds {what}); resume with the run's own \
+                 overrides, or delete {} to start over",
+                cfg_path.display(),
+                dir.display(),
+                if done { "the folder".to_string() } else { crate::snapshot::FILE.to_string() }
+            )));
+        }
+    }
+    Ok(if done { ResumeCheck::Done } else { ResumeCheck::Go })
+}
+
+/// Run `job` on `composed` (validated already) in its run directory: refuse
+/// or skip a resume that cannot continue, write `done` when it finishes, a
+/// stop line when it does not.
+pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
+    if opts.resume && opts.run_dir.is_none() {
+        return Err(ConfigError::at("resume", "resume=true needs run_dir=DIR, the run directory to continue").into());
+    }
+    if let (true, Some(d)) = (opts.resume, &opts.run_dir) {
+        if let ResumeCheck::Done = check_resume(composed, d)? {
+            println!("{}: finished before ('done' is there); nothing to resume", d.display());
+            return Ok(());
+        }
+    }
+    let mut run = open_run_dir(composed, opts.run_dir)?;
+    run.resume = opts.resume;
+    if !opts.resume {
+        // A fresh run in an old folder: an old snapshot must not be resumed later.
+        let _ = std::fs::remove_file(run.file(crate::snapshot::FILE));
+    }
+    let t0 = std::time::Instant::now();
+    let result = (job.run)(composed, &mut run);
+    // The whole run's wall time, segments before a resume included.
+    let wall = run.resumed_after_s + t0.elapsed().as_secs_f64();
+    match &result {
+        Ok(()) => {
+            run.say(&format!("done in {wall:.1} s; results in {}", run.path.display()))?;
+            // Marks a finished run (sweeps skip these on re-runs).
+            std::fs::write(run.file("done"), format!("wall_time_s: {wall:.3}\n"))?;
+            // A finished run is never resumed: its snapshot would only take space.
+            let _ = std::fs::remove_file(run.file(crate::snapshot::FILE));
+        }
+        Err(e) => {
+            let _ = run.log(&format!("stopped after {wall:.1} s: {}", one_line(e)));
+            println!("stopped after {wall:.1} s; rows written so far are in {}", run.path.display());
+        }
+    }
+    result
+}
+
+/// Create the run directory (default `results/<config>/<time>_<overrides>/`).
+pub fn open_run_dir(composed: &Composed, explicit: Option<PathBuf>) -> Result<RunDir> {
+    let path =
+        explicit.unwrap_or_else(|| RunDir::default_path(Path::new("results"), &composed.name, &composed.overrides));
+    let mut run = RunDir::create(path, &composed.to_yaml())?;
+    run.say(&format!("run directory: {}", run.path.display()))?;
+    run.log(&format!("command: {}", std::env::args().collect::<Vec<_>>().join(" ")))?;
+    Ok(run)
+}

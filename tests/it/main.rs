@@ -1,0 +1,22 @@
+//! hammerlab's integration tests: one binary (one link of candle), one module
+//! per area. `cargo test --release --test it MODULE::` runs one area, e.g.
+//! `cargo test --release --test it resume::`.
+
+mod agents;
+mod algos;
+mod buffers;
+mod cli;
+mod common;
+mod config_layer;
+mod demos;
+mod dist;
+mod env;
+mod fused;
+mod gridworld;
+mod learning;
+mod profile;
+mod render;
+mod resume;
+mod sweep_grid;
+mod sweep_local;
+mod sweep_slurm;
