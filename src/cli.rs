@@ -134,6 +134,7 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
         return crate::sweep::multirun(dir, &name, &cli.overrides, &cli.sweep, cli.print_config);
     }
     let (overrides, opts) = RunOptions::split(&cli.overrides)?;
+    opts.check()?;
     let composed = config::compose(dir, &name, &overrides)?;
     // Validate (typed struct and the job's own checks) before anything is written.
     let job = jobs::of(&composed)?;

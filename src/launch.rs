@@ -41,6 +41,15 @@ impl RunOptions {
         }
         Ok((rest, opts))
     }
+
+    /// `resume=true` needs the directory it continues.
+    pub fn check(&self) -> Result<(), ConfigError> {
+        if self.resume && self.run_dir.is_none() {
+            let message = "resume=true needs run_dir=DIR, the run directory to continue".to_string();
+            return Err(ConfigError { key: Some("resume".into()), message });
+        }
+        Ok(())
+    }
 }
 
 /// The first dotted key at which two config trees differ: the first key (in
@@ -98,9 +107,7 @@ fn check_resume(composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigEr
 /// or skip a resume that cannot continue, write `done` when it finishes, a
 /// stop line when it does not.
 pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
-    if opts.resume && opts.run_dir.is_none() {
-        return Err(ConfigError::at("resume", "resume=true needs run_dir=DIR, the run directory to continue").into());
-    }
+    opts.check()?;
     if let (true, Some(d)) = (opts.resume, &opts.run_dir) {
         if let ResumeCheck::Done = check_resume(composed, d)? {
             println!("{}: finished before ('done' is there); nothing to resume", d.display());

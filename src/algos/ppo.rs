@@ -141,7 +141,8 @@ impl JobConfig for OnPolicyConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         require(self.rollout_length >= 1, "rollout_length", "must be ≥ 1")?;
         require(self.batch_size >= 1, "batch_size", "must be ≥ 1")?;
-        self.agent.std_bounds().map_err(|e| ConfigError::at("agent.min_std", e))?;
+        let key = Some("agent.min_std".to_string());
+        self.agent.std_bounds().map_err(|e| ConfigError { key, message: e.to_string() })?;
         self.env.validate().map_err(|e| ConfigError::new(format!("env: {e}")))
     }
 }
