@@ -5,7 +5,7 @@
 //! The horizon ends an episode without being a terminal (it bootstraps).
 
 use crate::envs::gridworld::{Action, Cell, GridConfig, Gridworld, Outcome, Rewards};
-use crate::logging::{check_interrupt, Cell as V, CsvLog, Progress, RunDir};
+use crate::logging::{check_interrupt, CsvLog, Progress, Row, RunDir};
 use anyhow::{bail, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -213,44 +213,62 @@ impl crate::harness::JobConfig for QLearningConfig {
     }
 }
 
-pub const TRAIN_COLUMNS: &[&str] =
-    &["scenario", "episode", "frame", "step", "episode_reward", "episode_length", "outcome", "epsilon"];
-pub const EVAL_COLUMNS: &[&str] = &[
-    "scenario",
-    "frame",
-    "step",
-    "outcome",
-    "episode_reward",
-    "episode_length",
-    "q_left",
-    "q_right",
-    "q_down",
-    "q_up",
-    "trajectory",
-    "actions",
-];
+crate::csv_row! {
+    /// `train.csv` of the gridworld job: one row per training episode.
+    pub struct TrainRow {
+        pub scenario: String,
+        pub episode: usize,
+        /// Environment steps so far (one frame per step).
+        pub frame: u64,
+        pub step: u64,
+        pub episode_reward: f64,
+        pub episode_length: usize,
+        pub outcome: String,
+        pub epsilon: f64,
+    }
+}
+
+crate::csv_row! {
+    /// `eval.csv` of the gridworld job: the greedy rollout of each scenario.
+    pub struct EvalRow {
+        pub scenario: String,
+        pub frame: u64,
+        pub step: u64,
+        pub outcome: String,
+        pub episode_reward: f64,
+        pub episode_length: usize,
+        /// Q at the start state, per action.
+        pub q_left: f64,
+        pub q_right: f64,
+        pub q_down: f64,
+        pub q_up: f64,
+        /// Cells visited, `(x,y)` separated by spaces.
+        pub trajectory: String,
+        pub actions: String,
+    }
+}
 
 /// The `gridworld` job: train each selected scenario, print and log results.
 pub fn run(cfg: &QLearningConfig, run: &mut RunDir) -> Result<Vec<ScenarioResult>> {
     let names = selected(cfg)?;
-    let mut train = CsvLog::create(run.file("train.csv"), TRAIN_COLUMNS)?;
-    let mut eval = CsvLog::create(run.file("eval.csv"), EVAL_COLUMNS)?;
+    let mut train = CsvLog::create(run.file("train.csv"), TrainRow::COLUMNS)?;
+    let mut eval = CsvLog::create(run.file("eval.csv"), EvalRow::COLUMNS)?;
     let mut results = Vec::new();
     for name in names {
         let rewards = cfg.scenarios[&name];
         let mut bar = Progress::new(&format!("scenario {name}"), cfg.num_episodes as u64, "episodes");
         let result = train_scenario(cfg, &name, rewards, |e| {
             check_interrupt()?;
-            train.row(&[
-                name.as_str().into(),
-                e.episode.into(),
-                e.step.into(),
-                e.step.into(),
-                e.ret.into(),
-                e.length.into(),
-                e.outcome.name().into(),
-                e.epsilon.into(),
-            ])?;
+            train.write(&TrainRow {
+                scenario: name.clone(),
+                episode: e.episode,
+                frame: e.step,
+                step: e.step,
+                episode_reward: e.ret,
+                episode_length: e.length,
+                outcome: e.outcome.name().into(),
+                epsilon: e.epsilon,
+            })?;
             if e.episode % 100 == 99 || e.episode + 1 == cfg.num_episodes {
                 bar.set(e.episode as u64 + 1);
                 bar.message(format!("last outcome {}", e.outcome.name()));
@@ -260,21 +278,21 @@ pub fn run(cfg: &QLearningConfig, run: &mut RunDir) -> Result<Vec<ScenarioResult
         bar.finish();
         let traj: Vec<String> = result.trajectory.iter().map(|(x, y)| format!("({x},{y})")).collect();
         let acts: Vec<&str> = result.actions.iter().map(|a| a.name()).collect();
-        eval.row(&[
-            name.as_str().into(),
-            V::from(result.steps),
-            V::from(result.steps),
-            result.outcome.name().into(),
-            result.total_reward.into(),
-            result.actions.len().into(),
-            result.start_q[0].into(),
-            result.start_q[1].into(),
-            result.start_q[2].into(),
-            result.start_q[3].into(),
-            traj.join(" ").into(),
-            acts.join(" ").into(),
-        ])?;
         let q = result.start_q;
+        eval.write(&EvalRow {
+            scenario: name.clone(),
+            frame: result.steps,
+            step: result.steps,
+            outcome: result.outcome.name().into(),
+            episode_reward: result.total_reward,
+            episode_length: result.actions.len(),
+            q_left: q[0],
+            q_right: q[1],
+            q_down: q[2],
+            q_up: q[3],
+            trajectory: traj.join(" "),
+            actions: acts.join(" "),
+        })?;
         let text = format!(
             "scenario {name} (r_step {}, R1 {}, R2 {}): outcome {} in {} steps, total reward {}\n  trajectory: {}\n  actions:    {}\n  Q(start): left {:.3}  right {:.3}  down {:.3}  up {:.3}\n{}",
             rewards.r_step,
