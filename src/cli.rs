@@ -78,6 +78,17 @@ pub enum Command {
         /// Overrides of the run's config.yaml.
         overrides: Vec<String>,
     },
+    /// Step a config's env by hand and print one CSV row per step:
+    /// `hammerlab trace --config a2c --actions FILE` (`-` reads stdin; one
+    /// action a line, whitespace-separated numbers). Writes nothing to results/.
+    Trace {
+        #[arg(long, short = 'c')]
+        config: String,
+        #[arg(long)]
+        actions: PathBuf,
+        /// Overrides of the config (`seed=`, `env.init_state=[...]`).
+        overrides: Vec<String>,
+    },
     /// Sweeps started with -m: `sweep run DIR` runs what is not done, `sweep status DIR`.
     #[command(subcommand)]
     Sweep(crate::sweep::SweepCommand),
@@ -153,6 +164,7 @@ fn dispatch(cmd: Command, dir: &Path) -> Result<()> {
         Command::Render { policy, overrides } => commands::render(dir, &policy, &overrides),
         Command::Bench { what, amount } => commands::bench(dir, &what, amount),
         Command::Eval { run_dir, overrides } => commands::eval(&run_dir, dir, &overrides),
+        Command::Trace { config, actions, overrides } => commands::trace(dir, &config, &actions, &overrides),
         Command::Sweep(cmd) => crate::sweep::command(cmd),
         Command::Summary { args } => commands::analysis("summary", &args),
         Command::Plot { args } => commands::analysis("plot", &args),

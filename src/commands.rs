@@ -100,3 +100,29 @@ pub fn eval(run_dir: &Path, dir: &Path, overrides: &[String]) -> Result<()> {
     );
     Ok(())
 }
+
+/// `hammerlab trace --config NAME --actions FILE`: the job's env stepped with
+/// the file's actions (see [`crate::jobs::Job::trace`]).
+pub fn trace(dir: &Path, name: &str, actions: &Path, overrides: &[String]) -> Result<()> {
+    let composed = config::compose(dir, name, overrides)?;
+    let job = crate::jobs::of(&composed)?;
+    (job.validate)(&composed)?;
+    let text = if actions == Path::new("-") {
+        std::io::read_to_string(std::io::stdin()).context("cannot read actions from stdin")?
+    } else {
+        std::fs::read_to_string(actions).with_context(|| format!("cannot read actions file {}", actions.display()))?
+    };
+    let mut parsed = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let values: Result<Vec<f64>, _> = line.split_whitespace().map(str::parse::<f64>).collect();
+        match values {
+            Ok(v) => parsed.push((i + 1, v)),
+            Err(_) => return Err(ConfigError::new(format!("actions line {}: '{line}' is not numbers", i + 1)).into()),
+        }
+    }
+    (job.trace)(&composed, &parsed)
+}

@@ -6,6 +6,8 @@
 //! Adding a job is a cfg file in `cfgs/`, an algorithm file (its config
 //! struct implementing [`JobConfig`], a `run` function), and one entry in [`JOBS`].
 
+use crate::algos::a2c::{self, A2cConfig};
+use crate::algos::policy_iteration::{self, PolicyIterationConfig};
 use crate::algos::{ac, ac::OffPolicyConfig, ppo, ppo::OnPolicyConfig, q_learning, q_learning::QLearningConfig};
 use crate::config::{self, Composed};
 use crate::error::ConfigError;
@@ -25,6 +27,8 @@ pub struct Job {
     pub run: fn(&Composed, &mut RunDir) -> Result<()>,
     /// Re-evaluate a run's checkpoint (`hammerlab eval RUN_DIR`).
     pub eval: fn(&Composed, &Path) -> Result<EvalResult>,
+    /// Step the job's env with given actions (`hammerlab trace`): numbered lines of numbers.
+    pub trace: fn(&Composed, &[(usize, Vec<f64>)]) -> Result<()>,
 }
 
 /// Read `composed` into `C` and run its own checks.
@@ -36,6 +40,21 @@ fn no_checkpoint(_: &Composed, _: &Path) -> Result<EvalResult> {
     Err(ConfigError::new("this job leaves no checkpoint to evaluate").into())
 }
 
+fn no_env(c: &Composed, _: &[(usize, Vec<f64>)]) -> Result<()> {
+    Err(ConfigError::new(format!("config '{}': its job has no env to trace", c.name)).into())
+}
+
+/// The hammer env of a hammer job's config, stepped by `hammerlab trace`.
+fn trace_hammer(c: &Composed, actions: &[(usize, Vec<f64>)]) -> Result<()> {
+    let env: crate::envs::hammer::HammerConfig = config::typed(config::lookup(&c.tree, "env").unwrap_or(&Default::default()))?;
+    crate::envs::hammer::trace(&env, seed_of(c)?, actions)
+}
+
+fn seed_of(c: &Composed) -> Result<u64, ConfigError> {
+    config::typed(config::lookup(&c.tree, "seed").unwrap_or(&serde_yaml::Value::from(0)))
+        .map_err(|e| e.context("seed"))
+}
+
 /// Every job, by its `job:` name.
 pub const JOBS: &[Job] = &[
     Job {
@@ -44,18 +63,38 @@ pub const JOBS: &[Job] = &[
         // Runs take under a second: `resume=true` starts them over.
         run: |c, run| q_learning::run(&c.typed()?, run).map(drop),
         eval: no_checkpoint,
+        trace: no_env,
+    },
+    Job {
+        name: "policy_iteration",
+        validate: check::<PolicyIterationConfig>,
+        run: |c, run| policy_iteration::run(&c.typed()?, run),
+        eval: no_checkpoint,
+        trace: no_env,
     },
     Job {
         name: "off_policy",
         validate: check::<OffPolicyConfig>,
         run: |c, run| ac::run(&c.typed()?, run),
         eval: |c, dir| ac::eval_checkpoint(&c.typed()?, dir),
+        trace: trace_hammer,
     },
     Job {
         name: "on_policy",
         validate: check::<OnPolicyConfig>,
         run: |c, run| ppo::run(&c.typed()?, run),
         eval: |c, dir| ppo::eval_checkpoint(&c.typed()?, dir),
+        trace: trace_hammer,
+    },
+    Job {
+        name: "a2c",
+        validate: check::<A2cConfig>,
+        run: |c, run| a2c::run(&c.typed()?, run),
+        eval: no_checkpoint,
+        trace: |c, actions| {
+            let cfg: A2cConfig = c.typed()?;
+            crate::envs::cartpole::trace(&cfg.env, cfg.seed, actions)
+        },
     },
 ];
 

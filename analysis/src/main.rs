@@ -23,6 +23,12 @@ enum Command {
         /// Also write the table as CSV to this file.
         #[arg(long)]
         csv: Option<PathBuf>,
+        /// The run's CSV to read (e.g. `train.csv` for per-episode returns).
+        #[arg(long, default_value = "eval.csv")]
+        file: String,
+        /// Its column for the x axis (e.g. `episode`).
+        #[arg(long, default_value = "frame")]
+        x: String,
         /// The eval.csv column summarised.
         #[arg(long, default_value = "episode_success")]
         metric: String,
@@ -44,6 +50,12 @@ enum Command {
         /// Output PNG (default DIR/curves.png).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// The run's CSV to read (e.g. `train.csv` for per-episode returns).
+        #[arg(long, default_value = "eval.csv")]
+        file: String,
+        /// Its column for the x axis (e.g. `episode`).
+        #[arg(long, default_value = "frame")]
+        x: String,
         /// The eval.csv column on the y axis.
         #[arg(long, default_value = "episode_success")]
         metric: String,
@@ -75,17 +87,23 @@ fn main() {
 }
 
 /// Load and group the runs below `dir`, reporting skipped directories on stderr.
-fn settings(dir: &Path, metric: &str, ignore: &[String], only: &[String]) -> Result<(Vec<String>, Vec<runs::Setting>)> {
+fn settings(
+    dir: &Path,
+    metric: &str,
+    source: &runs::Source,
+    ignore: &[String],
+    only: &[String],
+) -> Result<(Vec<String>, Vec<runs::Setting>)> {
     if !dir.is_dir() {
         bail!("{} is not a directory", dir.display());
     }
     let filters = runs::parse_filters(only)?;
-    let loaded = runs::load(dir, metric)?;
+    let loaded = runs::load_from(dir, metric, source)?;
     for (path, why) in &loaded.skipped {
         eprintln!("skipped {}: {why}", path.display());
     }
     if loaded.runs.is_empty() {
-        bail!("no runs with '{metric}' in eval.csv below {}", dir.display());
+        bail!("no runs with '{metric}' in {} below {}", source.file, dir.display());
     }
     let kept = runs::filter(loaded.runs, &filters)?;
     Ok(runs::group(kept, ignore))
@@ -93,8 +111,9 @@ fn settings(dir: &Path, metric: &str, ignore: &[String], only: &[String]) -> Res
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Summary { dir, csv, metric, threshold, ignore, only } => {
-            let (keys, settings) = settings(&dir, &metric, &ignore, &only)?;
+        Command::Summary { dir, csv, file, x, metric, threshold, ignore, only } => {
+            let source = runs::Source { file, x };
+            let (keys, settings) = settings(&dir, &metric, &source, &ignore, &only)?;
             let n: usize = settings.iter().map(|s| s.runs.len()).sum();
             let by = if keys.is_empty() { "nothing but seeds".to_string() } else { keys.join(", ") };
             let plural = if settings.len() == 1 { "setting" } else { "settings" };
@@ -106,14 +125,16 @@ fn run(cli: Cli) -> Result<()> {
                 println!("table: {}", path.display());
             }
         }
-        Command::Plot { dir, out, metric, resamples, seed, size, ignore, only } => {
-            let (_, settings) = settings(&dir, &metric, &ignore, &only)?;
+        Command::Plot { dir, out, file, x, metric, resamples, seed, size, ignore, only } => {
+            let source = runs::Source { file, x };
+            let (_, settings) = settings(&dir, &metric, &source, &ignore, &only)?;
             let out = out.unwrap_or_else(|| dir.join("curves.png"));
             let name = dir.canonicalize().unwrap_or(dir.clone());
             let name = name.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             let opts = plot::PlotOptions {
                 title: format!("{name}: {metric}, mean over seeds with 95% bootstrap CI"),
                 metric,
+                x: source.x.clone(),
                 out: out.clone(),
                 size: (size[0], size[1]),
                 resamples,

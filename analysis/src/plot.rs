@@ -24,6 +24,8 @@ pub const FONT_PATHS: &[&str] = &[
 pub struct PlotOptions {
     /// The `eval.csv` column on the y axis.
     pub metric: String,
+    /// The column on the x axis (`frame` labels as frames).
+    pub x: String,
     pub out: PathBuf,
     pub title: String,
     /// Image size in pixels.
@@ -150,7 +152,7 @@ pub fn draw(curves: &[Curve], opts: &PlotOptions) -> Result<()> {
     let unit_range = (y_lo, y_hi) == (0.0, 1.0);
     chart
         .configure_mesh()
-        .x_desc("frames")
+        .x_desc(if opts.x == "frame" { "frames" } else { opts.x.as_str() })
         .y_desc(&opts.metric)
         .x_label_formatter(&|x| frames_label(*x))
         .y_label_formatter(&|y| if unit_range { format!("{y:.1}") } else { format!("{y}") })

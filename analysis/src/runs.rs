@@ -44,13 +44,33 @@ pub struct Loaded {
     pub skipped: Vec<(PathBuf, String)>,
 }
 
+/// Which CSV of a run is read and which of its columns is the x axis:
+/// `eval.csv` against `frame` unless asked otherwise (e.g. `train.csv`
+/// against `episode` for jobs whose curve is their training return).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Source {
+    pub file: String,
+    pub x: String,
+}
+
+impl Default for Source {
+    fn default() -> Self {
+        Source { file: "eval.csv".into(), x: "frame".into() }
+    }
+}
+
 /// Every directory below `root` (itself included) with `config.yaml` and
 /// `eval.csv`, sorted by path.
 pub fn find_run_dirs(root: &Path) -> Result<Vec<PathBuf>> {
+    find_run_dirs_with(root, "eval.csv")
+}
+
+/// Every directory below `root` (itself included) with `config.yaml` and `file`.
+pub fn find_run_dirs_with(root: &Path, file: &str) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
-        if dir.join("config.yaml").is_file() && dir.join("eval.csv").is_file() {
+        if dir.join("config.yaml").is_file() && dir.join(file).is_file() {
             out.push(dir.clone());
         }
         let entries = std::fs::read_dir(&dir).with_context(|| format!("cannot read {}", dir.display()))?;
@@ -70,9 +90,14 @@ pub fn find_run_dirs(root: &Path) -> Result<Vec<PathBuf>> {
 /// whose `eval.csv` lacks the column (gridworld runs) or has no rows yet are
 /// skipped and listed in [`Loaded::skipped`].
 pub fn load(root: &Path, metric: &str) -> Result<Loaded> {
+    load_from(root, metric, &Source::default())
+}
+
+/// [`load`] from another CSV of each run and another x column.
+pub fn load_from(root: &Path, metric: &str, source: &Source) -> Result<Loaded> {
     let mut loaded = Loaded::default();
-    for dir in find_run_dirs(root)? {
-        match load_run(&dir, metric)? {
+    for dir in find_run_dirs_with(root, &source.file)? {
+        match load_run(&dir, metric, source)? {
             Ok(run) => loaded.runs.push(run),
             Err(why) => loaded.skipped.push((dir, why)),
         }
@@ -81,22 +106,23 @@ pub fn load(root: &Path, metric: &str) -> Result<Loaded> {
 }
 
 /// `Ok(Err(why))` for a run directory to pass over, `Err` for an unreadable file.
-fn load_run(dir: &Path, metric: &str) -> Result<std::result::Result<Run, String>> {
+fn load_run(dir: &Path, metric: &str, source: &Source) -> Result<std::result::Result<Run, String>> {
     let cfg_path = dir.join("config.yaml");
     let text = std::fs::read_to_string(&cfg_path).with_context(|| format!("cannot read {}", cfg_path.display()))?;
     let yaml: serde_yaml::Value =
         serde_yaml::from_str(&text).with_context(|| format!("{} is not valid YAML", cfg_path.display()))?;
     let config = flatten(&yaml);
 
-    let eval = read_csv(&dir.join("eval.csv"))?;
+    let (file, x) = (&source.file, &source.x);
+    let eval = read_csv(&dir.join(file))?;
     let names = column_names(&eval);
-    if !names.iter().any(|n| n == "frame") || !names.iter().any(|n| n == metric) {
-        return Ok(Err(format!("eval.csv has no 'frame' and '{metric}' columns (columns: {})", names.join(","))));
+    if !names.iter().any(|n| n == x) || !names.iter().any(|n| n == metric) {
+        return Ok(Err(format!("{file} has no '{x}' and '{metric}' columns (columns: {})", names.join(","))));
     }
     if eval.height() == 0 {
-        return Ok(Err("eval.csv has no rows yet".into()));
+        return Ok(Err(format!("{file} has no rows yet")));
     }
-    let frames = f64_column(&eval, "frame")?;
+    let frames = f64_column(&eval, x)?;
     let values = f64_column(&eval, metric)?;
 
     let done = dir.join("done");

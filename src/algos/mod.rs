@@ -1,3 +1,5 @@
+pub mod a2c;
 pub mod ac;
+pub mod policy_iteration;
 pub mod ppo;
 pub mod q_learning;

@@ -1,3 +1,4 @@
+pub mod cartpole;
 pub mod expert;
 pub mod gridworld;
 pub mod hammer;

@@ -2,9 +2,11 @@
 //! per area. `cargo test --release --test it MODULE::` runs one area, e.g.
 //! `cargo test --release --test it resume::`.
 
+mod a2c;
 mod agents;
 mod algos;
 mod buffers;
+mod cartpole;
 mod cli;
 mod common;
 mod config_layer;
@@ -14,6 +16,7 @@ mod env;
 mod fused;
 mod gridworld;
 mod learning;
+mod policy_iteration;
 mod profile;
 mod render;
 mod resume;

@@ -1,0 +1,333 @@
+//! A2C on cart-pole with the CSCI699 notebook's algorithm and settings
+//! (HW2 Problem 2, SPEC §9.3), read top to bottom: config, agent, loop.
+//!
+//! - CartPole-v0 (200 steps); a failed episode's last reward is replaced by
+//!   `failure_reward` (−10), so a failure after L steps scores L − 11.
+//! - A buffer of the last `buffer_size` (s, a, r, s′) rows; once it holds
+//!   `batch_size` rows, every env step draws one batch of that many rows
+//!   without replacement and takes one critic step, then one actor step.
+//! - δ = r + γ·V(s′) − V(s), computed once per batch before either step;
+//!   critic loss mean(δ²); actor loss −mean(log π(a|s)·sg(δ)).
+//! - Actor 4 → 128 ReLU → 2, softmax composed from primitive ops with the
+//!   probabilities clipped to [1e-14, 1]; critic 4 → 128 ReLU → 1. Two Adams.
+//!
+//! The notebook's rows carry no done flag, so the target bootstraps through a
+//! failure; `a2c.mask_terminal=true` masks it there (not the notebook's).
+//! Networks start orthogonal (hammerlab's init), not PyTorch's default.
+
+use crate::envs::cartpole::{CartPole, CartPoleConfig};
+use crate::error::ConfigError;
+use crate::harness::{require, JobConfig};
+use crate::logging::{check_interrupt, CsvLog, Mean, Progress, Row, RunDir};
+use crate::nets::mlp::{Mlp, MlpConfig};
+use crate::nets::{Adam, AdamConfig, Grad};
+use crate::seeding::derive;
+use anyhow::{bail, Result};
+use candle_core::{Device, Tensor, D};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// `a2c.*`: changes to the notebook's algorithm, each off by default.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct A2cSwitches {
+    /// Mask the bootstrap V(s′) at failures (the notebook bootstraps through them).
+    pub mask_terminal: bool,
+}
+
+/// `cfgs/a2c.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct A2cConfig {
+    pub job: String,
+    pub seed: u64,
+    pub env: CartPoleConfig,
+    pub a2c: A2cSwitches,
+    /// Training episodes.
+    pub episodes: usize,
+    pub gamma: f64,
+    /// Replaces the last reward of an episode that fails before the time limit.
+    pub failure_reward: f64,
+    /// Rows kept (the newest).
+    pub buffer_size: usize,
+    /// Rows per update; updates start once the buffer holds this many.
+    pub batch_size: usize,
+    pub hidden_dim: usize,
+    pub actor_lr: f64,
+    pub critic_lr: f64,
+    /// Test episodes after training, each with the greedy and the sampled policy.
+    pub test_episodes: usize,
+    /// Render the first greedy test episode to `videos/test_greedy.mp4`.
+    pub save_video: bool,
+}
+
+impl JobConfig for A2cConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.env.validate()?;
+        require(self.episodes >= 1, "episodes", "must be ≥ 1")?;
+        require((0.0..=1.0).contains(&self.gamma), "gamma", "must be in [0, 1]")?;
+        require(self.failure_reward.is_finite(), "failure_reward", "must be finite")?;
+        require(self.batch_size >= 1, "batch_size", "must be ≥ 1")?;
+        require(self.buffer_size >= self.batch_size, "buffer_size", "must be ≥ batch_size")?;
+        require(self.hidden_dim >= 1, "hidden_dim", "must be ≥ 1")?;
+        for (key, lr) in [("actor_lr", self.actor_lr), ("critic_lr", self.critic_lr)] {
+            require(lr > 0.0 && lr.is_finite(), key, "must be a finite number > 0")?;
+        }
+        Ok(())
+    }
+}
+
+/// One stored transition.
+#[derive(Debug, Clone, Copy)]
+struct Row4 {
+    obs: [f32; 4],
+    action: usize,
+    reward: f32,
+    next_obs: [f32; 4],
+    failed: bool,
+}
+
+/// Actor, critic and their optimisers.
+pub struct Agent {
+    pub actor: Mlp,
+    pub critic: Mlp,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    rng: ChaCha8Rng,
+    device: Device,
+}
+
+/// What one update measured.
+#[derive(Debug, Clone, Copy)]
+pub struct UpdateMetrics {
+    pub actor_loss: f64,
+    pub critic_loss: f64,
+    pub td_error: f64,
+}
+
+/// Softmax over the last dimension from primitive ops (candle's fused one
+/// has no backward), clipped to [1e-14, 1].
+pub fn softmax(logits: &Tensor) -> candle_core::Result<Tensor> {
+    let shifted = logits.broadcast_sub(&logits.max_keepdim(D::Minus1)?.detach())?;
+    let e = shifted.exp()?;
+    e.broadcast_div(&e.sum_keepdim(D::Minus1)?)?.clamp(1e-14, 1.0)
+}
+
+impl Agent {
+    pub fn new(cfg: &A2cConfig) -> Result<Self> {
+        let device = Device::Cpu;
+        let mut init = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0));
+        let net = |out_dim| MlpConfig { in_dim: 4, hidden: vec![cfg.hidden_dim], out_dim, layer_norm: false };
+        let actor = Mlp::new(&net(2), &device, &mut init)?;
+        let critic = Mlp::new(&net(1), &device, &mut init)?;
+        let actor_opt = Adam::new(actor.vars(), AdamConfig::new(cfg.actor_lr));
+        let critic_opt = Adam::new(critic.vars(), AdamConfig::new(cfg.critic_lr));
+        let rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "agent", 0));
+        Ok(Agent { actor, critic, actor_opt, critic_opt, rng, device })
+    }
+
+    /// π(·|s) for one observation.
+    pub fn probs(&self, obs: &[f32; 4]) -> Result<[f32; 2]> {
+        let o = Tensor::from_slice(obs, (1, 4), &self.device)?;
+        let p = softmax(&self.actor.forward(&o, Grad::Frozen)?)?.flatten_all()?.to_vec1::<f32>()?;
+        Ok([p[0], p[1]])
+    }
+
+    /// A sampled action, or the most probable one (`greedy`).
+    pub fn act(&mut self, obs: &[f32; 4], greedy: bool) -> Result<usize> {
+        let p = self.probs(obs)?;
+        Ok(if greedy {
+            usize::from(p[1] > p[0])
+        } else {
+            usize::from(self.rng.gen::<f32>() * (p[0] + p[1]) >= p[0])
+        })
+    }
+
+    /// One critic step, then one actor step, with the same δ.
+    fn update(&mut self, rows: &[Row4], gamma: f64, mask_terminal: bool) -> Result<UpdateMetrics> {
+        let n = rows.len();
+        let obs = Tensor::from_vec(rows.iter().flat_map(|r| r.obs).collect::<Vec<_>>(), (n, 4), &self.device)?;
+        let next = Tensor::from_vec(rows.iter().flat_map(|r| r.next_obs).collect::<Vec<_>>(), (n, 4), &self.device)?;
+        let rew = Tensor::from_vec(rows.iter().map(|r| r.reward).collect::<Vec<_>>(), (n, 1), &self.device)?;
+        let keep: Vec<f32> = rows.iter().map(|r| if mask_terminal && r.failed { 0.0 } else { 1.0 }).collect();
+        let keep = Tensor::from_vec(keep, (n, 1), &self.device)?;
+        let v_next = self.critic.forward(&next, Grad::Frozen)?;
+        let target = (rew + ((v_next * keep)? * gamma)?)?.detach();
+        let delta = (target - self.critic.forward(&obs, Grad::Track)?)?;
+        let critic_loss = delta.sqr()?.mean_all()?;
+        let td = delta.detach();
+        self.critic_opt.step(&critic_loss.backward()?)?;
+        let actions: Vec<u32> = rows.iter().map(|r| r.action as u32).collect();
+        let idx = Tensor::from_vec(actions, (n, 1), &self.device)?;
+        let logp = softmax(&self.actor.forward(&obs, Grad::Track)?)?.log()?.gather(&idx, D::Minus1)?;
+        let actor_loss = (logp * &td)?.mean_all()?.neg()?;
+        self.actor_opt.step(&actor_loss.backward()?)?;
+        let scalar = |t: &Tensor, name: &str| -> Result<f64> {
+            let v = t.to_scalar::<f32>()? as f64;
+            if !v.is_finite() {
+                bail!("{name} is {v}: training diverged (NaN/inf in a loss)");
+            }
+            Ok(v)
+        };
+        Ok(UpdateMetrics {
+            actor_loss: scalar(&actor_loss, "actor_loss")?,
+            critic_loss: scalar(&critic_loss, "critic_loss")?,
+            td_error: scalar(&td.mean_all()?, "td_error")?,
+        })
+    }
+}
+
+crate::csv_row! {
+    /// `train.csv`: one row per training episode.
+    pub struct TrainRow {
+        pub frame: u64,
+        pub step: u64,
+        pub episode: usize,
+        /// Σ rewards, the failure reward included (L − 11 for a failure at L).
+        pub episode_reward: f64,
+        pub episode_length: usize,
+        /// The pole fell or the cart left (not truncated at the time limit).
+        pub failed: bool,
+        /// Means over the episode's updates (empty before the buffer fills).
+        pub actor_loss: Mean,
+        pub critic_loss: Mean,
+        pub td_error: Mean,
+        pub total_time: f64,
+    }
+}
+
+crate::csv_row! {
+    /// `eval.csv`: the test episodes after training.
+    pub struct EvalRow {
+        pub frame: u64,
+        pub step: u64,
+        /// `greedy` (most probable action) or `sampled`.
+        pub policy: String,
+        pub episode: usize,
+        /// Steps survived (env reward, no failure penalty).
+        pub episode_reward: f64,
+        pub episode_length: usize,
+        pub episode_success: bool,
+    }
+}
+
+/// One test episode: (steps survived, reached the time limit).
+fn test_episode(agent: &mut Agent, env: &mut CartPole, greedy: bool, mut frame: impl FnMut(&CartPole) -> Result<()>) -> Result<(usize, bool)> {
+    let mut obs = env.reset();
+    frame(env)?;
+    loop {
+        let out = env.step(agent.act(&obs, greedy)?)?;
+        frame(env)?;
+        obs = out.obs;
+        if out.terminated || out.truncated {
+            return Ok((env.t(), out.truncated));
+        }
+    }
+}
+
+/// The `a2c` job.
+pub fn run(cfg: &A2cConfig, run: &mut RunDir) -> Result<()> {
+    let start = std::time::Instant::now();
+    let mut agent = Agent::new(cfg)?;
+    let mut env = CartPole::new(&cfg.env, derive(cfg.seed, "train_env", 0));
+    let mut sample_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "replay", 0));
+    let mut buffer: VecDeque<Row4> = VecDeque::with_capacity(cfg.buffer_size);
+    let mut train = CsvLog::create(run.file("train.csv"), TrainRow::COLUMNS)?;
+    let mut eval = CsvLog::create(run.file("eval.csv"), EvalRow::COLUMNS)?;
+    run.say(&format!(
+        "a2c: cart-pole ({} steps), {} episodes, γ {}, batch {} of the last {} rows",
+        cfg.env.max_steps, cfg.episodes, cfg.gamma, cfg.batch_size, cfg.buffer_size
+    ))?;
+    let mut bar = Progress::new("a2c", cfg.episodes as u64, "episodes");
+    let (mut steps, mut last20) = (0u64, VecDeque::with_capacity(20));
+    for episode in 0..cfg.episodes {
+        let mut obs = env.reset();
+        let (mut ret, mut actor_loss, mut critic_loss, mut td_error) = (0.0, Mean::default(), Mean::default(), Mean::default());
+        let failed = loop {
+            check_interrupt()?;
+            let action = agent.act(&obs, false)?;
+            let out = env.step(action)?;
+            steps += 1;
+            let reward = if out.terminated { cfg.failure_reward as f32 } else { out.reward };
+            ret += f64::from(reward);
+            if buffer.len() == cfg.buffer_size {
+                buffer.pop_front();
+            }
+            buffer.push_back(Row4 { obs, action, reward, next_obs: out.obs, failed: out.terminated });
+            if buffer.len() >= cfg.batch_size {
+                let idx = rand::seq::index::sample(&mut sample_rng, buffer.len(), cfg.batch_size);
+                let rows: Vec<Row4> = idx.iter().map(|i| buffer[i]).collect();
+                let m = agent.update(&rows, cfg.gamma, cfg.a2c.mask_terminal)?;
+                actor_loss.add(m.actor_loss);
+                critic_loss.add(m.critic_loss);
+                td_error.add(m.td_error);
+            }
+            obs = out.obs;
+            if out.terminated || out.truncated {
+                break out.terminated;
+            }
+        };
+        let total_time = start.elapsed().as_secs_f64();
+        let row = TrainRow {
+            frame: steps,
+            step: steps,
+            episode,
+            episode_reward: ret,
+            episode_length: env.t(),
+            failed,
+            actor_loss,
+            critic_loss,
+            td_error,
+            total_time,
+        };
+        train.write(&row)?;
+        if last20.len() == 20 {
+            last20.pop_front();
+        }
+        last20.push_back(ret);
+        bar.set(episode as u64 + 1);
+        bar.message(format!("return {ret:.0}"));
+    }
+    bar.finish();
+    let above = last20.iter().filter(|&&r| r > 100.0).count();
+    run.say(&format!("a2c: {above} of the last {} training episodes above 100", last20.len()))?;
+
+    // Test episodes, greedy and sampled, on their own env stream.
+    let mut test_env = CartPole::new(&cfg.env, derive(cfg.seed, "test_env", 0));
+    let mut video = None;
+    if cfg.save_video {
+        let path = run.file("videos/test_greedy.mp4");
+        std::fs::create_dir_all(run.file("videos"))?;
+        video = Some((crate::sim::video::VideoWriter::new(&path, 600, 400, 50)?, path));
+    }
+    for policy in ["greedy", "sampled"] {
+        let mut lengths = Vec::new();
+        for k in 0..cfg.test_episodes {
+            let greedy = policy == "greedy";
+            let record = greedy && k == 0;
+            let (len, full) = test_episode(&mut agent, &mut test_env, greedy, |e| match (&mut video, record) {
+                (Some((w, _)), true) => w.push(&e.render(600, 400)),
+                _ => Ok(()),
+            })?;
+            let row = EvalRow {
+                frame: steps,
+                step: steps,
+                policy: policy.into(),
+                episode: k,
+                episode_reward: len as f64,
+                episode_length: len,
+                episode_success: full,
+            };
+            eval.write(&row)?;
+            lengths.push(len.to_string());
+        }
+        run.say(&format!("test ({policy}): {} steps", lengths.join(", ")))?;
+    }
+    if let Some((w, path)) = video {
+        w.finish()?;
+        run.say(&format!("video: {}", path.display()))?;
+    }
+    Ok(())
+}
