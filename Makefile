@@ -7,7 +7,7 @@ BIN := target/release/hammerlab
 APT_PKGS := libmujoco-dev libmujoco2.2.2 libosmesa6-dev ffmpeg fonts-dejavu-core
 ARGS ?=
 
-.PHONY: deps apt assets build analysis test gridworld off_policy ppo demos render bench clean-results
+.PHONY: deps apt assets build analysis test gridworld off_policy ppo policy_iteration a2c demos render bench clean-results
 
 deps: apt assets
 
@@ -54,6 +54,12 @@ off_policy: build
 
 ppo: build
 	$(BIN) --config on_policy $(ARGS)
+
+policy_iteration: build
+	$(BIN) --config policy_iteration $(ARGS)
+
+a2c: build
+	$(BIN) --config a2c $(ARGS)
 
 demos: build
 	$(BIN) demos $(ARGS)

@@ -7,6 +7,7 @@ env:
   init_state: null        # or [x, x_dot, theta, theta_dot] to start every episode there
 a2c:
   mask_terminal: false    # true: no bootstrap at failures (the notebook bootstraps through them)
+  init: torch             # PyTorch's nn.Linear default (the notebook's); or orthogonal
 episodes: 90
 gamma: 0.6
 failure_reward: -10.0     # replaces the last reward of an episode that fails before max_steps

@@ -119,7 +119,7 @@ fn run(cli: Cli) -> Result<()> {
             let plural = if settings.len() == 1 { "setting" } else { "settings" };
             println!("{n} runs in {} {plural} below {} (grouped by {by})", settings.len(), dir.display());
             let rows = summary::summarize(&settings, threshold);
-            print!("{}", summary::format_table(&rows, &metric, threshold));
+            print!("{}", summary::format_table_by(&rows, &metric, threshold, &source.x));
             if let Some(path) = csv {
                 summary::write_csv(&rows, &metric, &path)?;
                 println!("table: {}", path.display());

@@ -95,13 +95,19 @@ pub fn write_csv(rows: &[SummaryRow], metric: &str, path: &Path) -> Result<()> {
 
 /// The table as aligned text for the terminal.
 pub fn format_table(rows: &[SummaryRow], metric: &str, threshold: f64) -> String {
+    format_table_by(rows, metric, threshold, "frame")
+}
+
+/// [`format_table`] with another x column than `frame` (e.g. `episode`) in the headers.
+pub fn format_table_by(rows: &[SummaryRow], metric: &str, threshold: f64, x: &str) -> String {
+    let xs = if x == "frame" { "frames".to_string() } else { format!("{x}s") };
     let header = vec![
         "setting".to_string(),
         "seeds".into(),
-        "final frame".into(),
+        format!("final {x}"),
         format!("final {metric}"),
         "IQM".into(),
-        format!("frames to ≥{threshold}"),
+        format!("{xs} to ≥{threshold}"),
         "wall time".into(),
     ];
     let mut table = vec![header];

@@ -261,3 +261,31 @@ fn only_filters_runs_and_names_a_filter_that_matches_nothing() {
     assert_eq!(code, Some(1));
     assert!(stderr.contains("expected KEY=VALUE"), "{stderr}");
 }
+
+/// `--file train.csv --x episode`: per-episode curves of jobs without an eval schedule.
+#[test]
+fn another_file_and_x_column() {
+    let tmp = TempDir::new("file-x");
+    for (seed, returns) in [(1u64, [10.0, 150.0, 200.0]), (2, [20.0, 50.0, 120.0])] {
+        let dir = tmp.path().join(format!("run{seed}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("config.yaml"), format!("job: a2c\nseed: {seed}\ngamma: 0.6\n")).unwrap();
+        let mut csv = String::from("frame,step,episode,episode_reward\n");
+        for (k, r) in returns.iter().enumerate() {
+            csv.push_str(&format!("{},{},{k},{r}\n", 100 * (k + 1) + seed as usize, 100 * (k + 1)));
+        }
+        std::fs::write(dir.join("train.csv"), csv).unwrap();
+    }
+    let source = runs::Source { file: "train.csv".into(), x: "episode".into() };
+    let loaded = runs::load_from(tmp.path(), "episode_reward", &source).unwrap();
+    assert_eq!(loaded.runs.len(), 2, "{:?}", loaded.skipped);
+    assert!(loaded.runs.iter().all(|r| r.frames == vec![0.0, 1.0, 2.0]), "x is the episode column");
+    // Without eval.csv the default source finds no run.
+    assert!(runs::load(tmp.path(), "episode_reward").unwrap().runs.is_empty());
+    let (_, settings) = runs::group(loaded.runs, &[]);
+    let rows = summary::summarize(&settings, 100.0);
+    assert_eq!(rows[0].final_mean, 160.0);
+    assert_eq!(rows[0].frames_to_threshold, Some(1.5), "episodes 1 and 2 first reach 100");
+    let table = summary::format_table_by(&rows, "episode_reward", 100.0, "episode");
+    assert!(table.contains("episodes to ≥100") && table.contains("final episode "), "{table}");
+}

@@ -13,7 +13,8 @@
 //!
 //! The notebook's rows carry no done flag, so the target bootstraps through a
 //! failure; `a2c.mask_terminal=true` masks it there (not the notebook's).
-//! Networks start orthogonal (hammerlab's init), not PyTorch's default.
+//! Networks start as PyTorch's `nn.Linear` does (`a2c.init=torch`, the
+//! notebook's); `a2c.init=orthogonal` is hammerlab's init elsewhere.
 
 use crate::envs::cartpole::{CartPole, CartPoleConfig};
 use crate::error::ConfigError;
@@ -29,12 +30,24 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
+/// How the networks start.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Init {
+    /// PyTorch's `nn.Linear` default (the notebook's): weights and biases
+    /// U(−1/√fan_in, 1/√fan_in).
+    Torch,
+    /// hammerlab's other networks: orthogonal weights, zero biases.
+    Orthogonal,
+}
+
 /// `a2c.*`: changes to the notebook's algorithm, each off by default.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct A2cSwitches {
     /// Mask the bootstrap V(s′) at failures (the notebook bootstraps through them).
     pub mask_terminal: bool,
+    pub init: Init,
 }
 
 /// `cfgs/a2c.yaml`.
@@ -115,6 +128,20 @@ pub fn softmax(logits: &Tensor) -> candle_core::Result<Tensor> {
     e.broadcast_div(&e.sum_keepdim(D::Minus1)?)?.clamp(1e-14, 1.0)
 }
 
+/// Overwrite `m`'s parameters with PyTorch's `nn.Linear` default init:
+/// U(−1/√fan_in, 1/√fan_in) for each layer's weight and bias.
+fn torch_init(m: &Mlp, rng: &mut ChaCha8Rng) -> Result<()> {
+    for layer in m.layers() {
+        let fan_in = layer.weight.dims()[0];
+        let bound = 1.0 / (fan_in as f32).sqrt();
+        for v in [&layer.weight, &layer.bias] {
+            let values: Vec<f32> = (0..v.elem_count()).map(|_| rng.gen_range(-bound..bound)).collect();
+            v.set(&Tensor::from_vec(values, v.dims(), v.device())?)?;
+        }
+    }
+    Ok(())
+}
+
 impl Agent {
     pub fn new(cfg: &A2cConfig) -> Result<Self> {
         let device = Device::Cpu;
@@ -122,6 +149,11 @@ impl Agent {
         let net = |out_dim| MlpConfig { in_dim: 4, hidden: vec![cfg.hidden_dim], out_dim, layer_norm: false };
         let actor = Mlp::new(&net(2), &device, &mut init)?;
         let critic = Mlp::new(&net(1), &device, &mut init)?;
+        if cfg.a2c.init == Init::Torch {
+            for m in [&actor, &critic] {
+                torch_init(m, &mut init)?;
+            }
+        }
         let actor_opt = Adam::new(actor.vars(), AdamConfig::new(cfg.actor_lr));
         let critic_opt = Adam::new(critic.vars(), AdamConfig::new(cfg.critic_lr));
         let rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "agent", 0));
