@@ -7,6 +7,7 @@
 //! struct implementing [`JobConfig`], a `run` function), and one entry in [`JOBS`].
 
 use crate::algos::a2c::{self, A2cConfig};
+use crate::algos::dqn::{self, DqnConfig};
 use crate::algos::policy_iteration::{self, PolicyIterationConfig};
 use crate::algos::{ac, ac::OffPolicyConfig, ppo, ppo::OnPolicyConfig, q_learning, q_learning::QLearningConfig};
 use crate::config::{self, Composed};
@@ -85,6 +86,13 @@ pub const JOBS: &[Job] = &[
         run: |c, run| ppo::run(&c.typed()?, run),
         eval: |c, dir| ppo::eval_checkpoint(&c.typed()?, dir),
         trace: trace_hammer,
+    },
+    Job {
+        name: "dqn",
+        validate: check::<DqnConfig>,
+        run: |c, run| dqn::run(&c.typed()?, run),
+        eval: no_checkpoint,
+        trace: |c, actions| dqn::trace(&c.typed()?, actions),
     },
     Job {
         name: "a2c",

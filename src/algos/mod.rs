@@ -1,5 +1,6 @@
 pub mod a2c;
 pub mod ac;
+pub mod dqn;
 pub mod policy_iteration;
 pub mod ppo;
 pub mod q_learning;

@@ -15,6 +15,7 @@ mod dist;
 mod env;
 mod fused;
 mod gridworld;
+mod gridworlds;
 mod learning;
 mod policy_iteration;
 mod profile;

@@ -1,0 +1,462 @@
+//! DQN on the CSCI699 Problem 3 gridworlds (`env=gridworld_apple|gridworld_mines`,
+//! `reward=sparse|shaped`), read top to bottom: config, agent, loop.
+//!
+//! - Input: the env's one-hot planes, flattened; an MLP (two hidden ReLU
+//!   layers) gives Q(s, ·) for every action.
+//! - Replay of the last `buffer_size` transitions, uniform minibatches; one
+//!   update every `train_every` env steps after `learning_starts`.
+//! - Target y = r + γ·(1 − terminated)·Q̄(s′, a*), a* = argmax_a Q(s′, a) with
+//!   `double_dqn` (Double DQN), else argmax_a Q̄(s′, a); a time-limit
+//!   truncation bootstraps. Huber loss (δ = 1) on Q(s, a) − y; Adam.
+//! - Target network: every `target_update_every` steps θ̄ ← τθ + (1 − τ)θ̄
+//!   (`target_tau` 1: a hard copy).
+//! - ε-greedy, ε linear from `epsilon_start` to `epsilon_end` over
+//!   `epsilon_decay_steps`; evaluation is greedy on a fixed set of seeded
+//!   layouts (never the training stream's).
+
+use crate::envs::gridworlds::{GridEnv, GridEnvConfig, RewardMode};
+use crate::error::ConfigError;
+use crate::harness::schedule::Every;
+use crate::harness::{require, JobConfig};
+use crate::logging::{check_interrupt, CsvLog, Mean, Progress, Row, RunDir};
+use crate::nets::mlp::{Mlp, MlpConfig};
+use crate::nets::{soft_update, Adam, AdamConfig, Grad};
+use crate::seeding::derive;
+use anyhow::{bail, Result};
+use candle_core::{Device, Tensor, D};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// `cfgs/dqn.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DqnConfig {
+    pub job: String,
+    pub seed: u64,
+    pub env: GridEnvConfig,
+    pub reward: RewardMode,
+    pub gamma: f64,
+    /// Env steps of training.
+    pub num_train_steps: u64,
+    /// Env steps before the first update.
+    pub learning_starts: u64,
+    pub train_every: u64,
+    pub batch_size: usize,
+    pub buffer_size: usize,
+    pub lr: f64,
+    pub hidden_dim: usize,
+    pub double_dqn: bool,
+    pub target_update_every: u64,
+    pub target_tau: f64,
+    pub epsilon_start: f64,
+    pub epsilon_end: f64,
+    pub epsilon_decay_steps: u64,
+    /// Env steps between evaluations (and one at the end).
+    pub eval_every: u64,
+    pub num_eval_episodes: usize,
+    /// Learner metrics are averaged and written every this many env steps.
+    pub log_every: u64,
+}
+
+impl JobConfig for DqnConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.env.validate()?;
+        require((0.0..=1.0).contains(&self.gamma), "gamma", "must be in [0, 1]")?;
+        require(self.lr > 0.0 && self.lr.is_finite(), "lr", "must be a finite number > 0")?;
+        for (k, v) in [("num_train_steps", self.num_train_steps), ("train_every", self.train_every)] {
+            require(v >= 1, k, "must be ≥ 1")?;
+        }
+        for (k, v) in [("target_update_every", self.target_update_every), ("eval_every", self.eval_every)] {
+            require(v >= 1, k, "must be ≥ 1")?;
+        }
+        require(self.log_every >= 1, "log_every", "must be ≥ 1")?;
+        require(self.batch_size >= 1, "batch_size", "must be ≥ 1")?;
+        require(self.buffer_size >= self.batch_size, "buffer_size", "must be ≥ batch_size")?;
+        require(self.hidden_dim >= 1, "hidden_dim", "must be ≥ 1")?;
+        require(self.target_tau > 0.0 && self.target_tau <= 1.0, "target_tau", "must be in (0, 1]")?;
+        for (k, v) in [("epsilon_start", self.epsilon_start), ("epsilon_end", self.epsilon_end)] {
+            require((0.0..=1.0).contains(&v), k, "must be a probability in [0, 1]")?;
+        }
+        require(self.num_eval_episodes >= 1, "num_eval_episodes", "must be ≥ 1")
+    }
+}
+
+/// ε at env step `t`.
+pub fn epsilon(cfg: &DqnConfig, t: u64) -> f64 {
+    let mix = if cfg.epsilon_decay_steps == 0 { 1.0 } else { (t as f64 / cfg.epsilon_decay_steps as f64).min(1.0) };
+    cfg.epsilon_start + (cfg.epsilon_end - cfg.epsilon_start) * mix
+}
+
+/// Huber loss (δ = 1) of `x`, elementwise: ½x² for |x| ≤ 1, |x| − ½ beyond.
+pub fn huber(x: &Tensor) -> candle_core::Result<Tensor> {
+    let a = x.abs()?;
+    let small = a.clamp(0.0, 1.0)?;
+    (small.sqr()? * 0.5)? + (a - small)?
+}
+
+/// A minibatch of transitions.
+pub struct DqnBatch {
+    pub obs: Tensor,
+    /// `[B, 1]` u32
+    pub act: Tensor,
+    pub rew: Tensor,
+    pub next_obs: Tensor,
+    /// 1 where the episode terminated (no bootstrap), `[B, 1]`.
+    pub terminal: Tensor,
+}
+
+/// Q-network, target network and the optimiser.
+pub struct Agent {
+    pub q: Mlp,
+    pub target: Mlp,
+    opt: Adam,
+    num_actions: usize,
+    obs_dim: usize,
+    gamma: f64,
+    double: bool,
+    rng: ChaCha8Rng,
+    device: Device,
+}
+
+impl Agent {
+    pub fn new(cfg: &DqnConfig) -> Result<Self> {
+        let device = Device::Cpu;
+        let (obs_dim, num_actions) = cfg.env.dims();
+        let mut init = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0));
+        let net = MlpConfig { in_dim: obs_dim, hidden: vec![cfg.hidden_dim; 2], out_dim: num_actions, layer_norm: false };
+        let q = Mlp::new(&net, &device, &mut init)?;
+        let target = q.deep_clone()?;
+        let opt = Adam::new(q.vars(), AdamConfig::new(cfg.lr));
+        let rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "agent", 0));
+        Ok(Agent { q, target, opt, num_actions, obs_dim, gamma: cfg.gamma, double: cfg.double_dqn, rng, device })
+    }
+
+    /// Q(s, ·) of one observation.
+    pub fn q_values(&self, obs: &[f32]) -> Result<Vec<f32>> {
+        let o = Tensor::from_slice(obs, (1, self.obs_dim), &self.device)?;
+        Ok(self.q.forward(&o, Grad::Frozen)?.flatten_all()?.to_vec1::<f32>()?)
+    }
+
+    /// ε-greedy (ties of the greedy action broken at random).
+    pub fn act(&mut self, obs: &[f32], eps: f64) -> Result<usize> {
+        if eps > 0.0 && self.rng.gen::<f64>() < eps {
+            return Ok(self.rng.gen_range(0..self.num_actions));
+        }
+        let q = self.q_values(obs)?;
+        let best = q.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let ties: Vec<usize> = (0..q.len()).filter(|&a| q[a] == best).collect();
+        Ok(ties[self.rng.gen_range(0..ties.len())])
+    }
+
+    /// y = r + γ·(1 − terminal)·Q̄(s′, a*), `[B, 1]`, no gradient.
+    pub fn td_target(&self, b: &DqnBatch) -> Result<Tensor> {
+        let next_target = self.target.forward(&b.next_obs, Grad::Frozen)?;
+        let next = if self.double {
+            let a_star = self.q.forward(&b.next_obs, Grad::Frozen)?.argmax_keepdim(D::Minus1)?;
+            next_target.gather(&a_star, D::Minus1)?
+        } else {
+            next_target.max_keepdim(D::Minus1)?
+        };
+        let keep = b.terminal.affine(-1.0, 1.0)?;
+        Ok((&b.rew + ((next * keep)? * self.gamma)?)?.detach())
+    }
+
+    /// One gradient step; (loss, mean Q(s, a)).
+    pub fn update(&mut self, b: &DqnBatch) -> Result<(f64, f64)> {
+        let y = self.td_target(b)?;
+        let q_sa = self.q.forward(&b.obs, Grad::Track)?.gather(&b.act, D::Minus1)?;
+        let loss = huber(&(&q_sa - &y)?)?.mean_all()?;
+        let v = loss.to_scalar::<f32>()? as f64;
+        if !v.is_finite() {
+            bail!("dqn loss is {v}: training diverged (NaN/inf in a loss)");
+        }
+        self.opt.step(&loss.backward()?)?;
+        Ok((v, q_sa.mean_all()?.to_scalar::<f32>()? as f64))
+    }
+
+    /// θ̄ ← τθ + (1 − τ)θ̄.
+    pub fn update_target(&self, tau: f64) -> Result<()> {
+        soft_update(&self.q.vars(), &self.target.vars(), tau)?;
+        Ok(())
+    }
+}
+
+/// The replay buffer: the newest `capacity` transitions.
+struct Replay {
+    obs_dim: usize,
+    capacity: usize,
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    act: Vec<u32>,
+    rew: Vec<f32>,
+    terminal: Vec<f32>,
+    next: usize,
+    len: usize,
+    rng: ChaCha8Rng,
+}
+
+impl Replay {
+    fn new(obs_dim: usize, capacity: usize, seed: u64) -> Self {
+        let z = |k: usize| Vec::with_capacity(k.min(1 << 16));
+        Replay {
+            obs_dim,
+            capacity,
+            obs: z(capacity * obs_dim),
+            next_obs: z(capacity * obs_dim),
+            act: Vec::with_capacity(capacity.min(1 << 16)),
+            rew: z(capacity),
+            terminal: z(capacity),
+            next: 0,
+            len: 0,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    fn push(&mut self, obs: &[f32], act: usize, rew: f64, next_obs: &[f32], terminal: bool) {
+        let d = self.obs_dim;
+        if self.len < self.capacity {
+            self.obs.extend_from_slice(obs);
+            self.next_obs.extend_from_slice(next_obs);
+            self.act.push(act as u32);
+            self.rew.push(rew as f32);
+            self.terminal.push(f32::from(u8::from(terminal)));
+            self.len += 1;
+        } else {
+            let i = self.next;
+            self.obs[i * d..(i + 1) * d].copy_from_slice(obs);
+            self.next_obs[i * d..(i + 1) * d].copy_from_slice(next_obs);
+            (self.act[i], self.rew[i], self.terminal[i]) = (act as u32, rew as f32, f32::from(u8::from(terminal)));
+        }
+        self.next = (self.next + 1) % self.capacity;
+    }
+
+    fn sample(&mut self, n: usize, device: &Device) -> Result<DqnBatch> {
+        let d = self.obs_dim;
+        let idx: Vec<usize> = (0..n).map(|_| self.rng.gen_range(0..self.len)).collect();
+        let rows = |src: &[f32]| idx.iter().flat_map(|&i| src[i * d..(i + 1) * d].iter().copied()).collect::<Vec<_>>();
+        let col = |src: &[f32]| idx.iter().map(|&i| src[i]).collect::<Vec<_>>();
+        Ok(DqnBatch {
+            obs: Tensor::from_vec(rows(&self.obs), (n, d), device)?,
+            act: Tensor::from_vec(idx.iter().map(|&i| self.act[i]).collect::<Vec<_>>(), (n, 1), device)?,
+            rew: Tensor::from_vec(col(&self.rew), (n, 1), device)?,
+            next_obs: Tensor::from_vec(rows(&self.next_obs), (n, d), device)?,
+            terminal: Tensor::from_vec(col(&self.terminal), (n, 1), device)?,
+        })
+    }
+}
+
+crate::csv_row! {
+    /// `train.csv`: one row per training episode.
+    pub struct TrainRow {
+        pub frame: u64,
+        pub step: u64,
+        pub episode: u64,
+        pub episode_reward: f64,
+        pub episode_length: usize,
+        pub success: bool,
+        /// Scenario B: steps onto a mine.
+        pub mines_visited: Option<f64>,
+        pub epsilon: f64,
+        pub total_time: f64,
+    }
+}
+
+crate::csv_row! {
+    /// `eval.csv`: greedy episodes on the fixed evaluation layouts, means.
+    pub struct EvalRow {
+        pub frame: u64,
+        pub step: u64,
+        pub episode: u64,
+        pub episode_reward: f64,
+        pub episode_success: f64,
+        pub episode_length: f64,
+        /// Scenario B: mines visited, and those on the mine-blind shortest path.
+        pub mines_visited: Option<f64>,
+        pub baseline_mines: Option<f64>,
+        pub eval_total_time: f64,
+    }
+}
+
+crate::csv_row! {
+    /// `learner.csv`: means since the last row.
+    #[derive(Default)]
+    pub struct LearnerRow {
+        pub frame: u64,
+        pub step: u64,
+        pub loss: Mean,
+        pub q_mean: Mean,
+    }
+}
+
+/// Greedy episodes on the evaluation layouts: the row's means.
+fn evaluate(agent: &mut Agent, cfg: &DqnConfig) -> Result<(f64, f64, f64, Option<f64>, Option<f64>)> {
+    let n = cfg.num_eval_episodes;
+    let (mut ret, mut succ, mut len, mut mines, mut base) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for k in 0..n {
+        let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, derive(cfg.seed, "eval", k as u64));
+        let mut obs = env.reset();
+        if let GridEnv::Mines(m) = &env {
+            base += m.baseline_mines() as f64;
+        }
+        loop {
+            let out = env.step(agent.act(&obs, 0.0)?)?;
+            ret += out.reward;
+            mines += f64::from(u8::from(out.mine));
+            obs = out.obs;
+            if out.terminated || out.truncated {
+                succ += f64::from(u8::from(out.terminated));
+                len += env.t() as f64;
+                break;
+            }
+        }
+    }
+    let nf = n as f64;
+    let b = matches!(cfg.env, GridEnvConfig::GridworldMines(_));
+    Ok((ret / nf, succ / nf, len / nf, b.then_some(mines / nf), b.then_some(base / nf)))
+}
+
+/// A greedy episode on evaluation layout 0, as text frames.
+pub fn greedy_episode_text(agent: &mut Agent, cfg: &DqnConfig) -> Result<String> {
+    let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, derive(cfg.seed, "eval", 0));
+    let mut obs = env.reset();
+    let mut out = format!("step 0\n{}", env.render_text());
+    let names: &[&str] = match cfg.env {
+        GridEnvConfig::GridworldApple(_) => &["left", "right", "down", "up", "use"],
+        GridEnvConfig::GridworldMines(_) => &["left", "right", "down", "up"],
+    };
+    loop {
+        let a = agent.act(&obs, 0.0)?;
+        let s = env.step(a)?;
+        let end = if s.terminated { " (done)" } else if s.truncated { " (time limit)" } else { "" };
+        let mine = if s.mine { ", on a mine" } else { "" };
+        out.push_str(&format!("step {}: {}, reward {:.3}{mine}{end}\n{}", env.t(), names[a], s.reward, env.render_text()));
+        obs = s.obs;
+        if s.terminated || s.truncated {
+            return Ok(out);
+        }
+    }
+}
+
+/// The `dqn` job.
+pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
+    let start = Instant::now();
+    let mut agent = Agent::new(cfg)?;
+    let (obs_dim, _) = cfg.env.dims();
+    let mut replay = Replay::new(obs_dim, cfg.buffer_size, derive(cfg.seed, "replay", 0));
+    let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, derive(cfg.seed, "train_env", 0));
+    let mut train = CsvLog::create(run.file("train.csv"), TrainRow::COLUMNS)?;
+    let mut eval = CsvLog::create(run.file("eval.csv"), EvalRow::COLUMNS)?;
+    let mut learner = CsvLog::create(run.file("learner.csv"), LearnerRow::COLUMNS)?;
+    let scenario = match cfg.env {
+        GridEnvConfig::GridworldApple(ref c) => format!("gridworld_apple {0}×{0}", c.size),
+        GridEnvConfig::GridworldMines(ref c) => format!("gridworld_mines {0}×{0}", c.size),
+    };
+    let reward = format!("{:?}", cfg.reward).to_lowercase();
+    run.say(&format!("dqn: {scenario}, {reward} reward, {} env steps", cfg.num_train_steps))?;
+    let (eval_every, log_every) = (Every::new(cfg.eval_every), Every::new(cfg.log_every));
+    let mut bar = Progress::new("dqn", cfg.num_train_steps, "steps");
+    let mut obs = env.reset();
+    let (mut episode, mut ep_ret, mut ep_mines, mut means) = (0u64, 0.0, 0.0, LearnerRow::default());
+    let mut last_success = f64::NAN;
+    for step in 0..=cfg.num_train_steps {
+        check_interrupt()?;
+        if eval_every.at(step) || step == cfg.num_train_steps {
+            let (r, s, l, m, b) = evaluate(&mut agent, cfg)?;
+            let total = start.elapsed().as_secs_f64();
+            let row = EvalRow {
+                frame: step,
+                step,
+                episode,
+                episode_reward: r,
+                episode_success: s,
+                episode_length: l,
+                mines_visited: m,
+                baseline_mines: b,
+                eval_total_time: total,
+            };
+            eval.write(&row)?;
+            run.log(&format!("eval step {step}: success {s:.3} return {r:.3} length {l:.1}"))?;
+            bar.message(format!("eval success {s:.2}"));
+            last_success = s;
+        }
+        if step == cfg.num_train_steps {
+            break;
+        }
+        let eps = epsilon(cfg, step);
+        let a = agent.act(&obs, eps)?;
+        let out = env.step(a)?;
+        replay.push(&obs, a, out.reward, &out.obs, out.terminated);
+        ep_ret += out.reward;
+        ep_mines += f64::from(u8::from(out.mine));
+        obs = out.obs;
+        if out.terminated || out.truncated {
+            episode += 1;
+            let mines = matches!(cfg.env, GridEnvConfig::GridworldMines(_)).then_some(ep_mines);
+            let row = TrainRow {
+                frame: step + 1,
+                step: step + 1,
+                episode,
+                episode_reward: ep_ret,
+                episode_length: env.t(),
+                success: out.terminated,
+                mines_visited: mines,
+                epsilon: eps,
+                total_time: start.elapsed().as_secs_f64(),
+            };
+            train.write(&row)?;
+            (ep_ret, ep_mines) = (0.0, 0.0);
+            obs = env.reset();
+        }
+        if step >= cfg.learning_starts && step % cfg.train_every == 0 {
+            let (loss, q) = agent.update(&replay.sample(cfg.batch_size, &agent.device)?)?;
+            means.loss.add(loss);
+            means.q_mean.add(q);
+        }
+        if (step + 1) % cfg.target_update_every == 0 {
+            agent.update_target(cfg.target_tau)?;
+        }
+        if log_every.crossed(step, step + 1) {
+            let m = std::mem::take(&mut means);
+            learner.write(&LearnerRow { frame: step + 1, step: step + 1, ..m })?;
+        }
+        if step % 256 == 0 {
+            bar.set(step);
+        }
+    }
+    bar.finish();
+    let text = greedy_episode_text(&mut agent, cfg)?;
+    std::fs::write(run.file("greedy_episode.txt"), &text)?;
+    run.say(&format!(
+        "dqn done: {} env steps in {:.1} s, final eval success {last_success:.2}; a greedy episode: {}",
+        cfg.num_train_steps,
+        start.elapsed().as_secs_f64(),
+        run.file("greedy_episode.txt").display()
+    ))
+}
+
+/// `hammerlab trace` for the gridworlds: one row per action (an integer).
+pub fn trace(cfg: &DqnConfig, actions: &[(usize, Vec<f64>)]) -> Result<()> {
+    let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, cfg.seed);
+    env.reset();
+    let (_, num_actions) = cfg.env.dims();
+    println!("step,reward,terminated,truncated,mine");
+    print!("{}", env.render_text());
+    for (line, a) in actions {
+        let action = match a.as_slice() {
+            [v] if v.fract() == 0.0 && *v >= 0.0 && (*v as usize) < num_actions => *v as usize,
+            _ => {
+                let msg = format!("actions line {line}: {a:?} is not an action of this gridworld (0..{num_actions})");
+                return Err(ConfigError::new(msg).into());
+            }
+        };
+        let s = env.step(action)?;
+        println!("{},{:?},{},{},{}", env.t(), s.reward, u8::from(s.terminated), u8::from(s.truncated), u8::from(s.mine));
+        print!("{}", env.render_text());
+        if s.terminated || s.truncated {
+            break;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,232 @@
+//! The CSCI699 Problem 3 gridworlds' rules and the DQN's TD target.
+
+use crate::common::{bin, tmp};
+use candle_core::{Device, Tensor};
+use hammerlab::algos::dqn::{huber, Agent, DqnBatch, DqnConfig};
+use hammerlab::config::compose;
+use hammerlab::envs::gridworlds::{
+    mine_count_range, AppleConfig, AppleShaping, GridEnv, GridEnvConfig, MinesConfig, MinesShaping, RewardMode, Stage, View,
+};
+use hammerlab::nets::Grad;
+use std::path::Path;
+
+fn mines(n: usize, shaping: MinesShaping) -> GridEnvConfig {
+    GridEnvConfig::GridworldMines(MinesConfig { size: n, max_steps: 50, view: View::Egocentric, shaping })
+}
+
+fn no_mine_shaping() -> MinesShaping {
+    MinesShaping { distance: 0.0, step_penalty: 0.0, mine_penalty: 0.0 }
+}
+
+#[test]
+fn mine_counts_follow_the_handout_and_mines_avoid_start_and_goal() {
+    assert_eq!(mine_count_range(4), (1, 1));
+    assert_eq!(mine_count_range(8), (1, 2));
+    assert_eq!(mine_count_range(9), (2, 2), "⌈9/8⌉ = 2, ⌊9/4⌋ = 2");
+    assert_eq!(mine_count_range(12), (2, 3));
+    assert_eq!(mine_count_range(16), (2, 4));
+    for n in [4, 8, 9, 12, 16] {
+        let (lo, hi) = mine_count_range(n);
+        let mut seen = std::collections::BTreeSet::new();
+        for seed in 0..300 {
+            let mut env = GridEnv::new(&mines(n, no_mine_shaping()), RewardMode::Sparse, 0.99, seed);
+            env.reset();
+            let GridEnv::Mines(w) = &env else { unreachable!() };
+            let k = w.mines.len();
+            assert!((lo..=hi).contains(&k), "N={n}: K={k}");
+            seen.insert(k);
+            assert_eq!(w.agent, (0, 0));
+            assert_ne!(w.goal, (0, 0));
+            assert!(!w.mines.contains(&w.goal) && !w.mines.contains(&(0, 0)));
+            let distinct: std::collections::BTreeSet<_> = w.mines.iter().collect();
+            assert_eq!(distinct.len(), k, "mines on distinct cells");
+        }
+        assert_eq!(seen.len(), hi - lo + 1, "N={n}: every K in range occurs");
+    }
+}
+
+#[test]
+fn mines_count_and_do_not_end_the_episode() {
+    let mut env = GridEnv::new(&mines(8, no_mine_shaping()), RewardMode::Sparse, 0.99, 3);
+    env.reset();
+    let GridEnv::Mines(w) = &mut env else { unreachable!() };
+    (w.goal, w.mines) = ((3, 0), vec![(1, 0)]);
+    let s = env.step(1).unwrap();
+    assert!(s.mine && !s.terminated && s.reward == 0.0);
+    let s = env.step(1).unwrap();
+    assert!(!s.mine && !s.terminated);
+    let s = env.step(1).unwrap();
+    assert!(s.terminated && s.reward == 1.0, "the goal ends it with the sparse reward");
+    assert!(env.step(0).is_err(), "no step after the end");
+}
+
+#[test]
+fn distance_shaping_is_potential_based() {
+    // γ = 1, only the distance term: the shaping sums to −Φ(s₀) over any
+    // episode that reaches the goal, whatever the path.
+    let shaping = MinesShaping { distance: 0.5, step_penalty: 0.0, mine_penalty: 0.0 };
+    for path in [vec![1, 1, 1, 3, 3], vec![3, 1, 0, 1, 3, 1, 3, 1, 2]] {
+        let mut env = GridEnv::new(&mines(8, shaping.clone()), RewardMode::Shaped, 1.0, 1);
+        env.reset();
+        let GridEnv::Mines(w) = &mut env else { unreachable!() };
+        (w.goal, w.mines) = ((3, 2), vec![(7, 7)]);
+        let total: f64 = path.iter().map(|&a| env.step(a).unwrap().reward).sum();
+        let phi0 = -0.5 * 5.0 / 16.0;
+        assert!((total - (1.0 - phi0)).abs() < 1e-12, "{path:?}: {total}");
+    }
+}
+
+fn apple(max_steps: usize) -> GridEnvConfig {
+    let shaping = AppleShaping { subtask: 0.2, distance: 0.0, step_penalty: 0.0 };
+    GridEnvConfig::GridworldApple(AppleConfig { size: 6, max_steps, view: View::Absolute, shaping })
+}
+
+#[test]
+fn the_apple_is_cut_then_carried_then_placed() {
+    let mut env = GridEnv::new(&apple(100), RewardMode::Sparse, 0.99, 0);
+    env.reset();
+    let GridEnv::Apple(w) = &mut env else { unreachable!() };
+    (w.apple, w.plate) = ((2, 0), (0, 1));
+    // `use` on the plate before anything is cut does nothing.
+    assert!(env.step(3).unwrap().reward == 0.0);
+    let s = env.step(4).unwrap();
+    assert!(!s.terminated);
+    let GridEnv::Apple(w) = &env else { unreachable!() };
+    assert_eq!(w.stage, Stage::Whole);
+    for a in [2, 1, 1] {
+        env.step(a).unwrap();
+    }
+    env.step(4).unwrap(); // cut
+    let GridEnv::Apple(w) = &env else { unreachable!() };
+    assert_eq!(w.stage, Stage::Cut);
+    // Away from the slices `use` does nothing; on them it picks them up.
+    env.step(0).unwrap();
+    env.step(4).unwrap();
+    let GridEnv::Apple(w) = &env else { unreachable!() };
+    assert_eq!(w.stage, Stage::Cut);
+    env.step(1).unwrap();
+    env.step(4).unwrap();
+    let GridEnv::Apple(w) = &env else { unreachable!() };
+    assert_eq!(w.stage, Stage::Carried);
+    for a in [0, 0, 3] {
+        assert!(!env.step(a).unwrap().terminated);
+    }
+    let s = env.step(4).unwrap();
+    assert!(s.terminated && !s.truncated && s.reward == 1.0, "placed: done, rewarded");
+}
+
+#[test]
+fn the_time_limit_truncates() {
+    let mut env = GridEnv::new(&apple(7), RewardMode::Sparse, 0.99, 0);
+    env.reset();
+    let mut last = None;
+    for _ in 0..7 {
+        last = Some(env.step(0).unwrap());
+    }
+    let last = last.unwrap();
+    assert!(last.truncated && !last.terminated);
+    assert!(env.step(0).is_err());
+    assert!(GridEnv::new(&apple(7), RewardMode::Sparse, 0.99, 0).step(9).is_err());
+}
+
+fn dqn_config(overrides: &[&str]) -> DqnConfig {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    compose(&Path::new(env!("CARGO_MANIFEST_DIR")).join("cfgs"), "dqn", &o).unwrap().typed().unwrap()
+}
+
+fn vals(t: &Tensor) -> Vec<f32> {
+    t.flatten_all().unwrap().to_vec1().unwrap()
+}
+
+#[test]
+fn td_targets_plain_and_double_by_hand() {
+    for double in [false, true] {
+        let flag = format!("double_dqn={double}");
+        let cfg = dqn_config(&["env.size=4", "hidden_dim=16", "gamma=0.9", &flag]);
+        let mut agent = Agent::new(&cfg).unwrap();
+        let mut env = GridEnv::new(&cfg.env, RewardMode::Sparse, 0.9, 2);
+        let (mut obs, mut next) = (Vec::new(), Vec::new());
+        let mut o = env.reset();
+        for k in 0..8 {
+            let s = env.step(k % 4).unwrap();
+            obs.extend_from_slice(&o);
+            next.extend_from_slice(&s.obs);
+            o = if s.terminated || s.truncated { env.reset() } else { s.obs };
+        }
+        let d = obs.len() / 8;
+        let batch = DqnBatch {
+            obs: Tensor::from_vec(obs, (8, d), &Device::Cpu).unwrap(),
+            act: Tensor::from_vec((0..8u32).map(|k| k % 4).collect::<Vec<_>>(), (8, 1), &Device::Cpu).unwrap(),
+            rew: Tensor::from_vec((0..8).map(|k| k as f32 * 0.25 - 1.0).collect::<Vec<_>>(), (8, 1), &Device::Cpu).unwrap(),
+            next_obs: Tensor::from_vec(next, (8, d), &Device::Cpu).unwrap(),
+            terminal: Tensor::from_vec(vec![0f32, 1., 0., 0., 1., 0., 0., 0.], (8, 1), &Device::Cpu).unwrap(),
+        };
+        // The online net moves, the target stays: the two differ.
+        for _ in 0..30 {
+            agent.update(&batch).unwrap();
+        }
+        let y = vals(&agent.td_target(&batch).unwrap());
+        let qn: Vec<Vec<f32>> = agent.q.forward(&batch.next_obs, Grad::Frozen).unwrap().to_vec2().unwrap();
+        let qt: Vec<Vec<f32>> = agent.target.forward(&batch.next_obs, Grad::Frozen).unwrap().to_vec2().unwrap();
+        let (r, t) = (vals(&batch.rew), vals(&batch.terminal));
+        let argmax = |v: &Vec<f32>| (0..v.len()).max_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap();
+        let mut differs = 0;
+        for k in 0..8 {
+            let next_q = if double { qt[k][argmax(&qn[k])] } else { qt[k].iter().copied().fold(f32::MIN, f32::max) };
+            let want = r[k] + 0.9 * (1.0 - t[k]) * next_q;
+            assert!((y[k] - want).abs() < 1e-5, "double={double} row {k}: {} vs {want}", y[k]);
+            let other = if double { qt[k].iter().copied().fold(f32::MIN, f32::max) } else { qt[k][argmax(&qn[k])] };
+            differs += usize::from((other - next_q).abs() > 1e-6 && t[k] == 0.0);
+        }
+        assert!(differs > 0, "double={double}: the two rules give the same targets on this batch");
+    }
+    let x = Tensor::new(&[-3.0f32, -1.0, -0.5, 0.0, 0.5, 2.0], &Device::Cpu).unwrap();
+    assert_eq!(vals(&huber(&x).unwrap()), vec![2.5, 0.5, 0.125, 0.0, 0.125, 1.5]);
+}
+
+#[test]
+fn a_short_dqn_run_and_its_checks() {
+    let dir = tmp("dqn");
+    let out = bin()
+        .args(["--config", "dqn", "env=gridworld_apple", "reward=shaped", "num_train_steps=600", "learning_starts=100"])
+        .args(["eval_every=300", "num_eval_episodes=3", "log_every=200", "buffer_size=500"])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    assert_eq!(eval.lines().count(), 1 + 3, "evaluations at 0, 300, 600");
+    assert_eq!(std::fs::read_to_string(dir.join("learner.csv")).unwrap().lines().count(), 1 + 3);
+    let greedy = std::fs::read_to_string(dir.join("greedy_episode.txt")).unwrap();
+    assert!(greedy.starts_with("step 0\n") && greedy.contains('@'), "{greedy}");
+    for (bad, key) in [("env.size=3", "env.size"), ("reward=dense", "reward"), ("target_tau=0", "target_tau"), ("epsilon_end=2", "epsilon_end")] {
+        let d = tmp("dqn-bad");
+        let out = bin().args(["--config", "dqn", bad]).arg(format!("run_dir={}", d.display())).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains(key) && err.trim().lines().count() == 1, "{bad}: {err}");
+        assert!(!d.exists());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn egocentric_planes_put_the_agent_in_the_centre() {
+    let mut env = GridEnv::new(&mines(4, no_mine_shaping()), RewardMode::Sparse, 0.99, 0);
+    env.reset();
+    let GridEnv::Mines(w) = &mut env else { unreachable!() };
+    (w.goal, w.mines) = ((3, 3), vec![(2, 0)]);
+    let obs = env.step(1).unwrap().obs; // agent now at (1, 0)
+    let side = 7; // 2N − 1
+    assert_eq!(obs.len(), 3 * side * side);
+    let at = |plane: usize, i: usize, j: usize| obs[plane * side * side + j * side + i];
+    // Outside: everything below the agent's row and left of column −1.
+    assert_eq!(at(0, 3, 2), 1.0, "the row below the agent is outside");
+    assert_eq!(at(0, 1, 3), 1.0, "two cells left of x = 1 is outside");
+    assert_eq!(at(0, 2, 3), 0.0, "x = 0 is inside");
+    assert_eq!(at(0, 6, 6), 1.0, "x = 4 is outside");
+    // Goal at (3, 3): 2 right, 3 up of the agent; the mine at (2, 0): 1 right.
+    assert_eq!(at(1, 5, 6), 1.0);
+    assert_eq!(at(2, 4, 3), 1.0);
+    assert_eq!(obs.iter().skip(side * side).filter(|&&v| v == 1.0).count(), 2);
+}
