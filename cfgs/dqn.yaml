@@ -14,7 +14,7 @@ train_every: 1              # one update every this many env steps
 batch_size: 64
 buffer_size: 50000
 lr: 5.0e-4
-hidden_dim: 256             # two hidden layers
+hidden_dim: 128             # two hidden layers
 double_dqn: true            # false: plain DQN's max over the target network
 target_update_every: 500    # env steps between target updates
 target_tau: 1.0             # 1: a hard copy; < 1: Polyak averaging

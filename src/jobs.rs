@@ -8,6 +8,7 @@
 
 use crate::algos::a2c::{self, A2cConfig};
 use crate::algos::dqn::{self, DqnConfig};
+use crate::algos::tabular::{self, TabularConfig};
 use crate::algos::policy_iteration::{self, PolicyIterationConfig};
 use crate::algos::{ac, ac::OffPolicyConfig, ppo, ppo::OnPolicyConfig, q_learning, q_learning::QLearningConfig};
 use crate::config::{self, Composed};
@@ -93,6 +94,13 @@ pub const JOBS: &[Job] = &[
         run: |c, run| dqn::run(&c.typed()?, run),
         eval: no_checkpoint,
         trace: |c, actions| dqn::trace(&c.typed()?, actions),
+    },
+    Job {
+        name: "tabular",
+        validate: check::<TabularConfig>,
+        run: |c, run| tabular::run(&c.typed()?, run),
+        eval: no_checkpoint,
+        trace: no_env,
     },
     Job {
         name: "a2c",

@@ -15,8 +15,13 @@
 # are started directly (no systemd). Idempotent: when the private node already
 # answers as idle/mixed/allocated it only prints that line. Needs root or sudo.
 #
-#   bash tests/slurm_setup.sh          # set up / check
-#   bash tests/slurm_setup.sh stop     # stop this cluster's slurmctld and slurmd
+# Before that line it prints STARTED=<daemons it started> (of munged,
+# slurmctld, slurmd; empty when all were running), so that a caller can stop
+# what it started and leave alone what it found running.
+#
+#   bash tests/slurm_setup.sh                     # set up / check
+#   bash tests/slurm_setup.sh stop                # stop this cluster's slurmctld and slurmd
+#   bash tests/slurm_setup.sh stop slurmd munged  # stop the daemons named
 set -euo pipefail
 
 SUDO=""
@@ -55,9 +60,30 @@ stop_one() {
 stop_all() { stop_one slurmd "$DIR/slurmd.pid"; stop_one slurmctld "$DIR/slurmctld.pid"; }
 
 if [ "${1:-}" = stop ]; then
-  stop_all
+  shift
+  [ $# = 0 ] && { stop_all; exit 0; }
+  for d in "$@"; do
+    case "$d" in
+      slurmd | slurmctld) stop_one "$d" "$DIR/$d.pid" ;;
+      munged) stop_one munged /run/munge/munged.pid ;;
+      *) die "stop: unknown daemon '$d' (slurmd, slurmctld, munged)" ;;
+    esac
+  done
   exit 0
 fi
+
+# What runs before this script touches anything (reported as STARTED= at the end).
+before=""
+any_running munged && before="$before munged"
+pid_of slurmctld "$DIR/slurmctld.pid" >/dev/null && before="$before slurmctld"
+pid_of slurmd "$DIR/slurmd.pid" >/dev/null && before="$before slurmd"
+started() {
+  local out="" d
+  for d in munged slurmctld slurmd; do
+    case " $before " in *" $d "*) ;; *) out="$out $d" ;; esac
+  done
+  echo "STARTED=${out# }"
+}
 
 node_ready() {
   command -v sinfo >/dev/null || return 1
@@ -67,6 +93,7 @@ node_ready() {
 }
 
 if pid_of slurmctld "$DIR/slurmctld.pid" >/dev/null && pid_of slurmd "$DIR/slurmd.pid" >/dev/null && node_ready; then
+  echo "STARTED="
   echo "SLURM_CONF=$CONF"
   exit 0
 fi
@@ -156,4 +183,5 @@ for i in $(seq 150); do
 done
 node_ready || die "node $HOST is not up: $(sinfo -h -N -o '%N %T %E' 2>&1) (see $DIR/slurmd.log)"
 sinfo >&2
+started
 echo "SLURM_CONF=$CONF"

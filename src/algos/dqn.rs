@@ -290,18 +290,27 @@ crate::csv_row! {
     }
 }
 
-/// Greedy episodes on the evaluation layouts: the row's means.
-fn evaluate(agent: &mut Agent, cfg: &DqnConfig) -> Result<(f64, f64, f64, Option<f64>, Option<f64>)> {
-    let n = cfg.num_eval_episodes;
+/// Greedy episodes of `policy` on the `n` evaluation layouts of `seed`: the
+/// `eval.csv` row for env step `step` (`episode` training episodes so far).
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_policy(
+    env_cfg: &GridEnvConfig,
+    reward: RewardMode,
+    gamma: f64,
+    seed: u64,
+    n: usize,
+    (step, episode, elapsed): (u64, u64, f64),
+    mut policy: impl FnMut(&[f32]) -> Result<usize>,
+) -> Result<EvalRow> {
     let (mut ret, mut succ, mut len, mut mines, mut base) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for k in 0..n {
-        let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, derive(cfg.seed, "eval", k as u64));
+        let mut env = GridEnv::new(env_cfg, reward, gamma, derive(seed, "eval", k as u64));
         let mut obs = env.reset();
         if let GridEnv::Mines(m) = &env {
             base += m.baseline_mines() as f64;
         }
         loop {
-            let out = env.step(agent.act(&obs, 0.0)?)?;
+            let out = env.step(policy(&obs)?)?;
             ret += out.reward;
             mines += f64::from(u8::from(out.mine));
             obs = out.obs;
@@ -313,8 +322,18 @@ fn evaluate(agent: &mut Agent, cfg: &DqnConfig) -> Result<(f64, f64, f64, Option
         }
     }
     let nf = n as f64;
-    let b = matches!(cfg.env, GridEnvConfig::GridworldMines(_));
-    Ok((ret / nf, succ / nf, len / nf, b.then_some(mines / nf), b.then_some(base / nf)))
+    let b = matches!(env_cfg, GridEnvConfig::GridworldMines(_));
+    Ok(EvalRow {
+        frame: step,
+        step,
+        episode,
+        episode_reward: ret / nf,
+        episode_success: succ / nf,
+        episode_length: len / nf,
+        mines_visited: b.then_some(mines / nf),
+        baseline_mines: b.then_some(base / nf),
+        eval_total_time: elapsed,
+    })
 }
 
 /// A greedy episode on evaluation layout 0, as text frames.
@@ -363,20 +382,11 @@ pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
     for step in 0..=cfg.num_train_steps {
         check_interrupt()?;
         if eval_every.at(step) || step == cfg.num_train_steps {
-            let (r, s, l, m, b) = evaluate(&mut agent, cfg)?;
-            let total = start.elapsed().as_secs_f64();
-            let row = EvalRow {
-                frame: step,
-                step,
-                episode,
-                episode_reward: r,
-                episode_success: s,
-                episode_length: l,
-                mines_visited: m,
-                baseline_mines: b,
-                eval_total_time: total,
-            };
+            let at = (step, episode, start.elapsed().as_secs_f64());
+            let (n, seed) = (cfg.num_eval_episodes, cfg.seed);
+            let row = evaluate_policy(&cfg.env, cfg.reward, cfg.gamma, seed, n, at, |o| agent.act(o, 0.0))?;
             eval.write(&row)?;
+            let (s, r, l) = (row.episode_success, row.episode_reward, row.episode_length);
             run.log(&format!("eval step {step}: success {s:.3} return {r:.3} length {l:.1}"))?;
             bar.message(format!("eval success {s:.2}"));
             last_success = s;

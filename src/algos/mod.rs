@@ -4,3 +4,4 @@ pub mod dqn;
 pub mod policy_iteration;
 pub mod ppo;
 pub mod q_learning;
+pub mod tabular;

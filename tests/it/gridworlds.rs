@@ -230,3 +230,20 @@ fn egocentric_planes_put_the_agent_in_the_centre() {
     assert_eq!(at(2, 4, 3), 1.0);
     assert_eq!(obs.iter().skip(side * side).filter(|&&v| v == 1.0).count(), 2);
 }
+
+#[test]
+fn tabular_q_learning_runs_as_the_comparison_row() {
+    let dir = tmp("tabular");
+    let out = bin()
+        .args(["--config", "tabular", "reward=shaped", "num_train_steps=3000", "eval_every=1000", "num_eval_episodes=5"])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("states seen"));
+    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    assert_eq!(eval.lines().count(), 1 + 4, "evaluations at 0, 1000, 2000, 3000");
+    let out = bin().args(["--config", "tabular", "alpha=0"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}

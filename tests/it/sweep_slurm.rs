@@ -65,6 +65,25 @@ fn diagnostics(dir: &Path, slurm_conf: &str) -> String {
     out
 }
 
+/// Runs `tests/slurm_setup.sh stop DAEMONS..` when dropped.
+struct StopOnDrop(Vec<String>);
+
+impl Drop for StopOnDrop {
+    fn drop(&mut self) {
+        if self.0.is_empty() {
+            return;
+        }
+        let out = Command::new("bash").arg(root().join("tests/slurm_setup.sh")).arg("stop").args(&self.0).output();
+        match out {
+            Ok(o) if !o.status.success() => {
+                eprintln!("sweep_slurm: stopping {:?} failed: {}", self.0, String::from_utf8_lossy(&o.stderr))
+            }
+            Err(e) => eprintln!("sweep_slurm: cannot run tests/slurm_setup.sh stop: {e}"),
+            Ok(_) => {}
+        }
+    }
+}
+
 #[test]
 fn four_job_sweep_through_slurm() {
     if std::env::var_os("HAMMERLAB_SKIP_SLURM_TEST").is_some() {
@@ -81,6 +100,13 @@ fn four_job_sweep_through_slurm() {
     );
     let setup_s = t0.elapsed().as_secs_f64();
     let setup_out = String::from_utf8_lossy(&setup.stdout).to_string();
+    // Stop what the setup started (not what was running before) when the test
+    // ends, passing or failing.
+    let started = setup_out
+        .lines()
+        .find_map(|l| l.strip_prefix("STARTED="))
+        .unwrap_or_else(|| panic!("tests/slurm_setup.sh printed no STARTED= line:\n{setup_out}"));
+    let _stop = StopOnDrop(started.split_whitespace().map(String::from).collect());
     let conf = setup_out
         .lines()
         .rev()

@@ -1,0 +1,123 @@
+//! Tabular Q-learning on the Problem 3 gridworlds, the comparison row for the
+//! DQN (`hammerlab --config tabular [env=gridworld_mines] [reward=shaped]`):
+//! one Q row per distinct observation (the observation is the full state), ε-greedy
+//! with the DQN's schedule, Q(s, a) ← Q(s, a) + α·(r + γ·(1 − terminated)·max Q(s′) − Q(s, a)).
+//! It has nothing to generalise with: a layout never visited in training has
+//! an all-zero row, so evaluation on fresh layouts measures how much of the
+//! state space the training steps covered.
+
+use crate::algos::dqn::{evaluate_policy, TrainRow};
+use crate::envs::gridworlds::{GridEnv, GridEnvConfig, RewardMode};
+use crate::error::ConfigError;
+use crate::harness::schedule::Every;
+use crate::harness::{require, JobConfig};
+use crate::logging::{check_interrupt, CsvLog, Progress, Row, RunDir};
+use crate::seeding::derive;
+use anyhow::Result;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// `cfgs/tabular.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TabularConfig {
+    pub job: String,
+    pub seed: u64,
+    pub env: GridEnvConfig,
+    pub reward: RewardMode,
+    pub gamma: f64,
+    /// Learning rate α.
+    pub alpha: f64,
+    pub num_train_steps: u64,
+    pub epsilon_start: f64,
+    pub epsilon_end: f64,
+    pub epsilon_decay_steps: u64,
+    pub eval_every: u64,
+    pub num_eval_episodes: usize,
+}
+
+impl JobConfig for TabularConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.env.validate()?;
+        require((0.0..=1.0).contains(&self.gamma), "gamma", "must be in [0, 1]")?;
+        require(self.alpha > 0.0 && self.alpha <= 1.0, "alpha", "must be in (0, 1]")?;
+        require(self.num_train_steps >= 1 && self.eval_every >= 1, "num_train_steps", "and eval_every must be ≥ 1")?;
+        for (k, v) in [("epsilon_start", self.epsilon_start), ("epsilon_end", self.epsilon_end)] {
+            require((0.0..=1.0).contains(&v), k, "must be a probability in [0, 1]")?;
+        }
+        require(self.num_eval_episodes >= 1, "num_eval_episodes", "must be ≥ 1")
+    }
+}
+
+fn key(obs: &[f32]) -> Vec<u8> {
+    obs.iter().map(|&v| u8::from(v > 0.5)).collect()
+}
+
+/// argmax with ties broken at random (an unseen state: a uniform action).
+fn greedy(q: Option<&Vec<f64>>, n: usize, rng: &mut ChaCha8Rng) -> usize {
+    let Some(q) = q else { return rng.gen_range(0..n) };
+    let best = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let ties: Vec<usize> = (0..n).filter(|&a| q[a] == best).collect();
+    ties[rng.gen_range(0..ties.len())]
+}
+
+/// The `tabular` job.
+pub fn run(cfg: &TabularConfig, run: &mut RunDir) -> Result<()> {
+    let start = std::time::Instant::now();
+    let (_, n_actions) = cfg.env.dims();
+    let mut q: HashMap<Vec<u8>, Vec<f64>> = HashMap::new();
+    let mut rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "agent", 0));
+    let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, derive(cfg.seed, "train_env", 0));
+    let mut train = CsvLog::create(run.file("train.csv"), TrainRow::COLUMNS)?;
+    let mut eval = CsvLog::create(run.file("eval.csv"), crate::algos::dqn::EvalRow::COLUMNS)?;
+    run.say(&format!("tabular Q-learning: {} env steps, α {}", cfg.num_train_steps, cfg.alpha))?;
+    let eval_every = Every::new(cfg.eval_every);
+    let mut bar = Progress::new("tabular", cfg.num_train_steps, "steps");
+    let mut obs = env.reset();
+    let (mut episode, mut ep_ret, mut ep_mines, mut last) = (0u64, 0.0, 0.0, f64::NAN);
+    let mines_env = matches!(cfg.env, GridEnvConfig::GridworldMines(_));
+    for step in 0..=cfg.num_train_steps {
+        check_interrupt()?;
+        if eval_every.at(step) || step == cfg.num_train_steps {
+            let at = (step, episode, start.elapsed().as_secs_f64());
+            let mut eval_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", step));
+            let policy = |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut eval_rng));
+            let row = evaluate_policy(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, cfg.num_eval_episodes, at, policy)?;
+            eval.write(&row)?;
+            last = row.episode_success;
+            bar.message(format!("eval success {last:.2}, {} states", q.len()));
+        }
+        if step == cfg.num_train_steps {
+            break;
+        }
+        let mix = (step as f64 / cfg.epsilon_decay_steps.max(1) as f64).min(1.0);
+        let eps = cfg.epsilon_start + (cfg.epsilon_end - cfg.epsilon_start) * mix;
+        let k = key(&obs);
+        let a = if rng.gen::<f64>() < eps { rng.gen_range(0..n_actions) } else { greedy(q.get(&k), n_actions, &mut rng) };
+        let out = env.step(a)?;
+        let next_max = q.get(&key(&out.obs)).map_or(0.0, |r| r.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        let target = out.reward + if out.terminated { 0.0 } else { cfg.gamma * next_max };
+        let row = q.entry(k).or_insert_with(|| vec![0.0; n_actions]);
+        row[a] += cfg.alpha * (target - row[a]);
+        ep_ret += out.reward;
+        ep_mines += f64::from(u8::from(out.mine));
+        obs = out.obs;
+        if out.terminated || out.truncated {
+            episode += 1;
+            let total_time = start.elapsed().as_secs_f64();
+            let mines_visited = mines_env.then_some(ep_mines);
+            let (frame, episode_length, success) = (step + 1, env.t(), out.terminated);
+            let row = TrainRow { frame, step: frame, episode, episode_reward: ep_ret, episode_length, success, mines_visited, epsilon: eps, total_time };
+            train.write(&row)?;
+            (ep_ret, ep_mines) = (0.0, 0.0);
+            obs = env.reset();
+        }
+        if step % 1024 == 0 {
+            bar.set(step);
+        }
+    }
+    bar.finish();
+    run.say(&format!("tabular done: {} states seen, final eval success {last:.2}", q.len()))
+}
