@@ -1,0 +1,29 @@
+env:
+  name: gridworld_mines
+  size: 12
+  max_steps: 50
+  view: egocentric
+  shaping:
+    distance: 0.5
+    step_penalty: 0.01
+    mine_penalty: 0.2
+log_every: 1000
+job: dqn
+seed: 1
+reward: sparse
+gamma: 0.99
+num_train_steps: 60000
+learning_starts: 1000
+train_every: 1
+batch_size: 64
+buffer_size: 50000
+lr: 0.0005
+hidden_dim: 128
+double_dqn: true
+target_update_every: 500
+target_tau: 1.0
+epsilon_start: 1.0
+epsilon_end: 0.05
+epsilon_decay_steps: 20000
+eval_every: 2000
+num_eval_episodes: 50
