@@ -29,6 +29,15 @@ impl ConfigError {
     }
 }
 
+/// `Err(ConfigError)` naming `key` unless `ok`.
+pub fn require(ok: bool, key: &str, what: &str) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::at(key, what))
+    }
+}
+
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "config error: {}", self.message)

@@ -10,7 +10,7 @@
 //! What goes in is up to the parts: each implements [`Resumable`] in its own
 //! module (the agents, the replay buffer, the training env's episode tape, an
 //! RNG, a loop's counters), and a training loop lists its parts once, by key
-//! (`crate::harness::Snapshot`). Plain serde structs are resumable as they
+//! (`crate::harness::restore`, `save_snapshot`). Plain serde structs are resumable as they
 //! are ([`PlainState`]).
 //!
 //! On resume every CSV is cut back to its length at the snapshot ([`CsvMarks`]):

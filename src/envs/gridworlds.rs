@@ -27,7 +27,7 @@
 //! agent (`view: egocentric`, the default), see [`View`].
 
 use crate::error::ConfigError;
-use crate::harness::require;
+use crate::error::require;
 use anyhow::{bail, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -34,14 +34,7 @@ pub trait JobConfig: DeserializeOwned {
     }
 }
 
-/// `Err(ConfigError)` naming `key` unless `ok`.
-pub fn require(ok: bool, key: &str, what: &str) -> Result<(), ConfigError> {
-    if ok {
-        Ok(())
-    } else {
-        Err(ConfigError::at(key, what))
-    }
-}
+pub use crate::error::require;
 
 /// Wall time of a run, segments before a resume included.
 pub struct Clock {
