@@ -15,6 +15,7 @@ pub mod buffers;
 pub mod cli;
 pub mod commands;
 pub mod config;
+pub mod durable;
 pub mod envs;
 pub mod error;
 pub mod evaluate;

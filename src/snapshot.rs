@@ -161,15 +161,7 @@ impl State {
         candle_core::safetensors::save(&map, &tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
         // On disk before it replaces the old snapshot, and the rename on disk
         // too, so that a power cut leaves one whole snapshot or the other.
-        std::fs::File::open(&tmp)
-            .and_then(|f| f.sync_all())
-            .with_context(|| format!("cannot sync {}", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::File::open(dir)
-                .and_then(|f| f.sync_all())
-                .with_context(|| format!("cannot sync {}", dir.display()))?;
-        }
+        crate::durable::replace_with(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
         Ok(())
     }
 

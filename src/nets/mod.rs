@@ -71,7 +71,7 @@ pub trait Checkpoint {
 }
 
 /// Save several networks into one safetensors file, each under `{name}/`
-/// (atomically: a temporary file renamed over `path`).
+/// (atomically and durably, see [`crate::durable`]).
 pub fn save_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> Result<()> {
     let mut map: HashMap<String, Tensor> = HashMap::new();
     for (name, net) in nets {
@@ -79,12 +79,12 @@ pub fn save_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> 
             map.insert(format!("{name}/{k}"), v.as_tensor().clone());
         }
     }
-    // Written beside the target, then renamed over it: a crash or a full disk
-    // never leaves a half-written checkpoint in place.
+    // Written beside the target, synced, then renamed over it: a crash or a
+    // full disk never leaves a half-written checkpoint in place.
     let path = path.as_ref();
     let tmp = path.with_extension("tmp");
     candle_core::safetensors::save(&map, &tmp)?;
-    std::fs::rename(&tmp, path)?;
+    crate::durable::replace_with(&tmp, path)?;
     Ok(())
 }
 
