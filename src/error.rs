@@ -38,6 +38,34 @@ pub fn require(ok: bool, key: &str, what: &str) -> Result<(), ConfigError> {
     }
 }
 
+/// `Err(ConfigError)` unless `v` lies in `interval`, written as in
+/// mathematics: `"(0, inf)"`, `"[0, 1]"`, `"(0, 1]"`. NaN lies in none.
+pub fn within(key: &str, v: f64, interval: &str) -> Result<(), ConfigError> {
+    fn bad_spec(interval: &str) -> ! {
+        panic!("interval '{interval}' is not of the form (a, b] / [a, b)")
+    }
+    let (open_lo, open_hi) = match (interval.chars().next(), interval.chars().last()) {
+        (Some(a @ ('(' | '[')), Some(b @ (')' | ']'))) => (a == '(', b == ')'),
+        _ => bad_spec(interval),
+    };
+    let inner = &interval[1..interval.len() - 1];
+    let Some((lo, hi)) = inner.split_once(',') else { bad_spec(interval) };
+    let bound = |t: &str| match t.trim() {
+        "inf" => f64::INFINITY,
+        "-inf" => f64::NEG_INFINITY,
+        t => t.parse().unwrap_or_else(|_| bad_spec(interval)),
+    };
+    let (lo, hi) = (bound(lo), bound(hi));
+    let above = if open_lo { v > lo } else { v >= lo };
+    let below = if open_hi { v < hi } else { v <= hi };
+    if above && below && !v.is_nan() {
+        Ok(())
+    } else {
+        let interval = interval.replace("inf", "∞");
+        Err(ConfigError { key: Some(key.to_string()), message: format!("{key}={v}: must be in {interval}") })
+    }
+}
+
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "config error: {}", self.message)
@@ -94,5 +122,17 @@ mod tests {
         let e = anyhow::anyhow!("disk full").context("cannot write train.csv");
         assert_eq!(exit_code(&e), 1);
         assert_eq!(one_line(&e), "cannot write train.csv: disk full");
+    }
+
+    #[test]
+    fn intervals() {
+        assert!(within("a", 0.5, "(0, 1)").is_ok());
+        assert!(within("a", 1.0, "(0, 1]").is_ok());
+        assert!(within("a", 0.0, "(0, 1]").is_err());
+        assert!(within("a", 1e300, "(0, inf)").is_ok());
+        assert!(within("a", f64::INFINITY, "(0, inf)").is_err());
+        assert!(within("a", f64::NAN, "[0, inf)").is_err());
+        let e = within("agent.lr", -1.0, "(0, inf)").unwrap_err();
+        assert_eq!((e.key.as_deref(), e.message.as_str()), (Some("agent.lr"), "agent.lr=-1: must be in (0, ∞)"));
     }
 }

@@ -14,7 +14,7 @@
 use crate::buffers::replay::{Batch, ReplayConfig};
 use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
-use crate::error::ConfigError;
+use crate::error::{within, ConfigError};
 use crate::evaluate::{mean_action, EvalResult};
 use crate::harness::{
     demos::{pretrain, Demos},
@@ -103,9 +103,22 @@ pub struct OffPolicyConfig {
 impl JobConfig for OffPolicyConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         require(self.agent.num_critics >= 2, "agent.num_critics", "must be ≥ 2 (the target takes a min over two)")?;
-        for (key, v) in [("utd", self.utd), ("batch_size", self.batch_size), ("nstep", self.nstep)] {
+        let a = &self.agent;
+        let counts = [("utd", self.utd), ("batch_size", self.batch_size), ("nstep", self.nstep)];
+        let more = [("agent.hidden_dim", a.hidden_dim), ("num_eval_episodes", self.num_eval_episodes)];
+        for (key, v) in counts.into_iter().chain(more) {
             require(v >= 1, key, "must be ≥ 1")?;
         }
+        for (key, v) in [("eval_every_frames", self.eval_every_frames), ("log_every_frames", self.log_every_frames)] {
+            require(v >= 1, key, "must be ≥ 1 (frames)")?;
+        }
+        require(self.bc_freq >= 1, "bc_freq", "must be ≥ 1 (agent steps)")?;
+        require(self.replay_buffer_size >= self.batch_size, "replay_buffer_size", "must be ≥ batch_size")?;
+        within("agent.lr", a.lr, "(0, inf)")?;
+        within("agent.critic_target_tau", a.critic_target_tau, "(0, 1]")?;
+        within("agent.stddev", a.stddev, "(0, inf)")?;
+        within("agent.stddev_clip", a.stddev_clip, "[0, inf)")?;
+        within("discount", self.discount, "[0, 1]")?;
         self.env.validate().map_err(|e| ConfigError::new(format!("env: {e}")))
     }
 }

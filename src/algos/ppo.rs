@@ -30,7 +30,7 @@
 use crate::buffers::rollout::{ppo_clip_loss, RolloutBatch, RolloutBuffer, RolloutStep};
 use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
-use crate::error::ConfigError;
+use crate::error::{within, ConfigError};
 use crate::evaluate::{mean_action, EvalResult};
 use crate::harness::demos::{pretrain, Demos};
 use crate::harness::episodes::Episodes;
@@ -139,8 +139,23 @@ pub struct OnPolicyConfig {
 
 impl JobConfig for OnPolicyConfig {
     fn validate(&self) -> Result<(), ConfigError> {
-        require(self.rollout_length >= 1, "rollout_length", "must be ≥ 1")?;
-        require(self.batch_size >= 1, "batch_size", "must be ≥ 1")?;
+        let a = &self.agent;
+        let counts = [("rollout_length", self.rollout_length), ("batch_size", self.batch_size)];
+        let more = [("agent.ppo_epochs", a.ppo_epochs), ("agent.hidden_dim", a.hidden_dim)];
+        let rest = [("pretrain_batch_size", self.pretrain_batch_size), ("num_eval_episodes", self.num_eval_episodes)];
+        for (key, v) in counts.into_iter().chain(more).chain(rest) {
+            require(v >= 1, key, "must be ≥ 1")?;
+        }
+        require(self.eval_every_frames >= 1, "eval_every_frames", "must be ≥ 1 (frames)")?;
+        within("agent.lr", a.lr, "(0, inf)")?;
+        within("agent.clip_eps", a.clip_eps, "(0, 1)")?;
+        for (key, v) in [("agent.value_coef", a.value_coef), ("agent.entropy_coef", a.entropy_coef)] {
+            within(key, v, "[0, inf)")?;
+        }
+        within("agent.reverse_kl_coef", a.reverse_kl_coef, "[0, inf)")?;
+        within("agent.gae_lambda", a.gae_lambda, "[0, 1]")?;
+        within("agent.gamma", a.gamma, "[0, 1]")?;
+        within("agent.max_grad_norm", a.max_grad_norm, "(0, inf)")?;
         let key = Some("agent.min_std".to_string());
         self.agent.std_bounds().map_err(|e| ConfigError { key, message: e.to_string() })?;
         self.env.validate().map_err(|e| ConfigError::new(format!("env: {e}")))

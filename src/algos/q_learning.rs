@@ -208,6 +208,13 @@ pub fn selected(cfg: &QLearningConfig) -> Result<Vec<String>> {
 
 impl crate::harness::JobConfig for QLearningConfig {
     fn validate(&self) -> Result<(), crate::error::ConfigError> {
+        use crate::error::{require, within};
+        within("alpha", self.alpha, "(0, 1]")?;
+        within("gamma", self.gamma, "[0, 1]")?;
+        within("epsilon_start", self.epsilon_start, "[0, 1]")?;
+        within("epsilon_end", self.epsilon_end, "[0, 1]")?;
+        require(self.num_episodes >= 1, "num_episodes", "must be ≥ 1")?;
+        require(self.horizon >= 1, "horizon", "must be ≥ 1")?;
         let key = Some("scenario".to_string());
         selected(self).map(drop).map_err(|e| crate::error::ConfigError { key, message: e.to_string() })
     }

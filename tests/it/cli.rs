@@ -161,3 +161,27 @@ fn a_value_the_job_rejects_exits_2_before_a_run_directory_exists() {
         assert!(!dir.exists(), "{config} {bad}: a run directory was created");
     }
 }
+
+#[test]
+fn out_of_range_values_are_refused_naming_key_and_range() {
+    for (config, bad, want) in [
+        ("off_policy", "agent.lr=-1", "agent.lr=-1: must be in (0, ∞)"),
+        ("off_policy", "agent.critic_target_tau=0", "agent.critic_target_tau=0: must be in (0, 1]"),
+        ("off_policy", "discount=1.5", "discount=1.5: must be in [0, 1]"),
+        ("off_policy", "eval_every_frames=0", "eval_every_frames"),
+        ("off_policy", "replay_buffer_size=10", "replay_buffer_size"),
+        ("on_policy", "agent.clip_eps=-0.1", "agent.clip_eps=-0.1: must be in (0, 1)"),
+        ("on_policy", "agent.gae_lambda=1.5", "agent.gae_lambda=1.5"),
+        ("on_policy", "agent.max_grad_norm=0", "agent.max_grad_norm"),
+        ("on_policy", "agent.ppo_epochs=0", "agent.ppo_epochs"),
+        ("gridworld", "alpha=0", "alpha=0: must be in (0, 1]"),
+        ("gridworld", "epsilon_start=2", "epsilon_start"),
+    ] {
+        let dir = tmp("range");
+        let out = bin().args(["--config", config, bad]).arg(format!("run_dir={}", dir.display())).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{config} {bad}: {err}");
+        assert!(err.contains(want) && err.trim().lines().count() == 1, "{config} {bad}: {err}");
+        assert!(!dir.exists(), "{config} {bad}: a run directory was created");
+    }
+}
