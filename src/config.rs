@@ -192,8 +192,9 @@ fn compose_file(dir: &Path, path: &Path, choices: &[(String, String)], depth: us
                 self_merged = true;
             }
             Value::String(s) => {
-                let sub = compose_file(dir, &dir.join(format!("{s}.yaml")), choices, depth + 1)
-                    .map_err(|e| ConfigError { message: format!("{} (in defaults of {})", e.message, path.display()), ..e })?;
+                let sub = compose_file(dir, &dir.join(format!("{s}.yaml")), choices, depth + 1).map_err(|e| {
+                    ConfigError { message: format!("{} (in defaults of {})", e.message, path.display()), ..e }
+                })?;
                 merge(&mut out, sub);
             }
             Value::Mapping(m) => {

@@ -1,15 +1,16 @@
 //! The job table: every job hammerlab runs, one entry each. A config's
 //! `job:` key picks the entry; the entry knows the job's typed config
 //! ([`JobConfig`]: its checks), its run and, for jobs that leave a
-//! checkpoint, how `hammerlab eval` re-evaluates it.
+//! checkpoint, how `hammerlab eval` re-evaluates it, and how `hammerlab trace`
+//! steps its env.
 //!
 //! Adding a job is a cfg file in `cfgs/`, an algorithm file (its config
 //! struct implementing [`JobConfig`], a `run` function), and one entry in [`JOBS`].
 
 use crate::algos::a2c::{self, A2cConfig};
 use crate::algos::dqn::{self, DqnConfig};
-use crate::algos::tabular::{self, TabularConfig};
 use crate::algos::policy_iteration::{self, PolicyIterationConfig};
+use crate::algos::tabular::{self, TabularConfig};
 use crate::algos::{ac, ac::OffPolicyConfig, ppo, ppo::OnPolicyConfig, q_learning, q_learning::QLearningConfig};
 use crate::config::{self, Composed};
 use crate::error::ConfigError;
@@ -48,13 +49,13 @@ fn no_env(c: &Composed, _: &[(usize, Vec<f64>)]) -> Result<()> {
 
 /// The hammer env of a hammer job's config, stepped by `hammerlab trace`.
 fn trace_hammer(c: &Composed, actions: &[(usize, Vec<f64>)]) -> Result<()> {
-    let env: crate::envs::hammer::HammerConfig = config::typed(config::lookup(&c.tree, "env").unwrap_or(&Default::default()))?;
+    let env: crate::envs::hammer::HammerConfig =
+        config::typed(config::lookup(&c.tree, "env").unwrap_or(&Default::default()))?;
     crate::envs::hammer::trace(&env, seed_of(c)?, actions)
 }
 
 fn seed_of(c: &Composed) -> Result<u64, ConfigError> {
-    config::typed(config::lookup(&c.tree, "seed").unwrap_or(&serde_yaml::Value::from(0)))
-        .map_err(|e| e.context("seed"))
+    config::typed(config::lookup(&c.tree, "seed").unwrap_or(&serde_yaml::Value::from(0))).map_err(|e| e.context("seed"))
 }
 
 /// Every job, by its `job:` name.
@@ -124,7 +125,10 @@ pub fn of(composed: &Composed) -> Result<&'static Job, ConfigError> {
     };
     JOBS.iter().find(|j| j.name == name).ok_or_else(|| {
         let names: Vec<&str> = JOBS.iter().map(|j| j.name).collect();
-        ConfigError::at("job", format!("unknown job '{name}' in config '{}' (jobs: {})", composed.name, names.join(", ")))
+        ConfigError::at(
+            "job",
+            format!("unknown job '{name}' in config '{}' (jobs: {})", composed.name, names.join(", ")),
+        )
     })
 }
 

@@ -85,8 +85,8 @@ fn check_resume(composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigEr
         return Ok(ResumeCheck::Go);
     }
     if let Ok(text) = std::fs::read_to_string(&cfg_path) {
-        let old: serde_yaml::Value =
-            serde_yaml::from_str(&text).map_err(|e| ConfigError::new(format!("{}: not YAML ({e})", cfg_path.display())))?;
+        let old: serde_yaml::Value = serde_yaml::from_str(&text)
+            .map_err(|e| ConfigError::new(format!("{}: not YAML ({e})", cfg_path.display())))?;
         let new: serde_yaml::Value = serde_yaml::from_str(&composed.to_yaml())
             .map_err(|e| ConfigError::new(format!("resolved config is not YAML ({e})")))?;
         if let Some(key) = first_difference(&old, &new) {

@@ -25,7 +25,7 @@ pub mod launch;
 pub mod logging;
 pub mod nets;
 pub mod npz;
-pub mod snapshot;
 pub mod seeding;
 pub mod sim;
+pub mod snapshot;
 pub mod sweep;

@@ -212,7 +212,6 @@ impl CsvMarks {
     }
 }
 
-
 /// A snapshot is only written before a run's last step; one at or past it is not this run's.
 pub fn ensure_before_end(step: u64, total_steps: u64) -> Result<()> {
     if step >= total_steps {

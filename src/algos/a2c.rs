@@ -170,11 +170,7 @@ impl Agent {
     /// A sampled action, or the most probable one (`greedy`).
     pub fn act(&mut self, obs: &[f32; 4], greedy: bool) -> Result<usize> {
         let p = self.probs(obs)?;
-        Ok(if greedy {
-            usize::from(p[1] > p[0])
-        } else {
-            usize::from(self.rng.gen::<f32>() * (p[0] + p[1]) >= p[0])
-        })
+        Ok(if greedy { usize::from(p[1] > p[0]) } else { usize::from(self.rng.gen::<f32>() * (p[0] + p[1]) >= p[0]) })
     }
 
     /// One critic step, then one actor step, with the same δ.
@@ -246,7 +242,12 @@ crate::csv_row! {
 }
 
 /// One test episode: (steps survived, reached the time limit).
-fn test_episode(agent: &mut Agent, env: &mut CartPole, greedy: bool, mut frame: impl FnMut(&CartPole) -> Result<()>) -> Result<(usize, bool)> {
+fn test_episode(
+    agent: &mut Agent,
+    env: &mut CartPole,
+    greedy: bool,
+    mut frame: impl FnMut(&CartPole) -> Result<()>,
+) -> Result<(usize, bool)> {
     let mut obs = env.reset();
     frame(env)?;
     loop {
@@ -276,7 +277,8 @@ pub fn run(cfg: &A2cConfig, run: &mut RunDir) -> Result<()> {
     let (mut steps, mut last20) = (0u64, VecDeque::with_capacity(20));
     for episode in 0..cfg.episodes {
         let mut obs = env.reset();
-        let (mut ret, mut actor_loss, mut critic_loss, mut td_error) = (0.0, Mean::default(), Mean::default(), Mean::default());
+        let (mut ret, mut actor_loss, mut critic_loss, mut td_error) =
+            (0.0, Mean::default(), Mean::default(), Mean::default());
         let failed = loop {
             check_interrupt()?;
             let action = agent.act(&obs, false)?;

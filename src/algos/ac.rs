@@ -524,5 +524,13 @@ pub fn eval_checkpoint(cfg: &OffPolicyConfig, run_dir: &Path) -> Result<EvalResu
 /// How this job evaluates (the config's `num_eval_episodes`, `eval_*`, `save_video`).
 fn evaluator(cfg: &OffPolicyConfig, model: Arc<crate::sim::Model>) -> Evaluator {
     let (n, workers) = (cfg.num_eval_episodes, cfg.eval_workers);
-    Evaluator { model, env: cfg.env.clone(), seed: cfg.seed, episodes: n, workers, fresh_starts: cfg.eval_fresh_starts, save_video: cfg.save_video }
+    Evaluator {
+        model,
+        env: cfg.env.clone(),
+        seed: cfg.seed,
+        episodes: n,
+        workers,
+        fresh_starts: cfg.eval_fresh_starts,
+        save_video: cfg.save_video,
+    }
 }

@@ -125,7 +125,8 @@ impl Agent {
         let device = Device::Cpu;
         let (obs_dim, num_actions) = cfg.env.dims();
         let mut init = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0));
-        let net = MlpConfig { in_dim: obs_dim, hidden: vec![cfg.hidden_dim; 2], out_dim: num_actions, layer_norm: false };
+        let net =
+            MlpConfig { in_dim: obs_dim, hidden: vec![cfg.hidden_dim; 2], out_dim: num_actions, layer_norm: false };
         let q = Mlp::new(&net, &device, &mut init)?;
         let target = q.deep_clone()?;
         let opt = Adam::new(q.vars(), AdamConfig::new(cfg.lr));
@@ -348,9 +349,21 @@ pub fn greedy_episode_text(agent: &mut Agent, cfg: &DqnConfig) -> Result<String>
     loop {
         let a = agent.act(&obs, 0.0)?;
         let s = env.step(a)?;
-        let end = if s.terminated { " (done)" } else if s.truncated { " (time limit)" } else { "" };
+        let end = if s.terminated {
+            " (done)"
+        } else if s.truncated {
+            " (time limit)"
+        } else {
+            ""
+        };
         let mine = if s.mine { ", on a mine" } else { "" };
-        out.push_str(&format!("step {}: {}, reward {:.3}{mine}{end}\n{}", env.t(), names[a], s.reward, env.render_text()));
+        out.push_str(&format!(
+            "step {}: {}, reward {:.3}{mine}{end}\n{}",
+            env.t(),
+            names[a],
+            s.reward,
+            env.render_text()
+        ));
         obs = s.obs;
         if s.terminated || s.truncated {
             return Ok(out);
@@ -462,7 +475,14 @@ pub fn trace(cfg: &DqnConfig, actions: &[(usize, Vec<f64>)]) -> Result<()> {
             }
         };
         let s = env.step(action)?;
-        println!("{},{:?},{},{},{}", env.t(), s.reward, u8::from(s.terminated), u8::from(s.truncated), u8::from(s.mine));
+        println!(
+            "{},{:?},{},{},{}",
+            env.t(),
+            s.reward,
+            u8::from(s.terminated),
+            u8::from(s.truncated),
+            u8::from(s.mine)
+        );
         print!("{}", env.render_text());
         if s.terminated || s.truncated {
             break;

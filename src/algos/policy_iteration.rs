@@ -84,7 +84,10 @@ impl PolicyIterationConfig {
             require(row.iter().all(|v| v.is_finite()), &key, "must be finite")?;
         }
         if let Some(extra) = self.transitions.keys().find(|k| !self.actions.contains(k)) {
-            return Err(ConfigError::at("transitions", format!("'{extra}' is not an action ({})", self.actions.join(", "))));
+            return Err(ConfigError::at(
+                "transitions",
+                format!("'{extra}' is not an action ({})", self.actions.join(", ")),
+            ));
         }
         let mut p = Vec::with_capacity(m);
         for a in &self.actions {
@@ -108,9 +111,18 @@ impl PolicyIterationConfig {
             &format!("has {} actions for {n} states", self.initial_policy.len()),
         )?;
         if let Some(bad) = self.initial_policy.iter().find(|a| !self.actions.contains(a)) {
-            return Err(ConfigError::at("initial_policy", format!("'{bad}' is not an action ({})", self.actions.join(", "))));
+            return Err(ConfigError::at(
+                "initial_policy",
+                format!("'{bad}' is not an action ({})", self.actions.join(", ")),
+            ));
         }
-        Ok(Mdp { states: self.states.clone(), actions: self.actions.clone(), gamma: self.gamma, r: self.rewards.clone(), p })
+        Ok(Mdp {
+            states: self.states.clone(),
+            actions: self.actions.clone(),
+            gamma: self.gamma,
+            r: self.rewards.clone(),
+            p,
+        })
     }
 
     fn initial(&self, mdp: &Mdp) -> Vec<usize> {
@@ -335,13 +347,16 @@ fn say_iteration(run: &mut RunDir, mdp: &Mdp, k: usize, it: &Iteration) -> Resul
     run.say(&format!("  solved: {}", v.join(", ")))?;
     run.say("  Q(s, a) = R(s, a) + γ·Σ P(s′|s, a)·V(s′):")?;
     for s in 0..mdp.states.len() {
-        let q: Vec<String> = (0..mdp.actions.len()).map(|a| format!("Q({}, {}) = {:.9}", mdp.states[s], mdp.actions[a], it.q[s][a])).collect();
+        let q: Vec<String> = (0..mdp.actions.len())
+            .map(|a| format!("Q({}, {}) = {:.9}", mdp.states[s], mdp.actions[a], it.q[s][a]))
+            .collect();
         run.say(&format!("    {}", q.join("   ")))?;
     }
     let changed: Vec<String> = (0..mdp.states.len())
         .filter(|&s| it.improved[s] != it.policy[s])
         .map(|s| format!("{}: {} → {}", mdp.states[s], mdp.actions[it.policy[s]], mdp.actions[it.improved[s]]))
         .collect();
-    let what = if changed.is_empty() { "no change: stable".to_string() } else { format!("changes {}", changed.join(", ")) };
+    let what =
+        if changed.is_empty() { "no change: stable".to_string() } else { format!("changes {}", changed.join(", ")) };
     run.say(&format!("  improvement: {} ({what})", names(mdp, &it.improved)))
 }

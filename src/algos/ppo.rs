@@ -371,7 +371,6 @@ impl Agent {
             Std::Fixed(s) => Ok((*s, *s)),
         }
     }
-
 }
 
 impl Checkpoint for Agent {
@@ -593,7 +592,8 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         bar.set(until.frame(ls.step));
     }
     bar.finish();
-    let collection = format!("; rollout collection {:.0} agent steps/s", ls.collected as f64 / ls.collect_time.max(1e-9));
+    let collection =
+        format!("; rollout collection {:.0} agent steps/s", ls.collected as f64 / ls.collect_time.max(1e-9));
     crate::harness::say_done(run, "on_policy", cfg.num_train_frames, &clock, last_success, &collection)?;
     Ok(())
 }
@@ -651,5 +651,13 @@ pub fn eval_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path) -> Result<EvalResul
 /// How this job evaluates (the config's `num_eval_episodes`, `eval_*`, `save_video`).
 fn evaluator(cfg: &OnPolicyConfig, model: Arc<crate::sim::Model>) -> Evaluator {
     let (n, workers) = (cfg.num_eval_episodes, cfg.eval_workers);
-    Evaluator { model, env: cfg.env.clone(), seed: cfg.seed, episodes: n, workers, fresh_starts: cfg.eval_fresh_starts, save_video: cfg.save_video }
+    Evaluator {
+        model,
+        env: cfg.env.clone(),
+        seed: cfg.seed,
+        episodes: n,
+        workers,
+        fresh_starts: cfg.eval_fresh_starts,
+        save_video: cfg.save_video,
+    }
 }

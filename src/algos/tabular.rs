@@ -95,7 +95,8 @@ pub fn run(cfg: &TabularConfig, run: &mut RunDir) -> Result<()> {
         let mix = (step as f64 / cfg.epsilon_decay_steps.max(1) as f64).min(1.0);
         let eps = cfg.epsilon_start + (cfg.epsilon_end - cfg.epsilon_start) * mix;
         let k = key(&obs);
-        let a = if rng.gen::<f64>() < eps { rng.gen_range(0..n_actions) } else { greedy(q.get(&k), n_actions, &mut rng) };
+        let a =
+            if rng.gen::<f64>() < eps { rng.gen_range(0..n_actions) } else { greedy(q.get(&k), n_actions, &mut rng) };
         let out = env.step(a)?;
         let next_max = q.get(&key(&out.obs)).map_or(0.0, |r| r.iter().copied().fold(f64::NEG_INFINITY, f64::max));
         let target = out.reward + if out.terminated { 0.0 } else { cfg.gamma * next_max };
@@ -109,7 +110,17 @@ pub fn run(cfg: &TabularConfig, run: &mut RunDir) -> Result<()> {
             let total_time = start.elapsed().as_secs_f64();
             let mines_visited = mines_env.then_some(ep_mines);
             let (frame, episode_length, success) = (step + 1, env.t(), out.terminated);
-            let row = TrainRow { frame, step: frame, episode, episode_reward: ep_ret, episode_length, success, mines_visited, epsilon: eps, total_time };
+            let row = TrainRow {
+                frame,
+                step: frame,
+                episode,
+                episode_reward: ep_ret,
+                episode_length,
+                success,
+                mines_visited,
+                epsilon: eps,
+                total_time,
+            };
             train.write(&row)?;
             (ep_ret, ep_mines) = (0.0, 0.0);
             obs = env.reset();

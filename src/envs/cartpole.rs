@@ -178,7 +178,12 @@ pub fn trace(cfg: &CartPoleConfig, seed: u64, actions: &[(usize, Vec<f64>)]) -> 
     for (line, a) in actions {
         let action = match a.as_slice() {
             [v] if *v == 0.0 || *v == 1.0 => *v as usize,
-            _ => return Err(crate::error::ConfigError::new(format!("actions line {line}: {a:?} is not a cart-pole action (one number, 0 or 1)")).into()),
+            _ => {
+                return Err(crate::error::ConfigError::new(format!(
+                    "actions line {line}: {a:?} is not a cart-pole action (one number, 0 or 1)"
+                ))
+                .into())
+            }
         };
         let out = env.step(action).map_err(|e| anyhow::anyhow!("actions line {line}: {e}"))?;
         let s = env.state();

@@ -26,8 +26,8 @@
 //! N×N in grid coordinates (`view: absolute`) or (2N − 1)² centred on the
 //! agent (`view: egocentric`, the default), see [`View`].
 
-use crate::error::ConfigError;
 use crate::error::require;
+use crate::error::ConfigError;
 use anyhow::{bail, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -123,7 +123,11 @@ impl GridEnvConfig {
             GridEnvConfig::GridworldApple(c) => (
                 c.size,
                 c.max_steps,
-                vec![("subtask", c.shaping.subtask), ("distance", c.shaping.distance), ("step_penalty", c.shaping.step_penalty)],
+                vec![
+                    ("subtask", c.shaping.subtask),
+                    ("distance", c.shaping.distance),
+                    ("step_penalty", c.shaping.step_penalty),
+                ],
             ),
             GridEnvConfig::GridworldMines(c) => (
                 c.size,
@@ -135,7 +139,11 @@ impl GridEnvConfig {
                 ],
             ),
         };
-        require((4..=64).contains(&size), "env.size", &format!("{size}: N must be in [4, 64] (the handout asks N ≥ 4)"))?;
+        require(
+            (4..=64).contains(&size),
+            "env.size",
+            &format!("{size}: N must be in [4, 64] (the handout asks N ≥ 4)"),
+        )?;
         require(max_steps >= 1, "env.max_steps", "must be ≥ 1")?;
         for (k, w) in weights {
             require(w.is_finite() && w >= 0.0, &format!("env.shaping.{k}"), "must be a finite number ≥ 0")?;
@@ -209,7 +217,10 @@ fn planes(n: usize, view: View, agent: Pos, marks: &[Option<Vec<Pos>>]) -> Vec<f
             let at = |(x, y): Pos| (y + n - 1 - agent.1) * w + (x + n - 1 - agent.0);
             for j in 0..w {
                 for i in 0..w {
-                    let (gx, gy) = (agent.0 as isize + i as isize - (n as isize - 1), agent.1 as isize + j as isize - (n as isize - 1));
+                    let (gx, gy) = (
+                        agent.0 as isize + i as isize - (n as isize - 1),
+                        agent.1 as isize + j as isize - (n as isize - 1),
+                    );
                     if gx < 0 || gy < 0 || gx >= n as isize || gy >= n as isize {
                         o[j * w + i] = 1.0;
                     }

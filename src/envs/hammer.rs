@@ -393,7 +393,12 @@ pub fn trace(cfg: &HammerConfig, seed: u64, actions: &[(usize, Vec<f64>)]) -> Re
     for (line, a) in actions {
         let action: [f32; 4] = match a.as_slice() {
             [x, y, z, g] if a.iter().all(|v| v.is_finite()) => [*x as f32, *y as f32, *z as f32, *g as f32],
-            _ => return Err(crate::error::ConfigError::new(format!("actions line {line}: {a:?} is not a hammer action (4 finite numbers)")).into()),
+            _ => {
+                return Err(crate::error::ConfigError::new(format!(
+                    "actions line {line}: {a:?} is not a hammer action (4 finite numbers)"
+                ))
+                .into())
+            }
         };
         let out = env.step(&action).map_err(|e| anyhow::anyhow!("actions line {line}: {e}"))?;
         row(env.t(), &out.obs, &format!("{:?},{},0,{}", out.reward, u8::from(out.success), u8::from(out.done)));

@@ -47,7 +47,8 @@ impl TapedEnv {
 
     /// Start a new episode (the tape restarts from the env's RNG now).
     pub fn reset(&mut self) -> Result<&[f32; 39]> {
-        self.tape = EpisodeTape { rng_before_reset: RngState::of(self.env.rng()), actions: Vec::new(), obs: Vec::new() };
+        self.tape =
+            EpisodeTape { rng_before_reset: RngState::of(self.env.rng()), actions: Vec::new(), obs: Vec::new() };
         self.obs = self.env.reset()?;
         Ok(&self.obs)
     }

@@ -58,7 +58,9 @@ impl Clock {
 pub fn say_done(run: &mut RunDir, job: &str, frames: u64, clock: &Clock, success: f64, extra: &str) -> Result<()> {
     let wall = clock.elapsed();
     let rate = frames as f64 / wall.max(1e-9);
-    run.say(&format!("{job} done: {frames} frames in {wall:.1} s ({rate:.0} frames/s{extra}), final eval success {success:.2}"))
+    run.say(&format!(
+        "{job} done: {frames} frames in {wall:.1} s ({rate:.0} frames/s{extra}), final eval success {success:.2}"
+    ))
 }
 
 /// Key of the CSV marks in a snapshot.
@@ -70,7 +72,11 @@ const CLOCK_KEY: &str = "elapsed_s";
 /// `resume=true` and has one; returns the CSV marks to reopen the logs at.
 /// Everything is loaded and checked before any CSV is touched, so a snapshot
 /// that does not load costs no rows.
-pub fn restore(run: &mut RunDir, clock: &mut Clock, parts: &mut [(&str, &mut dyn Resumable)]) -> Result<Option<CsvMarks>> {
+pub fn restore(
+    run: &mut RunDir,
+    clock: &mut Clock,
+    parts: &mut [(&str, &mut dyn Resumable)],
+) -> Result<Option<CsvMarks>> {
     if !run.resume {
         return Ok(None);
     }

@@ -58,7 +58,11 @@ mod tests {
         for p in 1..12u64 {
             for repeat in 1..5u64 {
                 for next in repeat..80 {
-                    assert_eq!(Every::new(p).crossed(next - repeat, next), next % p < repeat, "p {p} r {repeat} n {next}");
+                    assert_eq!(
+                        Every::new(p).crossed(next - repeat, next),
+                        next % p < repeat,
+                        "p {p} r {repeat} n {next}"
+                    );
                 }
             }
         }

@@ -7,8 +7,8 @@ pub mod row;
 pub mod rundir;
 
 pub use self::csv::{Cell, CsvLog};
-pub use row::{Mean, Row, ToCell};
 pub use progress::Progress;
+pub use row::{Mean, Row, ToCell};
 pub use rundir::RunDir;
 
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -187,7 +187,9 @@ impl Sweep {
     pub fn load(dir: &Path) -> Result<Sweep> {
         let path = dir.join(SWEEP_FILE);
         if !path.is_file() {
-            return Err(ConfigError::new(format!("{} has no {SWEEP_FILE}: not a sweep directory", dir.display())).into());
+            return Err(
+                ConfigError::new(format!("{} has no {SWEEP_FILE}: not a sweep directory", dir.display())).into()
+            );
         }
         let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
         serde_yaml::from_str(&text).with_context(|| format!("{}: not a valid {SWEEP_FILE}", path.display()))
@@ -246,7 +248,10 @@ fn validate_jobs(cfgs: &Path, name: &str, jobs: &[Vec<String>]) -> Result<String
         match checked {
             Ok(n) => config_name = n,
             Err(e) => {
-                return Err(ConfigError { message: format!("sweep job {i} ({}): {}", overrides.join(" "), e.message), ..e });
+                return Err(ConfigError {
+                    message: format!("sweep job {i} ({}): {}", overrides.join(" "), e.message),
+                    ..e
+                });
             }
         }
     }

@@ -23,7 +23,15 @@ fn softmax_sums_to_one_clips_and_has_a_gradient() {
 fn a_short_run_writes_its_episodes_and_tests() {
     let dir = tmp("a2c");
     let out = bin()
-        .args(["--config", "a2c", "episodes=12", "batch_size=50", "buffer_size=100", "test_episodes=2", "save_video=true"])
+        .args([
+            "--config",
+            "a2c",
+            "episodes=12",
+            "batch_size=50",
+            "buffer_size=100",
+            "test_episodes=2",
+            "save_video=true",
+        ])
         .arg(format!("run_dir={}", dir.display()))
         .output()
         .unwrap();
@@ -31,7 +39,10 @@ fn a_short_run_writes_its_episodes_and_tests() {
     let train = std::fs::read_to_string(dir.join("train.csv")).unwrap();
     let lines: Vec<&str> = train.lines().collect();
     assert_eq!(lines.len(), 13);
-    assert_eq!(lines[0], "frame,step,episode,episode_reward,episode_length,failed,actor_loss,critic_loss,td_error,total_time");
+    assert_eq!(
+        lines[0],
+        "frame,step,episode,episode_reward,episode_length,failed,actor_loss,critic_loss,td_error,total_time"
+    );
     for l in &lines[1..] {
         let c: Vec<&str> = l.split(',').collect();
         let (ret, len, failed): (f64, f64, &str) = (c[3].parse().unwrap(), c[4].parse().unwrap(), c[5]);
@@ -44,7 +55,11 @@ fn a_short_run_writes_its_episodes_and_tests() {
     assert!(dir.join("videos/test_greedy.mp4").metadata().unwrap().len() > 1000);
     // Same seed, same episodes.
     let again = tmp("a2c-again");
-    let out = bin().args(["--config", "a2c", "episodes=12", "batch_size=50", "buffer_size=100", "test_episodes=2"]).arg(format!("run_dir={}", again.display())).output().unwrap();
+    let out = bin()
+        .args(["--config", "a2c", "episodes=12", "batch_size=50", "buffer_size=100", "test_episodes=2"])
+        .arg(format!("run_dir={}", again.display()))
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let strip = |t: &str| t.lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect::<Vec<_>>();
     assert_eq!(strip(&train), strip(&std::fs::read_to_string(again.join("train.csv")).unwrap()));
@@ -54,7 +69,12 @@ fn a_short_run_writes_its_episodes_and_tests() {
 
 #[test]
 fn bad_settings_are_config_errors() {
-    for (bad, key) in [("buffer_size=10", "buffer_size"), ("actor_lr=-1", "actor_lr"), ("env.max_steps=0", "env.max_steps"), ("gamma=1.5", "gamma")] {
+    for (bad, key) in [
+        ("buffer_size=10", "buffer_size"),
+        ("actor_lr=-1", "actor_lr"),
+        ("env.max_steps=0", "env.max_steps"),
+        ("gamma=1.5", "gamma"),
+    ] {
         let dir = tmp("bad");
         let out = bin().args(["--config", "a2c", bad]).arg(format!("run_dir={}", dir.display())).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);

@@ -5,9 +5,9 @@ use crate::common::{bin, tmp};
 
 use candle_core::{Device, Tensor, D};
 use hammerlab::algos::{ac, ppo};
+use hammerlab::buffers::replay::Batch;
 use hammerlab::harness::logs::{EvalRow, TrainRow};
 use hammerlab::logging::Row;
-use hammerlab::buffers::replay::Batch;
 use hammerlab::nets::{Grad, Params};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -5,7 +5,8 @@ use candle_core::{Device, Tensor};
 use hammerlab::algos::dqn::{huber, Agent, DqnBatch, DqnConfig};
 use hammerlab::config::compose;
 use hammerlab::envs::gridworlds::{
-    mine_count_range, AppleConfig, AppleShaping, GridEnv, GridEnvConfig, MinesConfig, MinesShaping, RewardMode, Stage, View,
+    mine_count_range, AppleConfig, AppleShaping, GridEnv, GridEnvConfig, MinesConfig, MinesShaping, RewardMode, Stage,
+    View,
 };
 use hammerlab::nets::Grad;
 use std::path::Path;
@@ -157,7 +158,8 @@ fn td_targets_plain_and_double_by_hand() {
         let batch = DqnBatch {
             obs: Tensor::from_vec(obs, (8, d), &Device::Cpu).unwrap(),
             act: Tensor::from_vec((0..8u32).map(|k| k % 4).collect::<Vec<_>>(), (8, 1), &Device::Cpu).unwrap(),
-            rew: Tensor::from_vec((0..8).map(|k| k as f32 * 0.25 - 1.0).collect::<Vec<_>>(), (8, 1), &Device::Cpu).unwrap(),
+            rew: Tensor::from_vec((0..8).map(|k| k as f32 * 0.25 - 1.0).collect::<Vec<_>>(), (8, 1), &Device::Cpu)
+                .unwrap(),
             next_obs: Tensor::from_vec(next, (8, d), &Device::Cpu).unwrap(),
             terminal: Tensor::from_vec(vec![0f32, 1., 0., 0., 1., 0., 0., 0.], (8, 1), &Device::Cpu).unwrap(),
         };
@@ -199,7 +201,12 @@ fn a_short_dqn_run_and_its_checks() {
     assert_eq!(std::fs::read_to_string(dir.join("learner.csv")).unwrap().lines().count(), 1 + 3);
     let greedy = std::fs::read_to_string(dir.join("greedy_episode.txt")).unwrap();
     assert!(greedy.starts_with("step 0\n") && greedy.contains('@'), "{greedy}");
-    for (bad, key) in [("env.size=3", "env.size"), ("reward=dense", "reward"), ("target_tau=0", "target_tau"), ("epsilon_end=2", "epsilon_end")] {
+    for (bad, key) in [
+        ("env.size=3", "env.size"),
+        ("reward=dense", "reward"),
+        ("target_tau=0", "target_tau"),
+        ("epsilon_end=2", "epsilon_end"),
+    ] {
         let d = tmp("dqn-bad");
         let out = bin().args(["--config", "dqn", bad]).arg(format!("run_dir={}", d.display())).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
@@ -235,7 +242,14 @@ fn egocentric_planes_put_the_agent_in_the_centre() {
 fn tabular_q_learning_runs_as_the_comparison_row() {
     let dir = tmp("tabular");
     let out = bin()
-        .args(["--config", "tabular", "reward=shaped", "num_train_steps=3000", "eval_every=1000", "num_eval_episodes=5"])
+        .args([
+            "--config",
+            "tabular",
+            "reward=shaped",
+            "num_train_steps=3000",
+            "eval_every=1000",
+            "num_eval_episodes=5",
+        ])
         .arg(format!("run_dir={}", dir.display()))
         .output()
         .unwrap();

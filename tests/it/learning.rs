@@ -149,7 +149,16 @@ fn ppo_minibatch_loss_matches_a_plain_computation() {
     // The same terms from the networks' outputs, combined here in f64.
     let dist = agent.actor.dist_with(&b.obs, None, Grad::Frozen).unwrap();
     let logp = vals(&dist.log_prob(&b.act).unwrap().sum(D::Minus1).unwrap());
-    let refp = vals(&agent.reference.dist_with(&b.obs, None, Grad::Frozen).unwrap().log_prob(&b.act).unwrap().sum(D::Minus1).unwrap());
+    let refp = vals(
+        &agent
+            .reference
+            .dist_with(&b.obs, None, Grad::Frozen)
+            .unwrap()
+            .log_prob(&b.act)
+            .unwrap()
+            .sum(D::Minus1)
+            .unwrap(),
+    );
     let ent = vals(&dist.entropy().unwrap().sum(D::Minus1).unwrap());
     let v = vals(&agent.value.forward(&b.obs, Grad::Frozen).unwrap());
     let (old, adv, ret) = (vals(&b.log_prob), vals(&b.adv), vals(&b.ret));
@@ -176,7 +185,11 @@ fn ppo_minibatch_loss_matches_a_plain_computation() {
 /// Adam's first step moves each parameter by −lr·sign(g) (|g| ≫ ε), whatever
 /// the gradient's scale: the step reveals which gradient it took.
 fn first_step_direction(before: &[Vec<f32>], after: &[Vec<f32>], lr: f64) -> Vec<f32> {
-    before.iter().zip(after).flat_map(|(b, a)| b.iter().zip(a).map(move |(b, a)| ((a - b) as f64 / lr) as f32)).collect()
+    before
+        .iter()
+        .zip(after)
+        .flat_map(|(b, a)| b.iter().zip(a).map(move |(b, a)| ((a - b) as f64 / lr) as f32))
+        .collect()
 }
 
 fn param_values(agent: &ppo::Agent) -> Vec<Vec<f32>> {

@@ -76,7 +76,11 @@ fn a_malformed_mdp_is_a_config_error_naming_the_key() {
         let e = config(&[bad]).unwrap().mdp().unwrap_err();
         assert_eq!(e.key.as_deref(), Some(key), "{bad}: {e}");
         let dir = tmp("bad");
-        let out = bin().args(["--config", "policy_iteration", bad]).arg(format!("run_dir={}", dir.display())).output().unwrap();
+        let out = bin()
+            .args(["--config", "policy_iteration", bad])
+            .arg(format!("run_dir={}", dir.display()))
+            .output()
+            .unwrap();
         assert_eq!(out.status.code(), Some(2), "{bad}");
         assert_eq!(String::from_utf8_lossy(&out.stderr).trim().lines().count(), 1, "{bad}");
         assert!(!dir.exists(), "{bad}: a run directory was created");
