@@ -35,7 +35,7 @@ use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::{path::Path, sync::Arc};
+use std::path::Path;
 
 /// `agent.*` of `cfgs/off_policy.yaml`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -441,7 +441,8 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     pretrain(steps, &mut logs.pretrain, || agent.bc(&demo_buf.sample(cfg.batch_size, &device)?))?;
 
     // 2. RL with the replay buffer.
-    let evaluator = evaluator(cfg, model.clone());
+    let evaluator = Evaluator::new(model.clone(), &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)
+        .with(cfg.eval_fresh_starts, cfg.save_video);
     let (mut last_success, first_step) = (f64::NAN, ls.step);
     let mut bar = Progress::new("off_policy", cfg.num_train_frames, "frames");
     bar.set(until.frame(ls.step));
@@ -516,21 +517,9 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
 pub fn eval_checkpoint(cfg: &OffPolicyConfig, run_dir: &Path) -> Result<EvalResult> {
     let agent = Agent::new(&cfg.agent, cfg.seed)?;
     agent.load(&run_dir.join("checkpoint.safetensors"))?;
-    let evaluator = evaluator(cfg, HammerEnv::load_model(&cfg.env)?);
+    let evaluator =
+        Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)
+            .with(cfg.eval_fresh_starts, cfg.save_video);
     let r = evaluator.reevaluate(run_dir, &mean_action(&agent.actor, Some(cfg.agent.stddev)));
     r
-}
-
-/// How this job evaluates (the config's `num_eval_episodes`, `eval_*`, `save_video`).
-fn evaluator(cfg: &OffPolicyConfig, model: Arc<crate::sim::Model>) -> Evaluator {
-    let (n, workers) = (cfg.num_eval_episodes, cfg.eval_workers);
-    Evaluator {
-        model,
-        env: cfg.env.clone(),
-        seed: cfg.seed,
-        episodes: n,
-        workers,
-        fresh_starts: cfg.eval_fresh_starts,
-        save_video: cfg.save_video,
-    }
 }

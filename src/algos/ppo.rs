@@ -50,7 +50,6 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use std::sync::Arc;
 use std::time::Instant;
 
 /// `agent.*` of `cfgs/on_policy.yaml`.
@@ -495,7 +494,8 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     }
 
     // 2. PPO.
-    let evaluator = evaluator(cfg, model.clone());
+    let evaluator = Evaluator::new(model.clone(), &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)
+        .with(cfg.eval_fresh_starts, cfg.save_video);
     let mut last_success = f64::NAN;
     let mut roll = RolloutBuffer::new(OBS, ACT, cfg.rollout_length);
     let mut bar = Progress::new("on_policy", cfg.num_train_frames, "frames");
@@ -643,21 +643,9 @@ pub fn eval_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path) -> Result<EvalResul
         }
         Err(e) => eprintln!("hammerlab: σ per dimension skipped: {}", crate::error::one_line(&e)),
     }
-    let evaluator = evaluator(cfg, HammerEnv::load_model(&cfg.env)?);
+    let evaluator =
+        Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)
+            .with(cfg.eval_fresh_starts, cfg.save_video);
     let r = evaluator.reevaluate(run_dir, &mean_action(&agent.actor, None));
     r
-}
-
-/// How this job evaluates (the config's `num_eval_episodes`, `eval_*`, `save_video`).
-fn evaluator(cfg: &OnPolicyConfig, model: Arc<crate::sim::Model>) -> Evaluator {
-    let (n, workers) = (cfg.num_eval_episodes, cfg.eval_workers);
-    Evaluator {
-        model,
-        env: cfg.env.clone(),
-        seed: cfg.seed,
-        episodes: n,
-        workers,
-        fresh_starts: cfg.eval_fresh_starts,
-        save_video: cfg.save_video,
-    }
 }

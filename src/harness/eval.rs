@@ -51,6 +51,17 @@ pub struct At {
 }
 
 impl Evaluator {
+    /// A hammer job's evaluator, from its config's `seed`, `num_eval_episodes`,
+    /// `eval_workers`, `eval_fresh_starts` and `save_video`.
+    pub fn new(model: Arc<Model>, env: &HammerConfig, seed: u64, episodes: usize, workers: usize) -> Self {
+        Evaluator { model, env: env.clone(), seed, episodes, workers, fresh_starts: false, save_video: false }
+    }
+
+    /// With `fresh_starts` and `save_video` set.
+    pub fn with(self, fresh_starts: bool, save_video: bool) -> Self {
+        Evaluator { fresh_starts, save_video, ..self }
+    }
+
     /// Evaluate `policy`, log it, checkpoint (`checkpoint(path)` writes the
     /// networks), render `videos/eval_{frame}.mp4` if asked, then snapshot
     /// `parts` unless this is the last evaluation.
