@@ -28,6 +28,7 @@ pub const KIND_JOINT: c_int = 1;
 pub const KIND_CAMERA: c_int = 2;
 pub const KIND_SITE: c_int = 3;
 pub const KIND_GEOM: c_int = 4;
+pub const KIND_ACTUATOR: c_int = 5;
 
 extern "C" {
     pub fn hl_install_handlers();
@@ -59,6 +60,12 @@ extern "C" {
     pub fn hl_jnt_dofadr(m: *const MjModel, j: c_int) -> c_int;
     pub fn hl_eq_data(m: *mut MjModel) -> *mut f64;
     pub fn hl_neqdata() -> c_int;
+    pub fn hl_nsite(m: *const MjModel) -> c_int;
+    pub fn hl_ngeom(m: *const MjModel) -> c_int;
+    pub fn hl_na(m: *const MjModel) -> c_int;
+    pub fn hl_actuator_ctrlrange(m: *const MjModel) -> *const f64;
+    pub fn hl_actuator_ctrllimited(m: *const MjModel, i: c_int) -> c_int;
+    pub fn hl_site_bodyid(m: *const MjModel, s: c_int) -> c_int;
 
     pub fn hl_qpos(d: *mut MjData) -> *mut f64;
     pub fn hl_qvel(d: *mut MjData) -> *mut f64;
@@ -68,6 +75,16 @@ extern "C" {
     pub fn hl_xpos(d: *mut MjData) -> *mut f64;
     pub fn hl_xquat(d: *mut MjData) -> *mut f64;
     pub fn hl_time(d: *const MjData) -> f64;
+    pub fn hl_set_time(d: *mut MjData, t: f64);
+    pub fn hl_xmat(d: *mut MjData) -> *mut f64;
+    pub fn hl_site_xpos(d: *mut MjData) -> *mut f64;
+    pub fn hl_site_xmat(d: *mut MjData) -> *mut f64;
+    pub fn hl_geom_xpos(d: *mut MjData) -> *mut f64;
+    pub fn hl_act(d: *mut MjData) -> *mut f64;
+    pub fn hl_actuator_force(d: *mut MjData) -> *mut f64;
+    pub fn hl_qacc_warmstart(d: *mut MjData) -> *mut f64;
+    pub fn hl_jac_site(m: *const MjModel, d: *const MjData, jacp: *mut f64, jacr: *mut f64, site: c_int);
+    pub fn hl_copy_data(dst: *mut MjData, m: *const MjModel, src: *const MjData);
     pub fn hl_warning_number(d: *const MjData, i: c_int) -> c_int;
     pub fn hl_warning_clear(d: *mut MjData, i: c_int);
 

@@ -168,6 +168,35 @@ impl Model {
     pub fn geom_id(&self, name: &str) -> Result<usize, SimError> {
         self.lookup(ffi::KIND_GEOM, "geom", name)
     }
+    pub fn actuator_id(&self, name: &str) -> Result<usize, SimError> {
+        self.lookup(ffi::KIND_ACTUATOR, "actuator", name)
+    }
+    pub fn nsite(&self) -> usize {
+        unsafe { ffi::hl_nsite(self.ptr) as usize }
+    }
+    pub fn ngeom(&self) -> usize {
+        unsafe { ffi::hl_ngeom(self.ptr) as usize }
+    }
+    /// Number of actuator activations (`na`).
+    pub fn na(&self) -> usize {
+        unsafe { ffi::hl_na(self.ptr) as usize }
+    }
+    /// `actuator_ctrlrange` of actuator i as (lo, hi), or None when the actuator is not ctrllimited.
+    pub fn ctrlrange(&self, i: usize) -> Option<(f64, f64)> {
+        assert!(i < self.nu());
+        unsafe {
+            if ffi::hl_actuator_ctrllimited(self.ptr, i as c_int) == 0 {
+                return None;
+            }
+            let r = ffi::hl_actuator_ctrlrange(self.ptr);
+            Some((*r.add(2 * i), *r.add(2 * i + 1)))
+        }
+    }
+    /// The body a site is attached to.
+    pub fn site_bodyid(&self, site: usize) -> usize {
+        assert!(site < self.nsite());
+        unsafe { ffi::hl_site_bodyid(self.ptr, site as c_int) as usize }
+    }
 
     /// Index into `mocap_pos`/`mocap_quat` of a mocap body, or None.
     pub fn body_mocapid(&self, body: usize) -> Option<usize> {
@@ -291,6 +320,18 @@ impl Data {
         unsafe { ffi::hl_time(self.ptr) }
     }
 
+    pub fn set_time(&mut self, t: f64) {
+        unsafe { ffi::hl_set_time(self.ptr, t) }
+    }
+
+    /// Copies all of `src` (same model) into this one: state, controls, warm
+    /// start and derived quantities (`mj_copyData`). Clears the poisoned flag.
+    pub fn copy_from(&mut self, src: &Data) {
+        assert!(Arc::ptr_eq(&self.model, &src.model), "copy_from needs Data of the same Model");
+        unsafe { ffi::hl_copy_data(self.ptr, self.model.raw(), src.ptr) };
+        self.poisoned = src.poisoned;
+    }
+
     fn slice(&self, p: *mut f64, n: usize) -> &[f64] {
         unsafe { std::slice::from_raw_parts(p, n) }
     }
@@ -344,6 +385,56 @@ impl Data {
     pub fn xquat(&self, body: usize) -> [f64; 4] {
         let s = self.slice(unsafe { ffi::hl_xquat(self.ptr) }, 4 * self.model.nbody());
         [s[4 * body], s[4 * body + 1], s[4 * body + 2], s[4 * body + 3]]
+    }
+
+    /// World rotation matrix of a body (`xmat`, row-major 3×3).
+    pub fn xmat(&self, body: usize) -> [f64; 9] {
+        let s = self.slice(unsafe { ffi::hl_xmat(self.ptr) }, 9 * self.model.nbody());
+        s[9 * body..9 * body + 9].try_into().unwrap()
+    }
+    /// World position of a site (`site_xpos`).
+    pub fn site_xpos(&self, site: usize) -> [f64; 3] {
+        let s = self.slice(unsafe { ffi::hl_site_xpos(self.ptr) }, 3 * self.model.nsite());
+        [s[3 * site], s[3 * site + 1], s[3 * site + 2]]
+    }
+    /// World rotation matrix of a site (`site_xmat`, row-major 3×3).
+    pub fn site_xmat(&self, site: usize) -> [f64; 9] {
+        let s = self.slice(unsafe { ffi::hl_site_xmat(self.ptr) }, 9 * self.model.nsite());
+        s[9 * site..9 * site + 9].try_into().unwrap()
+    }
+    /// World position of a geom (`geom_xpos`).
+    pub fn geom_xpos(&self, geom: usize) -> [f64; 3] {
+        let s = self.slice(unsafe { ffi::hl_geom_xpos(self.ptr) }, 3 * self.model.ngeom());
+        [s[3 * geom], s[3 * geom + 1], s[3 * geom + 2]]
+    }
+    /// Actuator activations (`act`, length `na`).
+    pub fn act(&self) -> &[f64] {
+        self.slice(unsafe { ffi::hl_act(self.ptr) }, self.model.na())
+    }
+    pub fn act_mut(&mut self) -> &mut [f64] {
+        let n = self.model.na();
+        self.slice_mut(unsafe { ffi::hl_act(self.ptr) }, n)
+    }
+    /// Actuator forces of the last forward pass (`actuator_force`, length `nu`).
+    pub fn actuator_force(&self) -> &[f64] {
+        self.slice(unsafe { ffi::hl_actuator_force(self.ptr) }, self.model.nu())
+    }
+    /// The constraint solver's warm start (`qacc_warmstart`, length `nv`).
+    pub fn qacc_warmstart(&self) -> &[f64] {
+        self.slice(unsafe { ffi::hl_qacc_warmstart(self.ptr) }, self.model.nv())
+    }
+    pub fn qacc_warmstart_mut(&mut self) -> &mut [f64] {
+        let n = self.model.nv();
+        self.slice_mut(unsafe { ffi::hl_qacc_warmstart(self.ptr) }, n)
+    }
+    /// Translational and rotational Jacobians of a site (each 3 × nv, row-major;
+    /// `mj_jacSite`). Valid after `forward` (or kinematics + comPos).
+    pub fn jac_site(&self, site: usize) -> (Vec<f64>, Vec<f64>) {
+        assert!(site < self.model.nsite());
+        let nv = self.model.nv();
+        let (mut jp, mut jr) = (vec![0.0; 3 * nv], vec![0.0; 3 * nv]);
+        unsafe { ffi::hl_jac_site(self.model.raw(), self.ptr, jp.as_mut_ptr(), jr.as_mut_ptr(), site as c_int) };
+        (jp, jr)
     }
 
     /// Warning counters that fired since the last reset / [`Data::clear_warnings`].

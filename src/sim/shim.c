@@ -103,10 +103,10 @@ int hl_call(int op, const mjModel *m, mjData *d, int n) {
   return rc;
 }
 
-/* kind: 0 body, 1 joint, 2 camera, 3 site, 4 geom */
+/* kind: 0 body, 1 joint, 2 camera, 3 site, 4 geom, 5 actuator */
 int hl_name2id(const mjModel *m, int kind, const char *name) {
-  static const int types[] = {mjOBJ_BODY, mjOBJ_JOINT, mjOBJ_CAMERA, mjOBJ_SITE, mjOBJ_GEOM};
-  if (kind < 0 || kind > 4) return -1;
+  static const int types[] = {mjOBJ_BODY, mjOBJ_JOINT, mjOBJ_CAMERA, mjOBJ_SITE, mjOBJ_GEOM, mjOBJ_ACTUATOR};
+  if (kind < 0 || kind > 5) return -1;
   return mj_name2id(m, types[kind], name);
 }
 
@@ -127,6 +127,12 @@ int hl_jnt_qposadr(const mjModel *m, int j) { return m->jnt_qposadr[j]; }
 int hl_jnt_dofadr(const mjModel *m, int j) { return m->jnt_dofadr[j]; }
 mjtNum *hl_eq_data(mjModel *m) { return m->eq_data; }
 int hl_neqdata(void) { return mjNEQDATA; }
+int hl_nsite(const mjModel *m) { return m->nsite; }
+int hl_ngeom(const mjModel *m) { return m->ngeom; }
+int hl_na(const mjModel *m) { return m->na; }
+const mjtNum *hl_actuator_ctrlrange(const mjModel *m) { return m->actuator_ctrlrange; }
+int hl_actuator_ctrllimited(const mjModel *m, int i) { return m->actuator_ctrllimited[i]; }
+int hl_site_bodyid(const mjModel *m, int s) { return m->site_bodyid[s]; }
 
 /* mjData arrays */
 mjtNum *hl_qpos(mjData *d) { return d->qpos; }
@@ -137,6 +143,20 @@ mjtNum *hl_mocap_quat(mjData *d) { return d->mocap_quat; }
 mjtNum *hl_xpos(mjData *d) { return d->xpos; }
 mjtNum *hl_xquat(mjData *d) { return d->xquat; }
 double hl_time(const mjData *d) { return d->time; }
+void hl_set_time(mjData *d, double t) { d->time = t; }
+mjtNum *hl_xmat(mjData *d) { return d->xmat; }
+mjtNum *hl_site_xpos(mjData *d) { return d->site_xpos; }
+mjtNum *hl_site_xmat(mjData *d) { return d->site_xmat; }
+mjtNum *hl_geom_xpos(mjData *d) { return d->geom_xpos; }
+mjtNum *hl_act(mjData *d) { return d->act; }
+mjtNum *hl_actuator_force(mjData *d) { return d->actuator_force; }
+mjtNum *hl_qacc_warmstart(mjData *d) { return d->qacc_warmstart; }
+/* Site Jacobians (3 x nv each, row-major); needs kinematics and mj_comPos (mj_forward does both). */
+void hl_jac_site(const mjModel *m, const mjData *d, mjtNum *jacp, mjtNum *jacr, int site) {
+  mj_jacSite(m, d, jacp, jacr, site);
+}
+/* Copies the whole mjData (state, controls, warm start, derived quantities) of the same model. */
+void hl_copy_data(mjData *dst, const mjModel *m, const mjData *src) { mj_copyData(dst, m, src); }
 int hl_warning_number(const mjData *d, int i) { return d->warning[i].number; }
 void hl_warning_clear(mjData *d, int i) { d->warning[i].number = 0; d->warning[i].lastinfo = 0; }
 
