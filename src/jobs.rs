@@ -8,6 +8,7 @@
 //! struct implementing [`JobConfig`], a `run` function), and one entry in [`JOBS`].
 
 use crate::algos::a2c::{self, A2cConfig};
+use crate::algos::ddpg_her::{self, HerJobConfig};
 use crate::algos::dqn::{self, DqnConfig};
 use crate::algos::policy_iteration::{self, PolicyIterationConfig};
 use crate::algos::tabular::{self, TabularConfig};
@@ -112,6 +113,13 @@ pub const JOBS: &[Job] = &[
             let cfg: A2cConfig = c.typed()?;
             crate::envs::cartpole::trace(&cfg.env, cfg.seed, actions)
         },
+    },
+    Job {
+        name: "her",
+        validate: check::<HerJobConfig>,
+        run: |c, run| ddpg_her::run(&c.typed()?, run),
+        eval: |c, dir| ddpg_her::eval_checkpoint(&c.typed()?, dir),
+        trace: |c, actions| ddpg_her::trace(&c.typed()?, actions),
     },
 ];
 

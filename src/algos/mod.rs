@@ -1,5 +1,6 @@
 pub mod a2c;
 pub mod ac;
+pub mod ddpg_her;
 pub mod dqn;
 pub mod policy_iteration;
 pub mod ppo;

@@ -1,6 +1,7 @@
 //! Experience storage: episode-aware n-step replay (off-policy AC) and the
 //! PPO rollout with GAE.
 
+pub mod her;
 pub mod replay;
 pub mod rollout;
 

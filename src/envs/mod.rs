@@ -1,5 +1,6 @@
 pub mod cartpole;
 pub mod expert;
+pub mod fetch;
 pub mod gridworld;
 pub mod gridworlds;
 pub mod hammer;

@@ -25,6 +25,7 @@ pub mod fused;
 pub mod layernorm;
 pub mod linear;
 pub mod mlp;
+pub mod normalizer;
 pub mod optim;
 
 pub use actor::{Actor, ActorConfig, StdBounds, StdMode};

@@ -397,6 +397,14 @@ impl Data {
         let s = self.slice(unsafe { ffi::hl_site_xpos(self.ptr) }, 3 * self.model.nsite());
         [s[3 * site], s[3 * site + 1], s[3 * site + 2]]
     }
+    /// Overwrites a site's derived world position until the next kinematics pass
+    /// (Fetch draws its goal this way before rendering a frame).
+    pub fn set_site_xpos(&mut self, site: usize, pos: [f64; 3]) {
+        let n = self.model.nsite();
+        assert!(site < n);
+        let s = self.slice_mut(unsafe { ffi::hl_site_xpos(self.ptr) }, 3 * n);
+        s[3 * site..3 * site + 3].copy_from_slice(&pos);
+    }
     /// World rotation matrix of a site (`site_xmat`, row-major 3×3).
     pub fn site_xmat(&self, site: usize) -> [f64; 9] {
         let s = self.slice(unsafe { ffi::hl_site_xmat(self.ptr) }, 9 * self.model.nsite());

@@ -13,6 +13,7 @@ mod config_layer;
 mod demos;
 mod dist;
 mod env;
+mod fetch;
 mod fused;
 mod gridworld;
 mod gridworlds;

@@ -1,0 +1,767 @@
+//! DDPG + hindsight experience replay on the Fetch tasks (`hammerlab --config
+//! her`), with OpenAI baselines' HER defaults (SPEC §10), read top to bottom:
+//! config, agent, loop.
+//!
+//! - Inputs: observation and goal, each clipped to ±`clip_obs`, normalised by
+//!   running statistics ([`Normalizer`]) and clipped to ±`norm_clip`.
+//! - Actor π(o, g) = max_u·tanh(MLP); critic Q(o, g, u/max_u) an MLP.
+//! - Target y = r + γ·Q̄(o′, g, π̄(o′, g)), clipped to [−1/(1−γ), 0]
+//!   (`clip_return`); critic loss mean (Q − y)²; actor loss −mean Q(o, g, π) +
+//!   `action_l2`·mean (π/max_u)². Both gradients come from the same critic
+//!   (baselines computes them together), Adam each.
+//! - Exploration: π + `noise_eps`·max_u·N(0, 1), clipped, replaced by a uniform
+//!   random action with probability `random_eps`.
+//! - Epochs of `n_cycles` cycles: `rollouts_per_cycle` episodes stored whole in
+//!   the HER buffer (the normaliser updated from a relabelled sample of each),
+//!   then `batches_per_cycle` updates, then the targets θ̄ ← p·θ̄ + (1 − p)·θ
+//!   (`polyak`). After each epoch: `num_eval_episodes` deterministic episodes
+//!   (success = the last step's), `eval.csv`, a checkpoint, a resume snapshot.
+
+use crate::buffers::her::{Episode, HerBatch, HerBuffer, HerConfig, HerStrategy};
+use crate::envs::fetch::{compute_reward, FetchConfig, FetchEnv, GoalObs, ACT_DIM, GOAL_DIM};
+use crate::error::{within, ConfigError};
+use crate::harness::{require, restore, save_snapshot, say_done, Clock, JobConfig};
+use crate::evaluate::{EpisodeStats, EvalResult};
+use crate::logging::{check_interrupt, Mean, Progress, Row, RunDir};
+use crate::nets::mlp::{Mlp, MlpConfig};
+use crate::nets::normalizer::Normalizer;
+use crate::nets::{soft_update, Adam, AdamConfig, Grad, Params};
+use crate::seeding::{derive, RngState};
+use crate::snapshot::{CsvMarks, PlainState, Resumable, State};
+use anyhow::{bail, Context, Result};
+use candle_core::{Device, Tensor, Var};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// `cfgs/her.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HerJobConfig {
+    pub job: String,
+    pub seed: u64,
+    pub env: FetchConfig,
+    pub her: HerConfig,
+    pub gamma: f64,
+    pub n_epochs: u64,
+    pub n_cycles: u64,
+    pub rollouts_per_cycle: u64,
+    pub batches_per_cycle: u64,
+    pub batch_size: usize,
+    /// Transitions kept (whole episodes, oldest dropped).
+    pub buffer_size: usize,
+    pub actor_hidden: Vec<usize>,
+    pub critic_hidden: Vec<usize>,
+    pub actor_layer_norm: bool,
+    pub critic_layer_norm: bool,
+    pub actor_lr: f64,
+    pub critic_lr: f64,
+    /// θ̄ ← polyak·θ̄ + (1 − polyak)·θ after every cycle.
+    pub polyak: f64,
+    pub action_l2: f64,
+    pub random_eps: f64,
+    pub noise_eps: f64,
+    /// Clip targets to [−1/(1−γ), 0].
+    pub clip_return: bool,
+    pub clip_obs: f64,
+    pub norm_clip: f64,
+    pub norm_eps: f64,
+    pub num_eval_episodes: usize,
+    /// Videos of the first evaluation episode of each epoch, `videos/epoch_N.mp4`.
+    pub save_video: bool,
+}
+
+impl JobConfig for HerJobConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.env.validate()?;
+        require((0.0..1.0).contains(&self.gamma), "gamma", "must be in [0, 1)")?;
+        for (k, v) in [
+            ("n_epochs", self.n_epochs),
+            ("n_cycles", self.n_cycles),
+            ("rollouts_per_cycle", self.rollouts_per_cycle),
+        ] {
+            require(v >= 1, k, "must be ≥ 1")?;
+        }
+        require(self.batch_size >= 1, "batch_size", "must be ≥ 1")?;
+        require(self.buffer_size >= self.env.max_episode_steps, "buffer_size", "must hold one episode (≥ env.max_episode_steps)")?;
+        for (k, h) in [("actor_hidden", &self.actor_hidden), ("critic_hidden", &self.critic_hidden)] {
+            require(!h.is_empty() && h.iter().all(|&w| w >= 1), k, "must be a non-empty list of widths ≥ 1")?;
+        }
+        within("actor_lr", self.actor_lr, "(0, inf)")?;
+        within("critic_lr", self.critic_lr, "(0, inf)")?;
+        within("norm_clip", self.norm_clip, "(0, inf)")?;
+        within("clip_obs", self.clip_obs, "(0, inf)")?;
+        within("norm_eps", self.norm_eps, "(0, inf)")?;
+        require((0.0..=1.0).contains(&self.polyak), "polyak", "must be in [0, 1]")?;
+        require(self.action_l2.is_finite() && self.action_l2 >= 0.0, "action_l2", "must be a finite number ≥ 0")?;
+        require((0.0..=1.0).contains(&self.random_eps), "random_eps", "must be a probability in [0, 1]")?;
+        require(self.noise_eps.is_finite() && self.noise_eps >= 0.0, "noise_eps", "must be a finite number ≥ 0")?;
+        let needs_k = matches!(self.her.strategy, HerStrategy::Future | HerStrategy::Episode);
+        require(!needs_k || self.her.k >= 1, "her.k", "must be ≥ 1 for the future and episode strategies")?;
+        require(self.num_eval_episodes >= 1, "num_eval_episodes", "must be ≥ 1")
+    }
+}
+
+impl HerJobConfig {
+    pub fn obs_dim(&self) -> usize {
+        self.env.name.obs_dim()
+    }
+    /// Env steps per epoch.
+    pub fn steps_per_epoch(&self) -> u64 {
+        self.n_cycles * self.rollouts_per_cycle * self.env.max_episode_steps as u64
+    }
+    /// The largest |return| of the env: targets are clipped to [−this, 0].
+    pub fn clip_range(&self) -> f64 {
+        1.0 / (1.0 - self.gamma)
+    }
+}
+
+/// What one update did.
+#[derive(Debug, Clone, Copy)]
+pub struct UpdateInfo {
+    pub critic_loss: f64,
+    pub actor_loss: f64,
+    pub q_mean: f64,
+    pub target_mean: f64,
+    /// Share of targets the return clip changed.
+    pub clipped: f64,
+}
+
+/// Actor, critic, their targets and optimisers, the normalisers.
+pub struct Agent {
+    pub actor: Mlp,
+    pub critic: Mlp,
+    pub actor_target: Mlp,
+    pub critic_target: Mlp,
+    actor_opt: Adam,
+    critic_opt: Adam,
+    pub o_norm: Normalizer,
+    pub g_norm: Normalizer,
+    obs_dim: usize,
+    gamma: f64,
+    clip_range: Option<f64>,
+    clip_obs: f64,
+    action_l2: f64,
+    polyak: f64,
+    device: Device,
+}
+
+/// A normaliser's mean and std as parameters, so the checkpoint carries them.
+struct NormVars {
+    mean: Var,
+    std: Var,
+}
+
+impl NormVars {
+    fn of(n: &Normalizer) -> Result<Self> {
+        let v = |x: &[f64]| -> Result<Var> {
+            let f: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+            Ok(Var::from_tensor(&Tensor::from_vec(f, x.len(), &Device::Cpu)?)?)
+        };
+        Ok(NormVars { mean: v(&n.mean)?, std: v(&n.std)? })
+    }
+    fn into(self, n: &mut Normalizer) -> Result<()> {
+        n.mean = self.mean.as_tensor().to_vec1::<f32>()?.into_iter().map(f64::from).collect();
+        n.std = self.std.as_tensor().to_vec1::<f32>()?.into_iter().map(f64::from).collect();
+        Ok(())
+    }
+}
+
+impl Params for NormVars {
+    fn named_vars(&self) -> Vec<(String, Var)> {
+        vec![("mean".into(), self.mean.clone()), ("std".into(), self.std.clone())]
+    }
+}
+
+impl Params for Mlp {
+    fn named_vars(&self) -> Vec<(String, Var)> {
+        Mlp::named_vars(self, "")
+    }
+}
+
+impl Agent {
+    pub fn new(cfg: &HerJobConfig) -> Result<Self> {
+        let device = Device::Cpu;
+        let od = cfg.obs_dim();
+        let mut init = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0));
+        let actor_cfg = MlpConfig {
+            in_dim: od + GOAL_DIM,
+            hidden: cfg.actor_hidden.clone(),
+            out_dim: ACT_DIM,
+            layer_norm: cfg.actor_layer_norm,
+        };
+        let critic_cfg = MlpConfig {
+            in_dim: od + GOAL_DIM + ACT_DIM,
+            hidden: cfg.critic_hidden.clone(),
+            out_dim: 1,
+            layer_norm: cfg.critic_layer_norm,
+        };
+        let actor = Mlp::new(&actor_cfg, &device, &mut init)?;
+        let critic = Mlp::new(&critic_cfg, &device, &mut init)?;
+        let (actor_target, critic_target) = (actor.deep_clone()?, critic.deep_clone()?);
+        let actor_opt = Adam::new(actor.vars(), AdamConfig::new(cfg.actor_lr));
+        let critic_opt = Adam::new(critic.vars(), AdamConfig::new(cfg.critic_lr));
+        Ok(Agent {
+            actor,
+            critic,
+            actor_target,
+            critic_target,
+            actor_opt,
+            critic_opt,
+            o_norm: Normalizer::new(od, cfg.norm_eps, cfg.norm_clip),
+            g_norm: Normalizer::new(GOAL_DIM, cfg.norm_eps, cfg.norm_clip),
+            obs_dim: od,
+            gamma: cfg.gamma,
+            clip_range: cfg.clip_return.then(|| cfg.clip_range()),
+            clip_obs: cfg.clip_obs,
+            action_l2: cfg.action_l2,
+            polyak: cfg.polyak,
+            device,
+        })
+    }
+
+    /// `[n, obs + goal]`: both clipped, normalised, concatenated.
+    pub fn inputs(&self, obs: &[f32], goal: &[f32]) -> Result<Tensor> {
+        let n = goal.len() / GOAL_DIM;
+        let c = self.clip_obs as f32;
+        let mut o: Vec<f32> = obs.iter().map(|v| v.clamp(-c, c)).collect();
+        let mut g: Vec<f32> = goal.iter().map(|v| v.clamp(-c, c)).collect();
+        self.o_norm.normalize(&mut o);
+        self.g_norm.normalize(&mut g);
+        let w = self.obs_dim + GOAL_DIM;
+        let mut x = Vec::with_capacity(n * w);
+        for i in 0..n {
+            x.extend_from_slice(&o[i * self.obs_dim..(i + 1) * self.obs_dim]);
+            x.extend_from_slice(&g[i * GOAL_DIM..(i + 1) * GOAL_DIM]);
+        }
+        Ok(Tensor::from_vec(x, (n, w), &self.device)?)
+    }
+
+    fn pi(net: &Mlp, x: &Tensor, grad: Grad) -> Result<Tensor> {
+        Ok(net.forward(x, grad)?.tanh()?)
+    }
+
+    fn q(net: &Mlp, x: &Tensor, u: &Tensor, grad: Grad) -> Result<Tensor> {
+        Ok(net.forward(&Tensor::cat(&[x, u], 1)?, grad)?)
+    }
+
+    /// The deterministic action π(o, g).
+    pub fn act(&self, obs: &GoalObs) -> Result<[f32; ACT_DIM]> {
+        let x = self.inputs(&obs.observation, &obs.desired_goal)?;
+        let u = Self::pi(&self.actor, &x, Grad::Frozen)?.flatten_all()?.to_vec1::<f32>()?;
+        Ok(u.try_into().expect("actor output has ACT_DIM values"))
+    }
+
+    /// y = clip(r + γ·Q̄(o′, g, π̄(o′, g))), `[B, 1]`, and the share clipped.
+    pub fn td_target(&self, x2: &Tensor, reward: &Tensor) -> Result<(Tensor, f64)> {
+        let a2 = Self::pi(&self.actor_target, x2, Grad::Frozen)?;
+        let q2 = Self::q(&self.critic_target, x2, &a2, Grad::Frozen)?;
+        let y = (reward + (q2 * self.gamma)?)?;
+        match self.clip_range {
+            None => Ok((y.detach(), 0.0)),
+            Some(c) => {
+                let clipped = y.clamp(-c, 0.0)?;
+                let changed = y.ne(&clipped)?.to_dtype(candle_core::DType::F32)?.mean_all()?.to_scalar::<f32>()?;
+                Ok((clipped.detach(), f64::from(changed)))
+            }
+        }
+    }
+
+    /// One update of actor and critic on a HER minibatch.
+    pub fn update(&mut self, b: &HerBatch) -> Result<UpdateInfo> {
+        let n = b.reward.len();
+        let x = self.inputs(&b.obs, &b.goal)?;
+        let x2 = self.inputs(&b.next_obs, &b.goal)?;
+        let u = Tensor::from_slice(&b.act, (n, ACT_DIM), &self.device)?;
+        let r = Tensor::from_slice(&b.reward, (n, 1), &self.device)?;
+        let (y, clipped) = self.td_target(&x2, &r)?;
+        let q = Self::q(&self.critic, &x, &u, Grad::Track)?;
+        let critic_loss = (&q - &y)?.sqr()?.mean_all()?;
+        let pi = Self::pi(&self.actor, &x, Grad::Track)?;
+        let q_pi = Self::q(&self.critic, &x, &pi, Grad::Frozen)?;
+        let actor_loss = ((q_pi.mean_all()? * -1.0)? + (pi.sqr()?.mean_all()? * self.action_l2)?)?;
+        let (cl, al) = (critic_loss.to_scalar::<f32>()? as f64, actor_loss.to_scalar::<f32>()? as f64);
+        if !cl.is_finite() || !al.is_finite() {
+            bail!("her: critic loss {cl}, actor loss {al}: training diverged (NaN/inf in a loss)");
+        }
+        let cg = critic_loss.backward()?;
+        let ag = actor_loss.backward()?;
+        self.critic_opt.step(&cg)?;
+        self.actor_opt.step(&ag)?;
+        Ok(UpdateInfo {
+            critic_loss: cl,
+            actor_loss: al,
+            q_mean: q.mean_all()?.to_scalar::<f32>()? as f64,
+            target_mean: y.mean_all()?.to_scalar::<f32>()? as f64,
+            clipped,
+        })
+    }
+
+    /// θ̄ ← polyak·θ̄ + (1 − polyak)·θ.
+    pub fn update_targets(&self) -> Result<()> {
+        let tau = 1.0 - self.polyak;
+        soft_update(&self.actor.vars(), &self.actor_target.vars(), tau)?;
+        soft_update(&self.critic.vars(), &self.critic_target.vars(), tau)?;
+        Ok(())
+    }
+
+    fn nets(&self) -> Vec<(&'static str, &dyn Params)> {
+        vec![
+            ("actor", &self.actor),
+            ("critic", &self.critic),
+            ("actor_target", &self.actor_target),
+            ("critic_target", &self.critic_target),
+        ]
+    }
+
+    /// The checkpoint: the four networks and the normalisers' mean and std.
+    pub fn save(&self, path: &std::path::Path) -> Result<()> {
+        let (o, g) = (NormVars::of(&self.o_norm)?, NormVars::of(&self.g_norm)?);
+        let mut nets = self.nets();
+        nets.push(("o_norm", &o));
+        nets.push(("g_norm", &g));
+        crate::nets::save_checkpoint(path, &nets)
+            .with_context(|| format!("cannot write checkpoint {}", path.display()))
+    }
+
+    /// Loads what [`Agent::save`] wrote into an agent of the same config.
+    pub fn load(&mut self, path: &std::path::Path) -> Result<()> {
+        let (o, g) = (NormVars::of(&self.o_norm)?, NormVars::of(&self.g_norm)?);
+        let mut nets = self.nets();
+        nets.push(("o_norm", &o));
+        nets.push(("g_norm", &g));
+        crate::nets::load_checkpoint(path, &nets).with_context(|| format!("cannot load checkpoint {}", path.display()))?;
+        o.into(&mut self.o_norm)?;
+        g.into(&mut self.g_norm)
+    }
+
+    /// Adds a relabelled sample of an episode's observations and goals to the normalisers.
+    pub fn update_normalizers(&mut self, b: &HerBatch) {
+        let c = self.clip_obs as f32;
+        let clip = |v: &[f32]| v.iter().map(|x| x.clamp(-c, c)).collect::<Vec<_>>();
+        self.o_norm.update(&clip(&b.obs));
+        self.g_norm.update(&clip(&b.goal));
+        self.o_norm.recompute();
+        self.g_norm.recompute();
+    }
+}
+
+/// Networks, optimiser moments, normalisers.
+impl Resumable for Agent {
+    fn save_state(&self, st: &mut State, key: &str) -> Result<()> {
+        st.put_nets(key, &self.nets());
+        let actor = st.put_adam(&format!("{key}/adam/actor"), &self.actor_opt)?;
+        let critic = st.put_adam(&format!("{key}/adam/critic"), &self.critic_opt)?;
+        st.put_meta(key, &AgentState { actor, critic, o_norm: self.o_norm.clone(), g_norm: self.g_norm.clone() })
+    }
+
+    fn load_state(&mut self, st: &State, key: &str) -> Result<()> {
+        let s: AgentState = st.meta(key)?;
+        st.load_nets(key, &self.nets())?;
+        st.load_adam(&format!("{key}/adam/actor"), &mut self.actor_opt, &s.actor)?;
+        st.load_adam(&format!("{key}/adam/critic"), &mut self.critic_opt, &s.critic)?;
+        if s.o_norm.dim != self.o_norm.dim || s.g_norm.dim != self.g_norm.dim {
+            bail!("resume state: normaliser sizes differ from this agent's");
+        }
+        (self.o_norm, self.g_norm) = (s.o_norm, s.g_norm);
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct AgentState {
+    actor: Vec<u64>,
+    critic: Vec<u64>,
+    o_norm: Normalizer,
+    g_norm: Normalizer,
+}
+
+/// The stored episodes.
+impl Resumable for HerBuffer {
+    fn save_state(&self, st: &mut State, key: &str) -> Result<()> {
+        let (obs, ag, g, u, len, next) = self.parts();
+        st.put(&format!("{key}/obs"), obs)?;
+        st.put(&format!("{key}/ag"), ag)?;
+        st.put(&format!("{key}/g"), g)?;
+        st.put(&format!("{key}/u"), u)?;
+        st.put_meta(key, &(len, next))
+    }
+
+    fn load_state(&mut self, st: &State, key: &str) -> Result<()> {
+        let (len, next): (usize, usize) = st.meta(key)?;
+        let get = |k: &str| st.get(&format!("{key}/{k}"));
+        self.set_parts(get("obs")?, get("ag")?, get("g")?, get("u")?, len, next)
+    }
+}
+
+crate::csv_row! {
+    /// `train.csv`: one row per training episode (exploration on).
+    pub struct TrainRow {
+        pub frame: u64,
+        pub step: u64,
+        pub episode: u64,
+        pub epoch: u64,
+        pub episode_reward: f64,
+        /// The last step's success.
+        pub success: bool,
+        /// ‖achieved − desired‖ at the end, metres.
+        pub final_distance: f64,
+        pub total_time: f64,
+    }
+}
+
+crate::csv_row! {
+    /// `eval.csv`: deterministic episodes after each epoch, means.
+    pub struct EvalRow {
+        pub frame: u64,
+        pub step: u64,
+        pub episode: u64,
+        pub epoch: u64,
+        pub episode_reward: f64,
+        /// The share of episodes whose last step succeeded (baselines' test/success_rate).
+        pub episode_success: f64,
+        /// The share that succeeded at any step.
+        pub any_success: f64,
+        pub final_distance: f64,
+        pub eval_total_time: f64,
+    }
+}
+
+crate::csv_row! {
+    /// `learner.csv`: means over one epoch's updates.
+    #[derive(Default)]
+    pub struct LearnerRow {
+        pub frame: u64,
+        pub step: u64,
+        pub epoch: u64,
+        pub updates: u64,
+        pub critic_loss: Mean,
+        pub actor_loss: Mean,
+        pub q_mean: Mean,
+        pub target_mean: Mean,
+        pub target_clipped: Mean,
+        /// Env steps/s and updates/s of the epoch (wall time of stepping, of updating).
+        pub env_steps_per_s: f64,
+        pub updates_per_s: f64,
+    }
+}
+
+/// Loop counters (a snapshot is taken between epochs, never inside an episode).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct LoopState {
+    epoch: u64,
+    step: u64,
+    episode: u64,
+    last_success: f64,
+}
+impl PlainState for LoopState {}
+
+/// What an evaluation of `num_eval_episodes` gives.
+pub struct EvalOutcome {
+    pub success: f64,
+    pub any_success: f64,
+    pub reward: f64,
+    pub final_distance: f64,
+}
+
+/// Deterministic episodes on the evaluation env; the first one filmed when `video` is given.
+pub fn evaluate(
+    agent: &Agent,
+    env: &mut FetchEnv,
+    n: usize,
+    mut video: Option<&mut dyn FnMut(&mut FetchEnv) -> Result<()>>,
+) -> Result<EvalOutcome> {
+    let (mut succ, mut any, mut ret, mut dist) = (0.0, 0.0, 0.0, 0.0);
+    for k in 0..n {
+        let mut obs = env.reset()?;
+        let mut hit = false;
+        if k == 0 {
+            if let Some(v) = video.as_mut() {
+                v(env)?;
+            }
+        }
+        loop {
+            let s = env.step(&agent.act(&obs)?)?;
+            ret += f64::from(s.reward);
+            hit |= s.success;
+            if k == 0 {
+                if let Some(v) = video.as_mut() {
+                    v(env)?;
+                }
+            }
+            obs = s.obs;
+            if s.truncated {
+                succ += f64::from(u8::from(s.success));
+                any += f64::from(u8::from(hit));
+                dist += f64::from(crate::envs::fetch::goal_distance(&obs.achieved_goal, &obs.desired_goal));
+                break;
+            }
+        }
+    }
+    let nf = n as f64;
+    Ok(EvalOutcome { success: succ / nf, any_success: any / nf, reward: ret / nf, final_distance: dist / nf })
+}
+
+/// One exploring episode: (the episode, its return, last success, final distance).
+fn rollout(
+    agent: &Agent,
+    env: &mut FetchEnv,
+    cfg: &HerJobConfig,
+    rng: &mut ChaCha8Rng,
+) -> Result<(Episode, f64, bool, f64)> {
+    let mut obs = env.reset()?;
+    let mut ep = Episode::default();
+    let mut ret = 0.0;
+    loop {
+        ep.obs.extend_from_slice(&obs.observation);
+        ep.ag.extend_from_slice(&obs.achieved_goal);
+        ep.g.extend_from_slice(&obs.desired_goal);
+        let mut u = agent.act(&obs)?;
+        // The noise and the coin are drawn every step, used or not: the stream stays aligned.
+        let coin = rng.gen::<f64>();
+        for v in &mut u {
+            let z: f64 = rng.sample(StandardNormal);
+            *v = (f64::from(*v) + cfg.noise_eps * z).clamp(-1.0, 1.0) as f32;
+        }
+        let random: [f32; ACT_DIM] = std::array::from_fn(|_| rng.gen_range(-1.0f32..=1.0));
+        if coin < cfg.random_eps {
+            u = random;
+        }
+        ep.u.extend_from_slice(&u);
+        let s = env.step(&u)?;
+        ret += f64::from(s.reward);
+        obs = s.obs;
+        if s.truncated {
+            ep.obs.extend_from_slice(&obs.observation);
+            ep.ag.extend_from_slice(&obs.achieved_goal);
+            let d = f64::from(crate::envs::fetch::goal_distance(&obs.achieved_goal, &obs.desired_goal));
+            return Ok((ep, ret, s.success, d));
+        }
+    }
+}
+
+/// Films frames of the evaluation env into an MP4 with the goal drawn.
+struct Film {
+    renderer: crate::sim::render::Renderer,
+    writer: crate::sim::video::VideoWriter,
+    rgb: Vec<u8>,
+}
+
+impl Film {
+    fn new(model: &crate::sim::Model, path: &std::path::Path) -> Result<Self> {
+        let rcfg = crate::sim::render::RenderConfig {
+            width: 480,
+            height: 480,
+            azimuth: 132.0,
+            elevation: -14.0,
+            distance: 2.5,
+            lookat: [1.3, 0.75, 0.55],
+            ..Default::default()
+        };
+        let renderer = crate::sim::render::Renderer::new(model, &rcfg)?;
+        let writer = crate::sim::video::VideoWriter::new(path, rcfg.width, rcfg.height, 25)?;
+        Ok(Film { renderer, writer, rgb: vec![0; rcfg.width * rcfg.height * 3] })
+    }
+    fn frame(&mut self, env: &mut FetchEnv) -> Result<()> {
+        env.show_goal();
+        self.renderer.render_into(env.data_mut(), &mut self.rgb)?;
+        self.writer.push(&self.rgb)
+    }
+}
+
+/// The `her` job.
+pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
+    let mut clock = Clock::start();
+    let model = crate::envs::fetch::load_model(cfg.env.name)?;
+    let mut agent = Agent::new(cfg)?;
+    let horizon = cfg.env.max_episode_steps;
+    let mut buffer = HerBuffer::new(cfg.obs_dim(), ACT_DIM, horizon, cfg.buffer_size);
+    let mut env = FetchEnv::with_model(Arc::clone(&model), &cfg.env, derive(cfg.seed, "train_env", 0))?;
+    let mut eval_env = FetchEnv::with_model(Arc::clone(&model), &cfg.env, derive(cfg.seed, "eval_env", 0))?;
+    let mut explore_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "explore", 0));
+    let mut sample_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "her_sample", 0));
+    let mut env_rng = RngHolder(ChaCha8Rng::seed_from_u64(0));
+    let mut eval_rng = RngHolder(ChaCha8Rng::seed_from_u64(0));
+    let mut ls = LoopState { last_success: f64::NAN, ..Default::default() };
+    env_rng.0 = env.rng().clone();
+    eval_rng.0 = eval_env.rng().clone();
+    let marks = restore(
+        run,
+        &mut clock,
+        &mut [
+            ("agent", &mut agent),
+            ("buffer", &mut buffer),
+            ("explore_rng", &mut explore_rng),
+            ("sample_rng", &mut sample_rng),
+            ("env_rng", &mut env_rng),
+            ("eval_env_rng", &mut eval_rng),
+            ("loop", &mut ls),
+        ],
+    )?;
+    if marks.is_some() {
+        crate::snapshot::ensure_before_end(ls.epoch, cfg.n_epochs)?;
+        env.set_rng(env_rng.0.clone());
+        eval_env.set_rng(eval_rng.0.clone());
+    }
+    let dir = run.path.clone();
+    let mut train = CsvMarks::open(marks.as_ref(), &dir, "train.csv", TrainRow::COLUMNS)?;
+    let mut eval = CsvMarks::open(marks.as_ref(), &dir, "eval.csv", EvalRow::COLUMNS)?;
+    let mut learner = CsvMarks::open(marks.as_ref(), &dir, "learner.csv", LearnerRow::COLUMNS)?;
+    let total = cfg.n_epochs * cfg.steps_per_epoch();
+    let strategy = format!("{:?}", cfg.her.strategy).to_lowercase();
+    let resumed = if marks.is_some() { format!(", resumed at epoch {}", ls.epoch) } else { String::new() };
+    run.say(&format!(
+        "her: {} DDPG + HER ({strategy}, k={}), {} epochs × {} env steps{resumed}",
+        cfg.env.name.name(),
+        cfg.her.k,
+        cfg.n_epochs,
+        cfg.steps_per_epoch()
+    ))?;
+    let mut bar = Progress::new("her", total, "steps");
+    bar.set(ls.step);
+    let threshold = cfg.env.distance_threshold;
+    let reward = |ag: &[f32], g: &[f32]| compute_reward(ag, g, threshold);
+    while ls.epoch < cfg.n_epochs {
+        let mut means = LearnerRow::default();
+        let (mut env_time, mut learn_time, mut updates) = (0.0, 0.0, 0u64);
+        for _cycle in 0..cfg.n_cycles {
+            check_interrupt()?;
+            let t0 = std::time::Instant::now();
+            for _ in 0..cfg.rollouts_per_cycle {
+                let (ep, ret, success, dist) = rollout(&agent, &mut env, cfg, &mut explore_rng)?;
+                buffer.store(&ep);
+                ls.step += horizon as u64;
+                ls.episode += 1;
+                // baselines: the normaliser sees a relabelled sample of the new episode.
+                let newest = buffer.newest();
+                let b = buffer.sample(horizon, &cfg.her, newest, &mut sample_rng, reward);
+                agent.update_normalizers(&b);
+                train.write(&TrainRow {
+                    frame: ls.step,
+                    step: ls.step,
+                    episode: ls.episode,
+                    epoch: ls.epoch,
+                    episode_reward: ret,
+                    success,
+                    final_distance: dist,
+                    total_time: clock.elapsed(),
+                })?;
+            }
+            let t1 = std::time::Instant::now();
+            env_time += (t1 - t0).as_secs_f64();
+            for _ in 0..cfg.batches_per_cycle {
+                let b = buffer.sample(cfg.batch_size, &cfg.her, None, &mut sample_rng, reward);
+                let info = agent.update(&b)?;
+                means.critic_loss.add(info.critic_loss);
+                means.actor_loss.add(info.actor_loss);
+                means.q_mean.add(info.q_mean);
+                means.target_mean.add(info.target_mean);
+                means.target_clipped.add(info.clipped);
+                updates += 1;
+            }
+            agent.update_targets()?;
+            learn_time += t1.elapsed().as_secs_f64();
+            bar.set(ls.step);
+        }
+        ls.epoch += 1;
+        learner.write(&LearnerRow {
+            frame: ls.step,
+            step: ls.step,
+            epoch: ls.epoch,
+            updates,
+            env_steps_per_s: cfg.steps_per_epoch() as f64 / env_time.max(1e-9),
+            updates_per_s: if updates > 0 { updates as f64 / learn_time.max(1e-9) } else { 0.0 },
+            ..means
+        })?;
+        let out = if cfg.save_video {
+            std::fs::create_dir_all(run.file("videos"))?;
+            let path = run.file(&format!("videos/epoch_{}.mp4", ls.epoch));
+            let mut film = Film::new(&model, &path)?;
+            let mut f = |e: &mut FetchEnv| film.frame(e);
+            let out = evaluate(&agent, &mut eval_env, cfg.num_eval_episodes, Some(&mut f))?;
+            film.writer.finish()?;
+            out
+        } else {
+            evaluate(&agent, &mut eval_env, cfg.num_eval_episodes, None)?
+        };
+        eval.write(&EvalRow {
+            frame: ls.step,
+            step: ls.step,
+            episode: ls.episode,
+            epoch: ls.epoch,
+            episode_reward: out.reward,
+            episode_success: out.success,
+            any_success: out.any_success,
+            final_distance: out.final_distance,
+            eval_total_time: clock.elapsed(),
+        })?;
+        ls.last_success = out.success;
+        run.log(&format!(
+            "epoch {} (step {}): eval success {:.3} (any step {:.3}), final distance {:.3} m",
+            ls.epoch, ls.step, out.success, out.any_success, out.final_distance
+        ))?;
+        bar.message(format!("epoch {} eval success {:.2}", ls.epoch, out.success));
+        agent.save(&run.file("checkpoint.safetensors"))?;
+        if ls.epoch < cfg.n_epochs {
+            env_rng.0 = env.rng().clone();
+            eval_rng.0 = eval_env.rng().clone();
+            let marks = CsvMarks::of(&[&train, &eval, &learner])?;
+            save_snapshot(
+                run,
+                marks,
+                &clock,
+                &[
+                    ("agent", &agent),
+                    ("buffer", &buffer),
+                    ("explore_rng", &explore_rng),
+                    ("sample_rng", &sample_rng),
+                    ("env_rng", &env_rng),
+                    ("eval_env_rng", &eval_rng),
+                    ("loop", &ls),
+                ],
+            )?;
+            crate::harness::stall_hook(ls.step);
+        }
+    }
+    bar.finish();
+    say_done(run, "her", ls.step, &clock, ls.last_success, "")
+}
+
+/// An env's RNG, saved beside it (the env itself is rebuilt from its config).
+struct RngHolder(ChaCha8Rng);
+impl Resumable for RngHolder {
+    fn save_state(&self, st: &mut State, key: &str) -> Result<()> {
+        st.put_meta(key, &RngState::of(&self.0))
+    }
+    fn load_state(&mut self, st: &State, key: &str) -> Result<()> {
+        self.0 = st.meta::<RngState>(key)?.restore()?;
+        Ok(())
+    }
+}
+
+/// `hammerlab trace` for the HER configs.
+pub fn trace(cfg: &HerJobConfig, actions: &[(usize, Vec<f64>)]) -> Result<()> {
+    crate::envs::fetch::trace(&cfg.env, cfg.seed, actions)
+}
+
+/// `hammerlab eval RUN_DIR`: the checkpoint's deterministic episodes on
+/// goals of their own stream (`eval_checkpoint` of the seed), one line each.
+pub fn eval_checkpoint(cfg: &HerJobConfig, dir: &std::path::Path) -> Result<EvalResult> {
+    let mut agent = Agent::new(cfg)?;
+    agent.load(&dir.join("checkpoint.safetensors"))?;
+    let mut env = FetchEnv::new(&cfg.env, derive(cfg.seed, "eval_checkpoint", 0))?;
+    let mut episodes = Vec::new();
+    for _ in 0..cfg.num_eval_episodes {
+        let out = evaluate(&agent, &mut env, 1, None)?;
+        episodes.push(EpisodeStats { reward: out.reward, success: out.success > 0.5, length: cfg.env.max_episode_steps });
+    }
+    let n = episodes.len() as f64;
+    Ok(EvalResult {
+        mean_reward: episodes.iter().map(|e| e.reward).sum::<f64>() / n,
+        success_rate: episodes.iter().filter(|e| e.success).count() as f64 / n,
+        mean_length: cfg.env.max_episode_steps as f64,
+        episodes,
+    })
+}
