@@ -269,34 +269,41 @@ impl Agent {
         }
     }
 
-    /// One update of actor and critic on a HER minibatch.
+    /// One update of actor and critic on a HER minibatch. The two losses use
+    /// the same (pre-update) critic, so they are computed on the two threads of
+    /// [`crate::nets::join`]: the critic's (with its target) on one, the actor's
+    /// on the other; then both optimisers step.
     pub fn update(&mut self, b: &HerBatch) -> Result<UpdateInfo> {
         let n = b.reward.len();
         let x = self.inputs(&b.obs, &b.goal)?;
         let x2 = self.inputs(&b.next_obs, &b.goal)?;
         let u = Tensor::from_slice(&b.act, (n, ACT_DIM), &self.device)?;
         let r = Tensor::from_slice(&b.reward, (n, 1), &self.device)?;
-        let (y, clipped) = self.td_target(&x2, &r)?;
-        let q = Self::q(&self.critic, &x, &u, Grad::Track)?;
-        let critic_loss = (&q - &y)?.sqr()?.mean_all()?;
-        let pi = Self::pi(&self.actor, &x, Grad::Track)?;
-        let q_pi = Self::q(&self.critic, &x, &pi, Grad::Frozen)?;
-        let actor_loss = ((q_pi.mean_all()? * -1.0)? + (pi.sqr()?.mean_all()? * self.action_l2)?)?;
-        let (cl, al) = (critic_loss.to_scalar::<f32>()? as f64, actor_loss.to_scalar::<f32>()? as f64);
-        if !cl.is_finite() || !al.is_finite() {
+        let critic_side = || -> Result<_> {
+            let (y, clipped) = self.td_target(&x2, &r)?;
+            let q = Self::q(&self.critic, &x, &u, Grad::Track)?;
+            let loss = (&q - &y)?.sqr()?.mean_all()?;
+            let v = loss.to_scalar::<f32>()? as f64;
+            let grads = v.is_finite().then(|| loss.backward()).transpose()?;
+            let (qm, ym) = (q.mean_all()?.to_scalar::<f32>()? as f64, y.mean_all()?.to_scalar::<f32>()? as f64);
+            Ok((v, grads, qm, ym, clipped))
+        };
+        let actor_side = || -> Result<_> {
+            let pi = Self::pi(&self.actor, &x, Grad::Track)?;
+            let q_pi = Self::q(&self.critic, &x, &pi, Grad::Frozen)?;
+            let loss = ((q_pi.mean_all()? * -1.0)? + (pi.sqr()?.mean_all()? * self.action_l2)?)?;
+            let v = loss.to_scalar::<f32>()? as f64;
+            let grads = v.is_finite().then(|| loss.backward()).transpose()?;
+            Ok((v, grads))
+        };
+        let (c, a) = crate::nets::join(critic_side, actor_side);
+        let ((cl, cg, q_mean, target_mean, clipped), (al, ag)) = (c?, a?);
+        let (Some(cg), Some(ag)) = (cg, ag) else {
             bail!("her: critic loss {cl}, actor loss {al}: training diverged (NaN/inf in a loss)");
-        }
-        let cg = critic_loss.backward()?;
-        let ag = actor_loss.backward()?;
+        };
         self.critic_opt.step(&cg)?;
         self.actor_opt.step(&ag)?;
-        Ok(UpdateInfo {
-            critic_loss: cl,
-            actor_loss: al,
-            q_mean: q.mean_all()?.to_scalar::<f32>()? as f64,
-            target_mean: y.mean_all()?.to_scalar::<f32>()? as f64,
-            clipped,
-        })
+        Ok(UpdateInfo { critic_loss: cl, actor_loss: al, q_mean, target_mean, clipped })
     }
 
     /// θ̄ ← polyak·θ̄ + (1 − polyak)·θ.
@@ -604,6 +611,8 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
         crate::snapshot::ensure_before_end(ls.epoch, cfg.n_epochs)?;
         env.set_rng(env_rng.0.clone());
         eval_env.set_rng(eval_rng.0.clone());
+        let snap = run.file(crate::snapshot::FILE);
+        run.say(&format!("resuming at frame {} (epoch {}) from {}", ls.step, ls.epoch, snap.display()))?;
     }
     let dir = run.path.clone();
     let mut train = CsvMarks::open(marks.as_ref(), &dir, "train.csv", TrainRow::COLUMNS)?;
@@ -611,9 +620,8 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
     let mut learner = CsvMarks::open(marks.as_ref(), &dir, "learner.csv", LearnerRow::COLUMNS)?;
     let total = cfg.n_epochs * cfg.steps_per_epoch();
     let strategy = format!("{:?}", cfg.her.strategy).to_lowercase();
-    let resumed = if marks.is_some() { format!(", resumed at epoch {}", ls.epoch) } else { String::new() };
     run.say(&format!(
-        "her: {} DDPG + HER ({strategy}, k={}), {} epochs × {} env steps{resumed}",
+        "her: {} DDPG + HER ({strategy}, k={}), {} epochs × {} env steps",
         cfg.env.name.name(),
         cfg.her.k,
         cfg.n_epochs,
@@ -648,6 +656,7 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
                     final_distance: dist,
                     total_time: clock.elapsed(),
                 })?;
+                crate::harness::stall_hook(ls.step);
             }
             let t1 = std::time::Instant::now();
             env_time += (t1 - t0).as_secs_f64();
@@ -722,7 +731,6 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
                     ("loop", &ls),
                 ],
             )?;
-            crate::harness::stall_hook(ls.step);
         }
     }
     bar.finish();

@@ -17,6 +17,7 @@ mod fetch;
 mod fused;
 mod gridworld;
 mod gridworlds;
+mod her;
 mod learning;
 mod policy_iteration;
 mod profile;

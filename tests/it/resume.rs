@@ -14,7 +14,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const WALL_CLOCK: &[&str] = &["fps", "total_time", "eval_total_time"];
+const WALL_CLOCK: &[&str] = &["fps", "total_time", "eval_total_time", "env_steps_per_s", "updates_per_s"];
 
 fn run_ok(args: &[String]) -> String {
     let out = bin().args(args).output().unwrap();
@@ -182,6 +182,29 @@ fn on_policy_killed_and_resumed_matches_uninterrupted() {
         700,
         560,
         &["train.csv", "eval.csv", "ppo.csv", "pretrain.csv"],
+    );
+}
+
+#[test]
+fn her_killed_and_resumed_matches_uninterrupted() {
+    // Epochs of 2 cycles × 2 episodes × 50 steps = 200 steps; snapshots after
+    // epochs 1 and 2. Killed after the episode ending at step 500 (mid-epoch 3):
+    // its train.csv rows are redone from the snapshot at step 400.
+    check_resume(
+        "her",
+        &[
+            "seed=5",
+            "n_epochs=4",
+            "n_cycles=2",
+            "batches_per_cycle=4",
+            "batch_size=32",
+            "actor_hidden=[16,16]",
+            "critic_hidden=[16,16]",
+            "num_eval_episodes=2",
+        ],
+        500,
+        400,
+        &["train.csv", "eval.csv", "learner.csv"],
     );
 }
 
