@@ -7,7 +7,7 @@ BIN := target/release/hammerlab
 APT_PKGS := libmujoco-dev libmujoco2.2.2 libosmesa6-dev ffmpeg fonts-dejavu-core
 ARGS ?=
 
-.PHONY: deps apt assets build analysis test gridworld off_policy ppo policy_iteration a2c demos render bench clean-results
+.PHONY: deps apt assets build analysis test gridworld off_policy ppo policy_iteration a2c her demos render bench clean-results
 
 deps: apt assets
 
@@ -24,7 +24,8 @@ apt:
 	    || { echo "make deps: apt-get install$$missing failed" >&2; exit 1; }; \
 	fi
 
-# Meta-World's hammer scene (downloaded from PyPI, checked against a pinned sha256).
+# The scenes: Meta-World's hammer, Gymnasium-Robotics' Fetch and Shadow hand,
+# dm-control's quadruped (PyPI wheels checked against pinned sha256s; assets/README.md).
 assets:
 	@bash assets/fetch.sh
 
@@ -60,6 +61,9 @@ policy_iteration: build
 
 a2c: build
 	$(BIN) --config a2c $(ARGS)
+
+her: build
+	$(BIN) --config her $(ARGS)
 
 demos: build
 	$(BIN) demos $(ARGS)

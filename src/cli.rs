@@ -50,11 +50,12 @@ pub enum Command {
         /// Overrides of cfgs/render.yaml.
         overrides: Vec<String>,
     },
-    /// Benchmarks: `env` (hammer env vs raw mj_step, rendering), `learner`, `rollout` (PPO collection vs env).
+    /// Benchmarks: `env` (hammer env vs raw mj_step, rendering), `learner`, `rollout` (PPO collection vs env),
+    /// `her` (Fetch physics, env, HER sampling, DDPG updates; a push run's time budget).
     Bench {
-        #[arg(value_parser = ["env", "learner", "rollout"])]
+        #[arg(value_parser = ["env", "learner", "rollout", "her"])]
         what: String,
-        /// Seconds per case (env), rounds (learner) or agent steps per case (rollout).
+        /// Seconds per case (env, her), rounds (learner) or agent steps per case (rollout).
         #[arg(long)]
         amount: Option<f64>,
     },

@@ -52,10 +52,14 @@ pub fn render(dir: &Path, policy: &str, overrides: &[String]) -> Result<()> {
     Ok(())
 }
 
-/// `hammerlab bench env|learner|rollout`.
+/// `hammerlab bench env|learner|rollout|her`.
 pub fn bench(dir: &Path, what: &str, amount: Option<f64>) -> Result<()> {
     let report = match what {
         "env" => crate::bench_env::bench_env(&HammerConfig::default(), amount.unwrap_or(3.0))?,
+        "her" => {
+            let cfg: crate::algos::ddpg_her::HerJobConfig = config::compose(dir, "her", &[])?.typed()?;
+            crate::bench_her::bench_her(&cfg, amount.unwrap_or(2.0))?
+        }
         "rollout" => {
             let cfg: crate::algos::ppo::OnPolicyConfig = config::compose(dir, "on_policy", &[])?.typed()?;
             crate::bench_rollout::bench_rollout(&cfg.env, &cfg.agent, amount.map(|a| a as usize).unwrap_or(4000))?

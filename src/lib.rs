@@ -9,6 +9,7 @@
 
 pub mod algos;
 pub mod bench_env;
+pub mod bench_her;
 pub mod bench_learner;
 pub mod bench_rollout;
 pub mod buffers;

@@ -69,6 +69,8 @@ pub struct HerJobConfig {
     pub norm_clip: f64,
     pub norm_eps: f64,
     pub num_eval_episodes: usize,
+    /// 2: the critic's and the actor's loss on two threads (same numbers as 1).
+    pub learner_threads: usize,
     /// Videos of the first evaluation episode of each epoch, `videos/epoch_N.mp4`.
     pub save_video: bool,
 }
@@ -100,6 +102,7 @@ impl JobConfig for HerJobConfig {
         require(self.noise_eps.is_finite() && self.noise_eps >= 0.0, "noise_eps", "must be a finite number ≥ 0")?;
         let needs_k = matches!(self.her.strategy, HerStrategy::Future | HerStrategy::Episode);
         require(!needs_k || self.her.k >= 1, "her.k", "must be ≥ 1 for the future and episode strategies")?;
+        require(matches!(self.learner_threads, 1 | 2), "learner_threads", "must be 1 or 2")?;
         require(self.num_eval_episodes >= 1, "num_eval_episodes", "must be ≥ 1")
     }
 }
@@ -145,6 +148,7 @@ pub struct Agent {
     clip_obs: f64,
     action_l2: f64,
     polyak: f64,
+    threads: usize,
     device: Device,
 }
 
@@ -218,6 +222,7 @@ impl Agent {
             clip_obs: cfg.clip_obs,
             action_l2: cfg.action_l2,
             polyak: cfg.polyak,
+            threads: cfg.learner_threads,
             device,
         })
     }
@@ -270,9 +275,9 @@ impl Agent {
     }
 
     /// One update of actor and critic on a HER minibatch. The two losses use
-    /// the same (pre-update) critic, so they are computed on the two threads of
-    /// [`crate::nets::join`]: the critic's (with its target) on one, the actor's
-    /// on the other; then both optimisers step.
+    /// the same (pre-update) critic, so with `learner_threads: 2` they are
+    /// computed on the two threads of [`crate::nets::join`] (the critic's with
+    /// its target on one, the actor's on the other); then both optimisers step.
     pub fn update(&mut self, b: &HerBatch) -> Result<UpdateInfo> {
         let n = b.reward.len();
         let x = self.inputs(&b.obs, &b.goal)?;
@@ -296,7 +301,11 @@ impl Agent {
             let grads = v.is_finite().then(|| loss.backward()).transpose()?;
             Ok((v, grads))
         };
-        let (c, a) = crate::nets::join(critic_side, actor_side);
+        let (c, a) = if self.threads == 2 {
+            crate::nets::join(critic_side, actor_side)
+        } else {
+            (critic_side(), actor_side())
+        };
         let ((cl, cg, q_mean, target_mean, clipped), (al, ag)) = (c?, a?);
         let (Some(cg), Some(ag)) = (cg, ag) else {
             bail!("her: critic loss {cl}, actor loss {al}: training diverged (NaN/inf in a loss)");
@@ -563,8 +572,8 @@ impl Film {
             height: 480,
             azimuth: 132.0,
             elevation: -14.0,
-            distance: 2.5,
-            lookat: [1.3, 0.75, 0.55],
+            distance: 1.3,
+            lookat: [1.3, 0.75, 0.5],
             ..Default::default()
         };
         let renderer = crate::sim::render::Renderer::new(model, &rcfg)?;

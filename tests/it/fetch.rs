@@ -188,3 +188,45 @@ fn trace_prints_grip_and_goal_per_step() {
     bad.stdin.take().unwrap().write_all(b"1 0\n").unwrap();
     assert!(!bad.wait().unwrap().success());
 }
+
+/// Centroid (x, y) of the strongly red pixels of a frame, and their count.
+fn red_centroid(rgb: &[u8], width: usize) -> (f64, f64, usize) {
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0);
+    for (i, p) in rgb.chunks_exact(3).enumerate() {
+        if p[0] > 150 && p[1] < 60 && p[2] < 60 {
+            sx += (i % width) as f64;
+            sy += (i / width) as f64;
+            n += 1;
+        }
+    }
+    (sx / n.max(1) as f64, sy / n.max(1) as f64, n)
+}
+
+#[test]
+fn frames_draw_the_goal_where_it_is() {
+    use hammerlab::sim::render::{RenderConfig, Renderer};
+    let mut env = FetchEnv::new(&cfg(FetchTask::FetchReach), 1).unwrap();
+    env.reset().unwrap();
+    let rc = RenderConfig {
+        width: 160,
+        height: 160,
+        azimuth: 180.0,
+        elevation: -10.0,
+        distance: 1.6,
+        lookat: [1.3, 0.75, 0.55],
+        ..Default::default()
+    };
+    let mut r = Renderer::new(env.model(), &rc).unwrap();
+    let g0 = env.initial_grip();
+    let mut centroid = |env: &mut FetchEnv, dy: f64| {
+        env.set_goal([g0[0], g0[1] + dy, g0[2]]);
+        env.show_goal();
+        let f = r.render(env.data_mut()).unwrap();
+        red_centroid(&f.rgb, f.width)
+    };
+    let (xa, _, na) = centroid(&mut env, -0.15);
+    let (xb, _, nb) = centroid(&mut env, 0.15);
+    assert!(na > 5 && nb > 5, "the goal sphere is not in the frame ({na}, {nb} red pixels)");
+    // The camera looks along the x axis: y in the world is x in the image.
+    assert!((xa - xb).abs() > 20.0, "moving the goal 0.3 m in y moved its image from x {xa:.1} to {xb:.1}");
+}

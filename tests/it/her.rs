@@ -171,7 +171,7 @@ fn a_short_run_writes_its_csvs_and_its_checkpoint_evaluates() {
     let dir = tmp("short");
     let out = bin()
         .args(["--config", "her", "n_epochs=2", "n_cycles=2", "batches_per_cycle=5", "batch_size=32"])
-        .args(["actor_hidden=[16,16]", "critic_hidden=[16,16]", "num_eval_episodes=2", "seed=4"])
+        .args(["actor_hidden=[16,16]", "critic_hidden=[16,16]", "num_eval_episodes=2", "seed=4", "save_video=true"])
         .arg(format!("run_dir={}", dir.display()))
         .output()
         .unwrap();
@@ -182,6 +182,11 @@ fn a_short_run_writes_its_csvs_and_its_checkpoint_evaluates() {
     assert_eq!(train.lines().count(), 1 + 2 * 2 * 2, "2 epochs × 2 cycles × 2 episodes");
     let learner = std::fs::read_to_string(dir.join("learner.csv")).unwrap();
     assert!(learner.lines().nth(1).unwrap().starts_with("200,200,1,10,"), "{learner}");
+    for epoch in [1, 2] {
+        let mp4 = dir.join(format!("videos/epoch_{epoch}.mp4"));
+        let len = std::fs::metadata(&mp4).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 10_000, "{}: {len} bytes", mp4.display());
+    }
     let e = bin().args(["eval", dir.to_str().unwrap()]).output().unwrap();
     assert!(e.status.success(), "{}", String::from_utf8_lossy(&e.stderr));
     let _ = std::fs::remove_dir_all(&dir);
@@ -205,4 +210,44 @@ fn bad_her_settings_are_one_line_errors() {
         assert!(err.contains(key), "{arg}: {err}");
         assert!(!dir.exists(), "{arg}: a run dir was made");
     }
+}
+
+#[test]
+fn one_or_two_learner_threads_give_the_same_run() {
+    let run = |threads: &str| {
+        let dir = tmp(&format!("threads{threads}"));
+        let out = bin()
+            .args(["--config", "her", "n_epochs=2", "n_cycles=2", "batches_per_cycle=6", "batch_size=64"])
+            .args(["actor_hidden=[32,32]", "critic_hidden=[32,32]", "num_eval_episodes=3", "seed=6"])
+            .arg(format!("learner_threads={threads}"))
+            .arg(format!("run_dir={}", dir.display()))
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        // Everything but the wall-clock columns.
+        let keep = |f: &str, drop: &[&str]| {
+            let text = std::fs::read_to_string(dir.join(f)).unwrap();
+            let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+            text.lines()
+                .map(|l| {
+                    l.split(',')
+                        .zip(&header)
+                        .filter(|(_, h)| !drop.contains(h))
+                        .map(|(v, _)| v.to_string())
+                        .collect::<Vec<_>>()
+                        .join(",")
+                })
+                .collect::<Vec<_>>()
+        };
+        let r = (
+            keep("eval.csv", &["eval_total_time"]),
+            keep("learner.csv", &["env_steps_per_s", "updates_per_s"]),
+            keep("train.csv", &["total_time"]),
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+        r
+    };
+    let (one, two) = (run("1"), run("2"));
+    assert_eq!(one.1.len(), 3);
+    assert_eq!(one, two);
 }
