@@ -21,8 +21,8 @@
 //!   (push) position. Reward −1 while ‖achieved − desired‖ > 0.05, else 0
 //!   ([`compute_reward`], a pure function HER calls on relabelled goals).
 
-use crate::error::ConfigError;
-use crate::harness::require;
+use crate::error::{require, ConfigError};
+
 use crate::sim::{resolve_path, Data, Model};
 use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
