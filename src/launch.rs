@@ -10,12 +10,22 @@ use anyhow::Result;
 use std::path::{Path, PathBuf};
 
 /// What the command line says about where and how a run goes, besides the
-/// config: `run_dir=PATH` and `resume=true|false`.
+/// config: `run_dir=PATH`, `resume=true|false` and `overwrite=true|false`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RunOptions {
     pub run_dir: Option<PathBuf>,
     /// Continue the run in `run_dir` from its snapshot.
     pub resume: bool,
+    /// Replace a run already in `run_dir` (every file of it removed first).
+    pub overwrite: bool,
+}
+
+fn flag(key: &str, v: &str) -> Result<bool, ConfigError> {
+    match v {
+        "true" => Ok(true),
+        "false" => Ok(false),
+        _ => Err(ConfigError { key: Some(key.into()), message: format!("{key}={v}: expected true or false") }),
+    }
 }
 
 impl RunOptions {
@@ -27,14 +37,9 @@ impl RunOptions {
             if let Some(p) = o.strip_prefix("run_dir=") {
                 opts.run_dir = Some(PathBuf::from(p));
             } else if let Some(v) = o.strip_prefix("resume=") {
-                opts.resume = match v {
-                    "true" => true,
-                    "false" => false,
-                    _ => {
-                        let message = format!("resume={v}: expected true or false");
-                        return Err(ConfigError { key: Some("resume".into()), message });
-                    }
-                };
+                opts.resume = flag("resume", v)?;
+            } else if let Some(v) = o.strip_prefix("overwrite=") {
+                opts.overwrite = flag("overwrite", v)?;
             } else {
                 rest.push(o.clone());
             }
@@ -42,13 +47,38 @@ impl RunOptions {
         Ok((rest, opts))
     }
 
-    /// `resume=true` needs the directory it continues.
+    /// `resume=true` needs the directory it continues, and excludes `overwrite=true`.
     pub fn check(&self) -> Result<(), ConfigError> {
         if self.resume && self.run_dir.is_none() {
             let message = "resume=true needs run_dir=DIR, the run directory to continue".to_string();
             return Err(ConfigError { key: Some("resume".into()), message });
         }
+        if self.resume && self.overwrite {
+            let message = "resume=true and overwrite=true contradict each other: continue the run or replace it".to_string();
+            return Err(ConfigError { key: Some("overwrite".into()), message });
+        }
         Ok(())
+    }
+
+    /// A fresh run never lands on an old one: a `run_dir` that holds a run
+    /// (its `config.yaml`, `log.txt` or `done`) is refused, or emptied with
+    /// `overwrite=true`.
+    pub fn claim(&self) -> Result<(), ConfigError> {
+        let Some(dir) = self.run_dir.as_ref().filter(|_| !self.resume) else { return Ok(()) };
+        let holds = ["config.yaml", "log.txt", "done"].iter().find(|f| dir.join(f).exists());
+        match (holds, self.overwrite) {
+            (None, _) => Ok(()),
+            (Some(f), false) => Err(ConfigError::at(
+                "run_dir",
+                format!(
+                    "{} already holds a run (its {f}): resume=true continues it, overwrite=true replaces it, \
+                     or choose another run_dir",
+                    dir.display()
+                ),
+            )),
+            (Some(_), true) => std::fs::remove_dir_all(dir)
+                .map_err(|e| ConfigError::at("overwrite", format!("cannot remove the old run in {}: {e}", dir.display()))),
+        }
     }
 }
 
@@ -114,10 +144,11 @@ pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
             return Ok(());
         }
     }
+    opts.claim()?;
     let mut run = open_run_dir(composed, opts.run_dir)?;
     run.resume = opts.resume;
     if !opts.resume {
-        // A fresh run in an old folder: an old snapshot must not be resumed later.
+        // A fresh run in a folder that held no run: no stray snapshot may be resumed later.
         let _ = std::fs::remove_file(run.file(crate::snapshot::FILE));
     }
     let t0 = std::time::Instant::now();

@@ -107,6 +107,26 @@ fn gridworld_run_writes_config_and_csvs() {
         serde_yaml::from_str(&std::fs::read_to_string(dir.join("config.yaml")).unwrap()).unwrap();
     assert_eq!(cfg["scenario"], serde_yaml::Value::from("2"));
     assert!(dir.join("log.txt").is_file());
+
+    // The same run_dir again: refused (exit 2, one line naming run_dir), nothing touched.
+    std::fs::write(dir.join("stray.txt"), "from the old run").unwrap();
+    let again = bin().args(["--config", "gridworld", "scenario=1", &format!("run_dir={}", dir.display())]).output().unwrap();
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(again.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("run_dir") && err.contains("already holds a run") && err.contains("overwrite=true"), "{err}");
+    assert!(dir.join("stray.txt").exists() && dir.join("done").exists());
+    // overwrite=true replaces it: the old run's files are gone, the new one is whole.
+    let args = ["--config", "gridworld", "scenario=1", &format!("run_dir={}", dir.display()), "overwrite=true"];
+    let over = bin().args(args).output().unwrap();
+    assert!(over.status.success(), "{}", String::from_utf8_lossy(&over.stderr));
+    assert!(!dir.join("stray.txt").exists(), "overwrite kept a file of the old run");
+    let cfg: serde_yaml::Value =
+        serde_yaml::from_str(&std::fs::read_to_string(dir.join("config.yaml")).unwrap()).unwrap();
+    assert_eq!(cfg["scenario"], serde_yaml::Value::from("1"));
+    let run_dir = format!("run_dir={}", dir.display());
+    let bad = bin().args(["--config", "gridworld", &run_dir, "overwrite=true", "resume=true"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

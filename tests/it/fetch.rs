@@ -139,6 +139,7 @@ fn pushing_into_the_block_moves_it_and_seeds_repeat() {
         let n = (dir[0] * dir[0] + dir[1] * dir[1]).sqrt();
         let dir = [dir[0] / n, dir[1] / n];
         let mut o = obs;
+        assert_eq!(o.observation.len(), 25);
         for t in 0..50 {
             let grip = env.grip_pos();
             let target = if t < 15 {

@@ -238,9 +238,13 @@ fn resume_refuses_what_it_cannot_continue() {
     run_ok(&other.map(String::from));
     let cfg = std::fs::read_to_string(dir.join("config.yaml")).unwrap();
     assert!(cfg.contains("scenario: 2") || cfg.contains("scenario: '2'"), "{cfg}");
-    // A fresh run (no resume=true) in a folder with an old snapshot deletes it.
+    // A fresh run (no resume=true) in a folder that holds a run is refused and
+    // touches nothing; with overwrite=true it replaces the run, old snapshot included.
     std::fs::write(dir.join("resume.safetensors"), b"x").unwrap();
-    run_ok(&["--config".into(), "gridworld".into(), "scenario=2".into(), rd.clone()]);
+    let out = bin().args(["--config", "gridworld", "scenario=2", &rd]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(dir.join("resume.safetensors").exists());
+    run_ok(&["--config".into(), "gridworld".into(), "scenario=2".into(), rd.clone(), "overwrite=true".into()]);
     assert!(!dir.join("resume.safetensors").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
