@@ -70,9 +70,15 @@ pub struct HerJobConfig {
     pub norm_eps: f64,
     pub num_eval_episodes: usize,
     /// 2: the critic's and the actor's loss on two threads (same numbers as 1).
+    /// Absent from configs written before it existed: 2.
+    #[serde(default = "two")]
     pub learner_threads: usize,
     /// Videos of the first evaluation episode of each epoch, `videos/epoch_N.mp4`.
     pub save_video: bool,
+}
+
+fn two() -> usize {
+    2
 }
 
 impl JobConfig for HerJobConfig {
