@@ -73,6 +73,9 @@ pub enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Continue a stopped run from its last snapshot, with the run's own
+    /// config.yaml (no overrides to retype): `hammerlab resume RUN_DIR`.
+    Resume { run_dir: PathBuf },
     /// Re-evaluate a run's checkpoint: `hammerlab eval RUN_DIR [num_eval_episodes=..] [save_video=true]`.
     Eval {
         run_dir: PathBuf,
@@ -165,6 +168,7 @@ fn dispatch(cmd: Command, dir: &Path) -> Result<()> {
         Command::Render { policy, overrides } => commands::render(dir, &policy, &overrides),
         Command::Bench { what, amount } => commands::bench(dir, &what, amount),
         Command::Eval { run_dir, overrides } => commands::eval(&run_dir, dir, &overrides),
+        Command::Resume { run_dir } => launch::resume(&run_dir, dir),
         Command::Trace { config, actions, overrides } => commands::trace(dir, &config, &actions, &overrides),
         Command::Sweep(cmd) => crate::sweep::command(cmd),
         Command::Summary { args } => commands::analysis("summary", &args),

@@ -166,9 +166,31 @@ pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
         Err(e) => {
             let _ = run.log(&format!("stopped after {wall:.1} s: {}", one_line(e)));
             println!("stopped after {wall:.1} s; rows written so far are in {}", run.path.display());
+            if let Some(frame) = crate::harness::snapshot_frame(&run.path) {
+                println!(
+                    "a snapshot at frame {frame} is there: `hammerlab resume {}` continues from it",
+                    run.path.display()
+                );
+            }
         }
     }
     result
+}
+
+/// `hammerlab resume RUN_DIR`: continue a run with its own `config.yaml`
+/// (what `--config ... run_dir=RUN_DIR resume=true` with the run's overrides does).
+pub fn resume(run_dir: &Path, cfgs: &Path) -> Result<()> {
+    let cfg_path = run_dir.join("config.yaml");
+    if !cfg_path.is_file() {
+        return Err(ConfigError::new(format!("{} has no config.yaml: not a run directory", run_dir.display())).into());
+    }
+    let Some(path) = cfg_path.to_str() else {
+        return Err(ConfigError::new(format!("{}: not a UTF-8 path", cfg_path.display())).into());
+    };
+    let composed = config::compose(cfgs, path, &[])?;
+    let job = crate::jobs::of(&composed)?;
+    (job.validate)(&composed)?;
+    execute(job, &composed, RunOptions { run_dir: Some(run_dir.to_path_buf()), resume: true, overwrite: false })
 }
 
 /// Create the run directory (default `results/<config>/<time>_<overrides>/`).

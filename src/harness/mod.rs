@@ -100,6 +100,18 @@ pub fn save_snapshot(run: &RunDir, marks: CsvMarks, clock: &Clock, parts: &[(&st
     st.save(&run.file(crate::snapshot::FILE))
 }
 
+/// The frame of the last evaluation a run's snapshot holds (its `eval.csv`
+/// row at the snapshot's mark), for the stop line; None without a snapshot
+/// or an evaluation.
+pub fn snapshot_frame(dir: &std::path::Path) -> Option<u64> {
+    let st = State::load(&dir.join(crate::snapshot::FILE)).ok()??;
+    let marks: CsvMarks = st.meta(CSV_KEY).ok()?;
+    let len = *marks.0.get("eval.csv")? as usize;
+    let text = std::fs::read(dir.join("eval.csv")).ok()?;
+    let text = String::from_utf8_lossy(&text[..len.min(text.len())]).into_owned();
+    text.lines().filter(|l| !l.is_empty()).last()?.split(',').next()?.parse().ok()
+}
+
 /// Testing aid for resume: with `HAMMERLAB_STALL_AT_FRAME=F` set, a training
 /// loop that reaches frame F stops there (saying so on stderr) until it is
 /// killed, so that a test can SIGKILL it at a known point between snapshots.

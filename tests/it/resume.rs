@@ -209,6 +209,53 @@ fn her_killed_and_resumed_matches_uninterrupted() {
 }
 
 #[test]
+fn ctrl_c_names_the_snapshot_and_hammerlab_resume_continues_the_run() {
+    let overrides = ["seed=7", "n_epochs=3", "n_cycles=2", "batches_per_cycle=3", "batch_size=16"]
+        .iter()
+        .chain(&["actor_hidden=[8]", "critic_hidden=[8]", "num_eval_episodes=1"])
+        .map(|s| s.to_string())
+        .collect::<Vec<_>>();
+    let args = |dir: &Path| {
+        let mut v = vec!["--config".to_string(), "her".into()];
+        v.extend(overrides.iter().cloned());
+        v.push(format!("run_dir={}", dir.display()));
+        v
+    };
+    let whole = tmp("ctrlc-whole");
+    run_ok(&args(&whole));
+    let cut = tmp("ctrlc-cut");
+    let mut child = bin()
+        .args(args(&cut))
+        .env("HAMMERLAB_STALL_AT_FRAME", "300")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("HAMMERLAB_STALL_AT_FRAME") {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "the run ended before frame 300");
+    }
+    let int = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(int.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let want = format!("a snapshot at frame 200 is there: `hammerlab resume {}` continues from it", cut.display());
+    assert!(stdout.contains(&want), "{stdout}");
+    let text = run_ok(&["resume".into(), cut.display().to_string()]);
+    assert!(text.contains("resuming at frame 200 "), "{text}");
+    assert_same_csvs(&whole, &cut, &["train.csv", "eval.csv", "learner.csv"]);
+    // Not a run directory: one line.
+    let out = bin().args(["resume", "/nonexistent/run"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a run directory"));
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&cut);
+}
+
+#[test]
 fn resume_refuses_what_it_cannot_continue() {
     // No run_dir: which run?
     let out = bin().args(["--config", "gridworld", "resume=true"]).output().unwrap();
