@@ -17,6 +17,7 @@ use crate::error::ConfigError;
 use crate::evaluate::EvalResult;
 use crate::harness::JobConfig;
 use crate::logging::RunDir;
+use crate::mpc::{self, MpcConfig};
 use anyhow::Result;
 use std::path::Path;
 
@@ -112,6 +113,14 @@ pub const JOBS: &[Job] = &[
             let cfg: A2cConfig = c.typed()?;
             crate::envs::cartpole::trace(&cfg.env, cfg.seed, actions)
         },
+    },
+    Job {
+        name: "mpc",
+        validate: check::<MpcConfig>,
+        // Runs are seconds to minutes and deterministic: `resume=true` starts them over.
+        run: |c, run| mpc::job::run(&c.typed()?, run),
+        eval: no_checkpoint,
+        trace: no_env,
     },
 ];
 

@@ -23,6 +23,7 @@ pub mod harness;
 pub mod jobs;
 pub mod launch;
 pub mod logging;
+pub mod mpc;
 pub mod nets;
 pub mod npz;
 pub mod seeding;

@@ -85,6 +85,9 @@ extern "C" {
     pub fn hl_qacc_warmstart(d: *mut MjData) -> *mut f64;
     pub fn hl_jac_site(m: *const MjModel, d: *const MjData, jacp: *mut f64, jacr: *mut f64, site: c_int);
     pub fn hl_copy_data(dst: *mut MjData, m: *const MjModel, src: *const MjData);
+    // mpc: model switches for the planner's tasks.
+    pub fn hl_disable_sensors(m: *mut MjModel);
+    pub fn hl_geom_disable_contacts(m: *mut MjModel, g: c_int);
     pub fn hl_warning_number(d: *const MjData, i: c_int) -> c_int;
     pub fn hl_warning_clear(d: *mut MjData, i: c_int);
 

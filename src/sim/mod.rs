@@ -198,6 +198,17 @@ impl Model {
         unsafe { ffi::hl_site_bodyid(self.ptr, site as c_int) as usize }
     }
 
+    // mpc: model switches for the planner's tasks (only before the model is shared).
+    /// Turn off all sensors (`mjDSBL_SENSOR`): a task that reads none skips their cost.
+    pub fn disable_sensors(&mut self) {
+        unsafe { ffi::hl_disable_sensors(self.ptr) }
+    }
+    /// Take a geom out of collisions (`contype = conaffinity = 0`).
+    pub fn geom_disable_contacts(&mut self, geom: usize) {
+        assert!(geom < self.ngeom());
+        unsafe { ffi::hl_geom_disable_contacts(self.ptr, geom as c_int) }
+    }
+
     /// Index into `mocap_pos`/`mocap_quat` of a mocap body, or None.
     pub fn body_mocapid(&self, body: usize) -> Option<usize> {
         assert!(body < self.nbody());

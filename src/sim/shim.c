@@ -157,6 +157,9 @@ void hl_jac_site(const mjModel *m, const mjData *d, mjtNum *jacp, mjtNum *jacr, 
 }
 /* Copies the whole mjData (state, controls, warm start, derived quantities) of the same model. */
 void hl_copy_data(mjData *dst, const mjModel *m, const mjData *src) { mj_copyData(dst, m, src); }
+/* mpc: model switches for the planner's tasks (before the model is shared). */
+void hl_disable_sensors(mjModel *m) { m->opt.disableflags |= mjDSBL_SENSOR; }
+void hl_geom_disable_contacts(mjModel *m, int g) { m->geom_contype[g] = 0; m->geom_conaffinity[g] = 0; }
 int hl_warning_number(const mjData *d, int i) { return d->warning[i].number; }
 void hl_warning_clear(mjData *d, int i) { d->warning[i].number = 0; d->warning[i].lastinfo = 0; }
 

@@ -17,6 +17,7 @@ mod fused;
 mod gridworld;
 mod gridworlds;
 mod learning;
+mod mpc;
 mod policy_iteration;
 mod profile;
 mod render;

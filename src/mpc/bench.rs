@@ -1,0 +1,1 @@
+//! `hammerlab bench mpc` (filled in below).

@@ -1,0 +1,116 @@
+//! The predictive-sampling planner (`hammerlab::mpc`): bit-identical knots
+//! for 1 and 2 threads, the seed's effect, short runs of both tasks writing
+//! their CSVs, and config errors (exit 2, one line naming the key, no run
+//! directory). Norms and splines are tested against hand-computed values in
+//! `src/mpc/norm.rs` and `src/mpc/spline.rs`.
+
+use crate::common::{bin, root, tmp};
+use hammerlab::config::compose;
+use hammerlab::mpc::planner::Planner;
+use hammerlab::mpc::MpcConfig;
+use hammerlab::seeding::derive;
+use hammerlab::sim::Data;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn config(overrides: &[&str]) -> MpcConfig {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    compose(&root().join("cfgs"), "mpc", &o).unwrap().typed().unwrap()
+}
+
+/// The nominal knots after `plans` planning steps (the system stepped in
+/// between, as the job does), as bits, and how often a noisy candidate won.
+fn knots_after(cfg: &MpcConfig, plans: usize) -> (Vec<u64>, usize) {
+    let r = cfg.resolved();
+    let mut task = cfg.build_task().unwrap();
+    let model = task.model().clone();
+    let mut data = Data::new(&model).unwrap();
+    task.reset(&mut data, &mut ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0))).unwrap();
+    let task = &*task;
+    let rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "planner", 0));
+    let mut planner = Planner::new(&r.planner, task, data.time(), rng).unwrap();
+    let substeps = (r.planner.agent_dt / model.timestep()).round() as usize;
+    let (mut u, mut moved) = (vec![0.0; model.nu()], 0);
+    for _ in 0..plans {
+        task.prepare(&mut data);
+        let stats = planner.plan(&data, task).unwrap();
+        moved += usize::from(stats.best != 0);
+        for _ in 0..substeps {
+            planner.action(data.time(), &mut u);
+            data.ctrl_mut().copy_from_slice(&u);
+            data.step().unwrap();
+        }
+    }
+    let mut bits: Vec<u64> = planner.nominal.values.iter().map(|v| v.to_bits()).collect();
+    bits.extend(data.qpos().iter().map(|v| v.to_bits()));
+    (bits, moved)
+}
+
+#[test]
+fn a_fixed_seed_gives_the_same_knots_bit_for_bit_with_1_and_2_threads() {
+    for task in ["hand", "quadruped"] {
+        let base = [format!("task={task}"), "planner.horizon=0.1".into(), "planner.samples=7".into()];
+        let with = |extra: &[&str]| {
+            let mut o: Vec<&str> = base.iter().map(String::as_str).collect();
+            o.extend(extra);
+            config(&o)
+        };
+        let (one, moved) = knots_after(&with(&["planner.threads=1"]), 6);
+        let (two, _) = knots_after(&with(&["planner.threads=2"]), 6);
+        let (three, _) = knots_after(&with(&["planner.threads=3"]), 6);
+        assert!(moved > 0, "{task}: a noisy candidate should win at least once in 6 steps");
+        assert!(one == two && one == three, "{task}: knots and state differ between thread counts");
+        let (other_seed, _) = knots_after(&with(&["planner.threads=2", "seed=2"]), 6);
+        assert_ne!(one, other_seed, "{task}: the seed must change the planner's draws");
+    }
+}
+
+#[test]
+fn short_runs_write_their_csvs() {
+    for (task, extra, metric) in [
+        ("hand", "duration=0.05", "orientation_error_deg"),
+        ("quadruped", "duration=0.1", "tracking_error"),
+    ] {
+        let dir = tmp(task);
+        let out = bin()
+            .args(["--config", "mpc", &format!("task={task}"), extra, "planner.horizon=0.04"])
+            .arg(format!("run_dir={}", dir.display()))
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{task}: {}", String::from_utf8_lossy(&out.stderr));
+        let rows = std::fs::read_to_string(dir.join("mpc.csv")).unwrap();
+        let header = rows.lines().next().unwrap();
+        for col in ["frame", "step", "time", "total", metric, "planner_ms", "real_time_factor"] {
+            assert!(header.split(',').any(|c| c == col), "{task}: no column {col} in {header}");
+        }
+        assert_eq!(rows.lines().count(), 1 + 5, "{task}: header + 5 planning steps");
+        let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+        assert!(eval.starts_with("frame,step,episode_success,"), "{eval}");
+        assert_eq!(eval.lines().count(), 2);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[test]
+fn bad_keys_and_values_exit_2_with_one_line_naming_the_key() {
+    let dir = tmp("bad");
+    let run_dir = format!("run_dir={}", dir.display());
+    for (args, key) in [
+        (vec!["planner.sigmaa=0.1"], "planner.sigmaa"),
+        (vec!["planner.horizon=-1"], "planner.horizon"),
+        (vec!["planner.interpolation=quintic"], "planner.interpolation"),
+        (vec!["cost.w=[20,3,10]"], "cost.w"),
+        (vec!["task=quadruped", "cost.w=[-1,5,0.25,-0.25]"], "cost.w"),
+        (vec!["cost.norm=[l22,quadratic,quadratic,cubic]"], "cost.norm"),
+        (vec!["task.hand.drop_below=0"], "task.hand.drop_below"),
+        (vec!["duration=0"], "duration"),
+    ] {
+        let out = bin().args(["--config", "mpc"]).args(&args).arg(&run_dir).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(key), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(!dir.exists(), "{args:?}: a run directory was created");
+    }
+}
