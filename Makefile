@@ -7,7 +7,7 @@ BIN := target/release/hammerlab
 APT_PKGS := libmujoco-dev libmujoco2.2.2 libosmesa6-dev ffmpeg fonts-dejavu-core
 ARGS ?=
 
-.PHONY: deps apt assets build analysis test gridworld off_policy ppo policy_iteration a2c demos render bench clean-results
+.PHONY: deps apt assets build analysis test gridworld off_policy ppo policy_iteration a2c demos render bench clean-results mpc
 
 deps: apt assets
 
@@ -60,6 +60,10 @@ policy_iteration: build
 
 a2c: build
 	$(BIN) --config a2c $(ARGS)
+
+# Predictive-sampling MPC (CS224R 2025 Problem 1): make mpc ARGS="task=quadruped save_video=true"
+mpc: build
+	$(BIN) --config mpc $(ARGS)
 
 demos: build
 	$(BIN) demos $(ARGS)

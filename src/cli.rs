@@ -50,11 +50,12 @@ pub enum Command {
         /// Overrides of cfgs/render.yaml.
         overrides: Vec<String>,
     },
-    /// Benchmarks: `env` (hammer env vs raw mj_step, rendering), `learner`, `rollout` (PPO collection vs env).
+    /// Benchmarks: `env` (hammer env vs raw mj_step, rendering), `learner`, `rollout` (PPO collection vs env),
+    /// `mpc` (the MPC planner vs the bare mj_steps of its rollouts).
     Bench {
-        #[arg(value_parser = ["env", "learner", "rollout"])]
+        #[arg(value_parser = ["env", "learner", "rollout", "mpc"])]
         what: String,
-        /// Seconds per case (env), rounds (learner) or agent steps per case (rollout).
+        /// Seconds per case (env), rounds (learner), agent steps per case (rollout) or planning steps per task (mpc).
         #[arg(long)]
         amount: Option<f64>,
     },

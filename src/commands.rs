@@ -52,7 +52,7 @@ pub fn render(dir: &Path, policy: &str, overrides: &[String]) -> Result<()> {
     Ok(())
 }
 
-/// `hammerlab bench env|learner|rollout`.
+/// `hammerlab bench env|learner|rollout|mpc`.
 pub fn bench(dir: &Path, what: &str, amount: Option<f64>) -> Result<()> {
     let report = match what {
         "env" => crate::bench_env::bench_env(&HammerConfig::default(), amount.unwrap_or(3.0))?,
@@ -60,6 +60,7 @@ pub fn bench(dir: &Path, what: &str, amount: Option<f64>) -> Result<()> {
             let cfg: crate::algos::ppo::OnPolicyConfig = config::compose(dir, "on_policy", &[])?.typed()?;
             crate::bench_rollout::bench_rollout(&cfg.env, &cfg.agent, amount.map(|a| a as usize).unwrap_or(4000))?
         }
+        "mpc" => crate::mpc::bench::bench_mpc(dir, amount.map(|a| a as usize).unwrap_or(100))?,
         _ => crate::bench_learner::bench_learner(amount.map(|a| a as usize).unwrap_or(20))?,
     };
     println!("{report}");

@@ -18,7 +18,7 @@ cost:
   p: [0.02, 0.0, 0.0, 0.0]
 hand:
   palm_offset: [0.0, -0.026, 0.08]   # where the cube rests, in the palm body's frame (m)
-  goal_axis: [0.0, 0.0, 1.0]         # world axis of the goal rotation
+  goal_axis: [1.0, 0.0, 0.0]         # world axis of the goal rotation (x: roll the cube over)
   goal_angle_deg: 90.0               # goal = start orientation turned this far
   drop_below: 0.04                   # dropped: cube centre this far below the palm point (m)
   init_noise: 0.005                  # start: cube x, y moved by U(±0.005) m

@@ -1,1 +1,141 @@
-//! `hammerlab bench mpc` (filled in below).
+//! `hammerlab bench mpc`: the planner's cost against the bare `mj_step`s of
+//! its rollouts, and the real-time factor, for both tasks with their default
+//! settings. Not a test: a printable report.
+//!
+//! For each of K planning steps along a run (the system stepped between them
+//! as the job does), on one thread and interleaved:
+//! - `planner`: [`Planner::choose`] on that step's candidates (copying the
+//!   state into each rollout's `Data`, spline reads, residuals, costs, argmin);
+//! - `bare`: the same rollouts as `mj_step` alone: the controls each rollout
+//!   applies are computed beforehand, then only `ctrl` is set and `mj_step`
+//!   called, from the same start states (so the same contacts).
+//!
+//! The ratio planner / bare is the planner's overhead over its physics. The
+//! real-time factor is simulated time over wall time of the job's loop
+//! (planning steps plus the system's own steps), with 1 thread and with
+//! `threads` from the config.
+
+use super::planner::Planner;
+use super::spline::Spline;
+use super::MpcConfig;
+use crate::config;
+use crate::seeding::derive;
+use crate::sim::Data;
+use anyhow::Result;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::fmt::Write;
+use std::path::Path;
+use std::time::Instant;
+
+/// The controls candidate `c` applies at each of `steps` steps from time `t0`
+/// (the times accumulate as `mj_step` advances `d.time`).
+fn controls(c: &Spline, t0: f64, dt: f64, steps: usize, lo: &[f64], hi: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; steps * c.dim];
+    let mut t = t0;
+    for k in 0..steps {
+        let u = &mut out[k * c.dim..(k + 1) * c.dim];
+        c.eval(t, u);
+        for ((v, &a), &b) in u.iter_mut().zip(lo).zip(hi) {
+            *v = v.clamp(a, b);
+        }
+        t += dt;
+    }
+    out
+}
+
+/// One task's figures over `plans` planning steps.
+fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> {
+    let r = cfg.resolved();
+    let mut task = cfg.build_task()?;
+    let model = task.model().clone();
+    let mut data = Data::new(&model)?;
+    task.reset(&mut data, &mut ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0)))?;
+    let task = &*task;
+    let one = super::planner::PlannerConfig { threads: 1, ..r.planner.clone() };
+    let rng = || ChaCha8Rng::seed_from_u64(derive(cfg.seed, "planner", 0));
+    let mut planner = Planner::new(&one, task, data.time(), rng())?;
+    let mut multi = Planner::new(&r.planner, task, data.time(), rng())?;
+    let dt = model.timestep();
+    let steps = planner.rollout_steps();
+    let substeps = ((r.planner.agent_dt / dt).round() as usize).max(1);
+    let mut bare_data = Data::new(&model)?;
+    let (mut t_plan, mut t_bare, mut t_multi, mut t_system) = (0.0, 0.0, 0.0, 0.0);
+    let mut u = vec![0.0; model.nu()];
+    for _ in 0..plans {
+        task.prepare(&mut data);
+        let cands = planner.candidates(data.time());
+        let (lo, hi) = planner.bounds();
+        let seqs: Vec<Vec<f64>> = cands.iter().map(|c| controls(c, data.time(), dt, steps, lo, hi)).collect();
+        // The same candidates on the multi-threaded planner (same seed, same draws).
+        let same = multi.candidates(data.time());
+        let s = Instant::now();
+        planner.choose(&data, task, cands)?;
+        t_plan += s.elapsed().as_secs_f64();
+        let s = Instant::now();
+        multi.choose(&data, task, same)?;
+        t_multi += s.elapsed().as_secs_f64();
+        for seq in &seqs {
+            bare_data.copy_from(&data);
+            let s = Instant::now();
+            for k in 0..steps {
+                bare_data.ctrl_mut().copy_from_slice(&seq[k * u.len()..(k + 1) * u.len()]);
+                bare_data.step()?;
+            }
+            t_bare += s.elapsed().as_secs_f64();
+        }
+        let s = Instant::now();
+        for _ in 0..substeps {
+            planner.action(data.time(), &mut u);
+            data.ctrl_mut().copy_from_slice(&u);
+            data.step()?;
+        }
+        t_system += s.elapsed().as_secs_f64();
+    }
+    let n = plans as f64;
+    let rollouts = n * r.planner.samples as f64;
+    let sim = n * substeps as f64 * dt;
+    writeln!(
+        report,
+        "  {}: N {} × {} mj_steps per planning step, {} planning steps (every {} s simulated)",
+        task.name(),
+        r.planner.samples,
+        steps,
+        plans,
+        substeps as f64 * dt
+    )?;
+    writeln!(
+        report,
+        "    bare mj_step of the rollouts: {:.1} µs/step; planner, 1 thread: {:.2} ms per planning step ({:.1} µs per rollout step)",
+        t_bare / (rollouts * steps as f64) * 1e6,
+        t_plan / n * 1e3,
+        t_plan / (rollouts * steps as f64) * 1e6
+    )?;
+    writeln!(report, "    ratio planner / bare mj_steps (1 thread): {:.3}", t_plan / t_bare)?;
+    writeln!(
+        report,
+        "    planner, {} threads: {:.2} ms per planning step (speed-up {:.2}×)",
+        r.planner.threads,
+        t_multi / n * 1e3,
+        t_plan / t_multi
+    )?;
+    writeln!(
+        report,
+        "    real-time factor: {:.3} with 1 thread, {:.3} with {} threads (simulated s / wall s, system steps included)",
+        sim / (t_plan + t_system),
+        sim / (t_multi + t_system),
+        r.planner.threads
+    )?;
+    Ok(())
+}
+
+/// The report for both tasks, `plans` planning steps each.
+pub fn bench_mpc(dir: &Path, plans: usize) -> Result<String> {
+    let mut report = String::new();
+    writeln!(report, "mpc planner benchmark (default settings of each task, seed 1):")?;
+    for task in ["hand", "quadruped"] {
+        let cfg: MpcConfig = config::compose(dir, "mpc", &[format!("task={task}")])?.typed()?;
+        bench_task(&cfg, plans, &mut report)?;
+    }
+    Ok(report)
+}

@@ -108,14 +108,19 @@ impl Planner {
         self.steps
     }
 
+    /// The ctrlrange bounds (±∞ where an actuator has none).
+    pub fn bounds(&self) -> (&[f64], &[f64]) {
+        (&self.lo, &self.hi)
+    }
+
     /// The nominal's controls at time `t`, clamped to ctrlrange.
     pub fn action(&self, t: f64, out: &mut [f64]) {
         self.nominal.eval(t, out);
         clamp(out, &self.lo, &self.hi);
     }
 
-    /// The candidates of one planning step from `state`: the resampled
-    /// nominal and N − 1 noisy copies (all noise drawn here).
+    /// The candidates of a planning step at time `t`: the resampled nominal
+    /// and N − 1 noisy copies (all noise drawn here).
     pub fn candidates(&mut self, t: f64) -> Vec<Spline> {
         let nominal = self.nominal.resampled(knot_times(&self.cfg, t));
         let mut out = Vec::with_capacity(self.cfg.samples);
@@ -135,6 +140,11 @@ impl Planner {
     /// One planning step from `state` (a `Data` of the task's model).
     pub fn plan(&mut self, state: &Data, task: &dyn Task) -> Result<PlanStats> {
         let cands = self.candidates(state.time());
+        self.choose(state, task, cands)
+    }
+
+    /// Roll out `cands` from `state` and make the cheapest the nominal.
+    pub fn choose(&mut self, state: &Data, task: &dyn Task, cands: Vec<Spline>) -> Result<PlanStats> {
         let mut costs = vec![f64::INFINITY; cands.len()];
         let threads = self.workers.len().min(cands.len()).max(1);
         let block = cands.len().div_ceil(threads);
