@@ -58,7 +58,11 @@ impl HandParams {
         require(self.goal_angle_deg.is_finite(), "task.hand.goal_angle_deg", "must be finite")?;
         require(self.drop_below > 0.0, "task.hand.drop_below", "must be > 0")?;
         require(self.init_noise >= 0.0 && self.init_noise <= 0.02, "task.hand.init_noise", "must be in [0, 0.02]")?;
-        require(self.init_yaw_deg >= 0.0 && self.init_yaw_deg <= 180.0, "task.hand.init_yaw_deg", "must be in [0, 180]")?;
+        require(
+            self.init_yaw_deg >= 0.0 && self.init_yaw_deg <= 180.0,
+            "task.hand.init_yaw_deg",
+            "must be in [0, 180]",
+        )?;
         require(self.settle >= 0.0, "task.hand.settle", "must be ≥ 0")?;
         require(self.bar_deg > 0.0 && self.bar_time > 0.0, "task.hand.bar_deg", "bar_deg and bar_time must be > 0")?;
         Ok(())
@@ -155,7 +159,8 @@ impl Task for Hand {
             q[0] += rng.gen_range(-self.p.init_noise..=self.p.init_noise);
             q[1] += rng.gen_range(-self.p.init_noise..=self.p.init_noise);
         }
-        let yaw = if self.p.init_yaw_deg > 0.0 { rng.gen_range(-self.p.init_yaw_deg..=self.p.init_yaw_deg) } else { 0.0 };
+        let yaw =
+            if self.p.init_yaw_deg > 0.0 { rng.gen_range(-self.p.init_yaw_deg..=self.p.init_yaw_deg) } else { 0.0 };
         q[3..7].copy_from_slice(&axis_angle([0.0, 0.0, 1.0], yaw.to_radians()));
         let home = self.home_ctrl();
         d.ctrl_mut().copy_from_slice(&home);
@@ -194,7 +199,13 @@ impl Task for Hand {
         (c[2] < p[2] - self.p.drop_below).then_some(End::Dropped)
     }
 
-    fn summary(&self, times: &[f64], metrics: &[Vec<f64>], end: Option<End>, duration: f64) -> Vec<(&'static str, Cell)> {
+    fn summary(
+        &self,
+        times: &[f64],
+        metrics: &[Vec<f64>],
+        end: Option<End>,
+        duration: f64,
+    ) -> Vec<(&'static str, Cell)> {
         let err: Vec<f64> = metrics.iter().map(|m| m[0]).collect();
         let first = err.first().copied().unwrap_or(f64::NAN);
         let last = err.last().copied().unwrap_or(f64::NAN);

@@ -32,7 +32,8 @@ pub fn run(cfg: &MpcConfig, run: &mut RunDir) -> Result<()> {
     let mut data = Data::new(&model)?;
     task.reset(&mut data, &mut ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0)))?;
     let task = &*task;
-    let mut planner = Planner::new(&r.planner, task, data.time(), ChaCha8Rng::seed_from_u64(derive(cfg.seed, "planner", 0)))?;
+    let mut planner =
+        Planner::new(&r.planner, task, data.time(), ChaCha8Rng::seed_from_u64(derive(cfg.seed, "planner", 0)))?;
     let dt = model.timestep();
     let substeps = ((r.planner.agent_dt / dt).round() as usize).max(1);
     let total = ((r.duration / (substeps as f64 * dt)) - 1e-9).ceil().max(1.0) as u64;

@@ -177,7 +177,11 @@ fn check_cost(
     need("p", cost.p.len(), nw_terms + nc)?;
     for (i, w) in cost.w.iter().enumerate() {
         require(w.is_finite(), &key("w"), &format!("entry {i} must be finite"))?;
-        require(i >= nw_terms || *w >= 0.0, &key("w"), &format!("entry {i} is a weight: must be ≥ 0 (a cost, not a reward)"))?;
+        require(
+            i >= nw_terms || *w >= 0.0,
+            &key("w"),
+            &format!("entry {i} is a weight: must be ≥ 0 (a cost, not a reward)"),
+        )?;
     }
     for (i, w) in cost.c.iter().enumerate() {
         require(w.is_finite() && *w >= 0.0, &key("c"), &format!("entry {i} must be a finite weight ≥ 0"))?;
@@ -216,7 +220,11 @@ impl JobConfig for MpcConfig {
         let key = |f: &str| if set(f) { format!("cost.{f}") } else { format!("task.cost.{f}") };
         match self.task.name {
             TaskName::Hand => {
-                let p = self.task.hand.as_ref().ok_or_else(|| ConfigError::at("task.hand", "missing (task.name is hand)"))?;
+                let p = self
+                    .task
+                    .hand
+                    .as_ref()
+                    .ok_or_else(|| ConfigError::at("task.hand", "missing (task.name is hand)"))?;
                 p.validate()?;
                 check_cost(&r.cost, &key, 4, 4, 0)?;
             }

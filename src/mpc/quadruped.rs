@@ -109,7 +109,12 @@ impl Quadruped {
         let names = [W_TERMS[0], W_TERMS[1], C_TERMS[0], C_TERMS[1], C_TERMS[2], C_TERMS[3], C_TERMS[4]];
         let weights = [cost.w[0], cost.w[1], cost.c[0], cost.c[1], cost.c[2], cost.c[3], cost.c[4]];
         let terms = (0..7)
-            .map(|k| Term { name: names[k], dim: dims[k], weight: weights[k], norm: Norm::new(cost.norm[k], cost.p[k]) })
+            .map(|k| Term {
+                name: names[k],
+                dim: dims[k],
+                weight: weights[k],
+                norm: Norm::new(cost.norm[k], cost.p[k]),
+            })
             .collect();
         Ok(Quadruped {
             torso: model.body_id("torso")?,
@@ -170,10 +175,10 @@ impl Task for Quadruped {
         r[4] = m[5];
         r[5] = m[0] - g[2].cos();
         r[6] = m[3] - g[2].sin();
+        // Leg joints against their defaults (qpos0 = 0 for every hinge of this model).
         let q = d.qpos();
-        let q0 = &self.legs;
         let mut k = 7;
-        for &a in q0 {
+        for &a in &self.legs {
             r[k] = q[a];
             k += 1;
         }
@@ -232,7 +237,13 @@ impl Task for Quadruped {
         (x[2] < self.p.fall_height || m[8] < 0.0).then_some(End::Fell)
     }
 
-    fn summary(&self, times: &[f64], metrics: &[Vec<f64>], end: Option<End>, duration: f64) -> Vec<(&'static str, Cell)> {
+    fn summary(
+        &self,
+        times: &[f64],
+        metrics: &[Vec<f64>],
+        end: Option<End>,
+        duration: f64,
+    ) -> Vec<(&'static str, Cell)> {
         let n = metrics.len().max(1) as f64;
         let err: Vec<f64> = metrics.iter().map(|m| m[0]).collect();
         let mean = err.iter().sum::<f64>() / n;

@@ -142,7 +142,12 @@ mod tests {
         assert!((at(&c, 1.5) - (2.0 + (1.0 - 3.0) / 8.0)).abs() < 1e-12);
         assert!((at(&c, 2.5) - (5.0 + (3.0 - 6.0) / 8.0)).abs() < 1e-12);
         // A straight line is reproduced exactly between the knots.
-        let line = Spline { times: vec![0.0, 0.5, 2.0], values: vec![1.0, 2.0, 5.0], dim: 1, interpolation: Interpolation::Cubic };
+        let line = Spline {
+            times: vec![0.0, 0.5, 2.0],
+            values: vec![1.0, 2.0, 5.0],
+            dim: 1,
+            interpolation: Interpolation::Cubic,
+        };
         for t in [0.1, 0.7, 1.3, 1.9] {
             assert!((at(&line, t) - (1.0 + 2.0 * t)).abs() < 1e-12);
         }
@@ -150,7 +155,12 @@ mod tests {
 
     #[test]
     fn resampling_shifts_the_knots_and_keeps_the_curve() {
-        let l = Spline { times: vec![0.0, 1.0, 2.0], values: vec![0.0, 10.0, 1.0, 11.0, 3.0, 13.0], dim: 2, interpolation: Interpolation::Linear };
+        let l = Spline {
+            times: vec![0.0, 1.0, 2.0],
+            values: vec![0.0, 10.0, 1.0, 11.0, 3.0, 13.0],
+            dim: 2,
+            interpolation: Interpolation::Linear,
+        };
         let r = l.resampled(vec![0.5, 1.5, 2.5]);
         assert_eq!(r.values, vec![0.5, 10.5, 2.0, 12.0, 3.0, 13.0]);
     }

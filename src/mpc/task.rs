@@ -89,7 +89,13 @@ pub trait Task: Sync {
     fn ended(&self, d: &Data) -> Option<End>;
     /// The `eval.csv` row of a finished run: `times` and `metrics` are the
     /// logged steps, `end` how it ended, `duration` the planned length.
-    fn summary(&self, times: &[f64], metrics: &[Vec<f64>], end: Option<End>, duration: f64) -> Vec<(&'static str, Cell)>;
+    fn summary(
+        &self,
+        times: &[f64],
+        metrics: &[Vec<f64>],
+        end: Option<End>,
+        duration: f64,
+    ) -> Vec<(&'static str, Cell)>;
 }
 
 /// Quaternion product a ⊗ b (w, x, y, z).

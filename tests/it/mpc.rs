@@ -67,10 +67,9 @@ fn a_fixed_seed_gives_the_same_knots_bit_for_bit_with_1_and_2_threads() {
 
 #[test]
 fn short_runs_write_their_csvs() {
-    for (task, extra, metric) in [
-        ("hand", "duration=0.05", "orientation_error_deg"),
-        ("quadruped", "duration=0.1", "tracking_error"),
-    ] {
+    for (task, extra, metric) in
+        [("hand", "duration=0.05", "orientation_error_deg"), ("quadruped", "duration=0.1", "tracking_error")]
+    {
         let dir = tmp(task);
         let out = bin()
             .args(["--config", "mpc", &format!("task={task}"), extra, "planner.horizon=0.04"])
