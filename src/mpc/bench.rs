@@ -10,7 +10,9 @@
 //!   applies are computed beforehand, then only `ctrl` is set and `mj_step`
 //!   called, from the same start states (so the same contacts).
 //!
-//! The ratio planner / bare is the planner's overhead over its physics. The
+//! The ratio planner / bare is the planner's overhead over its physics,
+//! reported as the median of the per-step ratios (robust to other load on
+//! the machine, which hits both halves of a step alike) and of the totals. The
 //! real-time factor is simulated time over wall time of the job's loop
 //! (planning steps plus the system's own steps), with 1 thread and with
 //! `threads` from the config.
@@ -61,8 +63,9 @@ fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> 
     let substeps = ((r.planner.agent_dt / dt).round() as usize).max(1);
     let mut bare_data = Data::new(&model)?;
     let (mut t_plan, mut t_bare, mut t_multi, mut t_system) = (0.0, 0.0, 0.0, 0.0);
+    let mut ratios = Vec::with_capacity(plans);
     let mut u = vec![0.0; model.nu()];
-    for _ in 0..plans {
+    for i in 0..plans {
         task.prepare(&mut data);
         let cands = planner.candidates(data.time());
         let (lo, hi) = planner.bounds();
@@ -70,20 +73,37 @@ fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> 
         // The same candidates on the multi-threaded planner (same seed, same draws).
         let same = multi.candidates(data.time());
         let s = Instant::now();
-        planner.choose(&data, task, cands)?;
-        t_plan += s.elapsed().as_secs_f64();
-        let s = Instant::now();
         multi.choose(&data, task, same)?;
         t_multi += s.elapsed().as_secs_f64();
-        for seq in &seqs {
-            bare_data.copy_from(&data);
+        // Planner and bare rollouts alternate which goes first.
+        let plan_step = |planner: &mut Planner, cands| -> Result<f64> {
             let s = Instant::now();
-            for k in 0..steps {
-                bare_data.ctrl_mut().copy_from_slice(&seq[k * u.len()..(k + 1) * u.len()]);
-                bare_data.step()?;
+            planner.choose(&data, task, cands)?;
+            Ok(s.elapsed().as_secs_f64())
+        };
+        let mut bare_step = || -> Result<f64> {
+            let mut bare = 0.0;
+            for seq in &seqs {
+                bare_data.copy_state_from(&data);
+                let s = Instant::now();
+                for k in 0..steps {
+                    bare_data.ctrl_mut().copy_from_slice(&seq[k * u.len()..(k + 1) * u.len()]);
+                    bare_data.step()?;
+                }
+                bare += s.elapsed().as_secs_f64();
             }
-            t_bare += s.elapsed().as_secs_f64();
-        }
+            Ok(bare)
+        };
+        let (plan, bare) = if i % 2 == 0 {
+            let p = plan_step(&mut planner, cands)?;
+            (p, bare_step()?)
+        } else {
+            let b = bare_step()?;
+            (plan_step(&mut planner, cands)?, b)
+        };
+        t_plan += plan;
+        t_bare += bare;
+        ratios.push(plan / bare);
         let s = Instant::now();
         for _ in 0..substeps {
             planner.action(data.time(), &mut u);
@@ -111,7 +131,15 @@ fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> 
         t_plan / n * 1e3,
         t_plan / (rollouts * steps as f64) * 1e6
     )?;
-    writeln!(report, "    ratio planner / bare mj_steps (1 thread): {:.3}", t_plan / t_bare)?;
+    ratios.sort_by(f64::total_cmp);
+    writeln!(
+        report,
+        "    ratio planner / bare mj_steps (1 thread): {:.3} median over the planning steps (quartiles {:.3}, {:.3}), {:.3} of the totals",
+        ratios[plans / 2],
+        ratios[plans / 4],
+        ratios[(3 * plans) / 4],
+        t_plan / t_bare
+    )?;
     writeln!(
         report,
         "    planner, {} threads: {:.2} ms per planning step (speed-up {:.2}×)",
@@ -129,8 +157,9 @@ fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> 
     Ok(())
 }
 
-/// The report for both tasks, `plans` planning steps each.
+/// The report for both tasks, `plans` (≥ 4) planning steps each.
 pub fn bench_mpc(dir: &Path, plans: usize) -> Result<String> {
+    let plans = plans.max(4);
     let mut report = String::new();
     writeln!(report, "mpc planner benchmark (default settings of each task, seed 1):")?;
     for task in ["hand", "quadruped"] {

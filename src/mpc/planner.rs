@@ -211,8 +211,7 @@ fn clamp(u: &mut [f64], lo: &[f64], hi: &[f64]) {
 /// One candidate's rollout from `state` on `d`: its average cost per step
 /// (infinite on a MuJoCo warning or error, or a non-finite cost).
 pub fn rollout(d: &mut Data, state: &Data, c: &Spline, steps: usize, task: &dyn Task, lo: &[f64], hi: &[f64]) -> f64 {
-    d.copy_from(state);
-    d.clear_warnings();
+    d.copy_state_from(state);
     let mut u = vec![0.0; c.dim];
     let mut r = vec![0.0; task.costs().dim()];
     let mut total = 0.0;

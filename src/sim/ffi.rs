@@ -88,6 +88,7 @@ extern "C" {
     // mpc: model switches for the planner's tasks.
     pub fn hl_disable_sensors(m: *mut MjModel);
     pub fn hl_geom_disable_contacts(m: *mut MjModel, g: c_int);
+    pub fn hl_copy_state(dst: *mut MjData, m: *const MjModel, src: *const MjData);
     pub fn hl_warning_number(d: *const MjData, i: c_int) -> c_int;
     pub fn hl_warning_clear(d: *mut MjData, i: c_int);
 

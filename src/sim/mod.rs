@@ -343,6 +343,18 @@ impl Data {
         self.poisoned = src.poisoned;
     }
 
+    // mpc: a planner's rollout start.
+    /// Copies what `mj_step` reads from `src` (same model): time, qpos, qvel,
+    /// act, ctrl, the warm start, applied forces, mocap poses, userdata; not
+    /// the derived quantities (the next step recomputes them) nor the
+    /// constraint arrays `copy_from` copies. Clears the poisoned flag and the warnings.
+    pub fn copy_state_from(&mut self, src: &Data) {
+        assert!(Arc::ptr_eq(&self.model, &src.model), "copy_state_from needs Data of the same Model");
+        unsafe { ffi::hl_copy_state(self.ptr, self.model.raw(), src.ptr) };
+        self.poisoned = src.poisoned;
+        self.clear_warnings();
+    }
+
     fn slice(&self, p: *mut f64, n: usize) -> &[f64] {
         unsafe { std::slice::from_raw_parts(p, n) }
     }

@@ -160,6 +160,21 @@ void hl_copy_data(mjData *dst, const mjModel *m, const mjData *src) { mj_copyDat
 /* mpc: model switches for the planner's tasks (before the model is shared). */
 void hl_disable_sensors(mjModel *m) { m->opt.disableflags |= mjDSBL_SENSOR; }
 void hl_geom_disable_contacts(mjModel *m, int g) { m->geom_contype[g] = 0; m->geom_conaffinity[g] = 0; }
+/* mpc: what mj_step reads of an mjData (time, state, inputs, the solver's warm start), without the
+ * njmax-sized constraint arrays mj_copyData also copies (2+ MB at njmax 500, a planner's hot path). */
+void hl_copy_state(mjData *dst, const mjModel *m, const mjData *src) {
+  dst->time = src->time;
+  mju_copy(dst->qpos, src->qpos, m->nq);
+  mju_copy(dst->qvel, src->qvel, m->nv);
+  mju_copy(dst->act, src->act, m->na);
+  mju_copy(dst->ctrl, src->ctrl, m->nu);
+  mju_copy(dst->qacc_warmstart, src->qacc_warmstart, m->nv);
+  mju_copy(dst->qfrc_applied, src->qfrc_applied, m->nv);
+  mju_copy(dst->xfrc_applied, src->xfrc_applied, 6 * m->nbody);
+  mju_copy(dst->mocap_pos, src->mocap_pos, 3 * m->nmocap);
+  mju_copy(dst->mocap_quat, src->mocap_quat, 4 * m->nmocap);
+  mju_copy(dst->userdata, src->userdata, m->nuserdata);
+}
 int hl_warning_number(const mjData *d, int i) { return d->warning[i].number; }
 void hl_warning_clear(mjData *d, int i) { d->warning[i].number = 0; d->warning[i].lastinfo = 0; }
 
