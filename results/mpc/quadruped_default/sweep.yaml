@@ -1,0 +1,38 @@
+config: mpc
+cwd: /work/mpc
+cfgs: /work/mpc/cfgs
+created: 20261216-180239
+command: /tmp/hl-mpc --config mpc task=quadruped -m seed=range(1,4) save_video=true --jobs 1 run_dir=results/mpc/quadruped_default
+overrides:
+- task=quadruped
+- seed=range(1,4)
+- save_video=true
+launcher:
+  kind: local
+  jobs: 1
+  threads_per_job: 1
+jobs:
+- index: 0
+  overrides:
+  - task=quadruped
+  - seed=1
+  - save_video=true
+  run_dir: 0_save_video=true,seed=1,task=quadruped
+  status: done
+  exit_code: 0
+- index: 1
+  overrides:
+  - task=quadruped
+  - seed=2
+  - save_video=true
+  run_dir: 1_save_video=true,seed=2,task=quadruped
+  status: done
+  exit_code: 0
+- index: 2
+  overrides:
+  - task=quadruped
+  - seed=3
+  - save_video=true
+  run_dir: 2_save_video=true,seed=3,task=quadruped
+  status: done
+  exit_code: 0
