@@ -1,8 +1,9 @@
 //! The predictive-sampling planner (`hammerlab::mpc`): bit-identical knots
-//! for 1 and 2 threads, the seed's effect, short runs of both tasks writing
-//! their CSVs, and config errors (exit 2, one line naming the key, no run
-//! directory). Norms and splines are tested against hand-computed values in
-//! `src/mpc/norm.rs` and `src/mpc/spline.rs`.
+//! and states for 1, 2 and 3 threads, the seed's effect, short runs of both
+//! tasks writing their CSVs, the quadruped's goal circle (clockwise for a
+//! negative turn rate), the hand's drop rule ending a run, and config errors
+//! (exit 2, one line naming the key, no run directory). Norms and splines are
+//! tested against hand-computed values in `src/mpc/norm.rs` and `src/mpc/spline.rs`.
 
 use crate::common::{bin, root, tmp};
 use hammerlab::config::compose;
@@ -112,4 +113,45 @@ fn bad_keys_and_values_exit_2_with_one_line_naming_the_key() {
         assert!(!err.contains("panicked"), "{err}");
         assert!(!dir.exists(), "{args:?}: a run directory was created");
     }
+}
+
+#[test]
+fn the_quadruped_goal_walks_a_circle_clockwise_for_a_negative_turn_rate() {
+    use hammerlab::mpc::quadruped::Quadruped;
+    let cfg = config(&["task=quadruped", "cost.w=[1,5,0.25,-0.25]"]);
+    let t = &cfg.task;
+    let q = Quadruped::new(&t.model, t.quadruped.as_ref().unwrap(), &cfg.resolved().cost).unwrap();
+    // Before a reset the goal starts at the origin heading +x; radius 0.25/0.25 = 1 m.
+    let close = |a: [f64; 3], b: [f64; 3]| (0..3).all(|i| (a[i] - b[i]).abs() < 1e-12);
+    let quarter = std::f64::consts::PI / 2.0 / 0.25;
+    assert!(close(q.goal(0.0), [0.0, 0.0, 0.0]));
+    // A quarter turn later it is 1 m ahead and 1 m to the right (−y), heading −y.
+    assert!(close(q.goal(quarter), [1.0, -1.0, -std::f64::consts::FRAC_PI_2]), "{:?}", q.goal(quarter));
+    // Half a turn: 2 m to the right, heading back (−x).
+    let half = q.goal(2.0 * quarter);
+    assert!(half[0].abs() < 1e-12 && (half[1] + 2.0).abs() < 1e-12);
+    // It moves at w2 = 0.25 m/s.
+    let (a, b) = (q.goal(1.0), q.goal(1.0 + 1e-6));
+    assert!((((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt() / 1e-6 - 0.25).abs() < 1e-6);
+}
+
+#[test]
+fn a_dropped_cube_ends_the_episode_and_is_logged() {
+    // A palm point 17 cm above the palm: the resting cube is "below the palm" at once.
+    let dir = tmp("drop");
+    let out = bin()
+        .args(["--config", "mpc", "task.hand.palm_offset=[0,-0.2,0.08]", "duration=0.5", "planner.horizon=0.02"])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = std::fs::read_to_string(dir.join("mpc.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 2, "the run stops after its first planning step");
+    let eval: Vec<String> = std::fs::read_to_string(dir.join("eval.csv")).unwrap().lines().map(String::from).collect();
+    let col = |name: &str| eval[0].split(',').position(|c| c == name).unwrap();
+    let values: Vec<&str> = eval[1].split(',').collect();
+    assert_eq!((values[col("dropped")], values[col("episode_success")]), ("1", "0"));
+    let log = std::fs::read_to_string(dir.join("log.txt")).unwrap();
+    assert!(log.contains("the cube fell out of the hand at t = 0.01 s"), "{log}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
