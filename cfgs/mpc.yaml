@@ -14,7 +14,7 @@ planner:
   interpolation: null   # zero | linear | cubic
   sigma: null           # knot noise, control units (absolute)
   horizon: null         # rollout length, simulated seconds
-  agent_dt: null        # simulated seconds between planning steps
+  agent_dt: null        # simulated seconds between planning steps (rounded to whole mj_steps, at least one)
   threads: null         # rollout threads (results are the same for any number)
 cost:
   w: null               # the handout's [w0, w1, w2, w3]
