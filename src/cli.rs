@@ -51,11 +51,12 @@ pub enum Command {
         overrides: Vec<String>,
     },
     /// Benchmarks: `env` (hammer env vs raw mj_step, rendering), `learner`, `rollout` (PPO collection vs env),
-    /// `her` (Fetch physics, env, HER sampling, DDPG updates; a push run's time budget).
+    /// `her` (Fetch physics, env, HER sampling, DDPG updates; a push run's time budget),
+    /// `mpc` (the MPC planner vs the bare mj_steps of its rollouts).
     Bench {
-        #[arg(value_parser = ["env", "learner", "rollout", "her"])]
+        #[arg(value_parser = ["env", "learner", "rollout", "her", "mpc"])]
         what: String,
-        /// Seconds per case (env, her), rounds (learner) or agent steps per case (rollout).
+        /// Seconds per case (env, her), rounds (learner), agent steps per case (rollout) or planning steps per task (mpc).
         #[arg(long)]
         amount: Option<f64>,
     },

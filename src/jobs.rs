@@ -18,6 +18,7 @@ use crate::error::ConfigError;
 use crate::evaluate::EvalResult;
 use crate::harness::JobConfig;
 use crate::logging::RunDir;
+use crate::mpc::{self, MpcConfig};
 use anyhow::Result;
 use std::path::Path;
 
@@ -120,6 +121,14 @@ pub const JOBS: &[Job] = &[
         run: |c, run| ddpg_her::run(&c.typed()?, run),
         eval: |c, dir| ddpg_her::eval_checkpoint(&c.typed()?, dir),
         trace: |c, actions| ddpg_her::trace(&c.typed()?, actions),
+    },
+    Job {
+        name: "mpc",
+        validate: check::<MpcConfig>,
+        // Runs are seconds to minutes and deterministic: `resume=true` starts them over.
+        run: |c, run| mpc::job::run(&c.typed()?, run),
+        eval: no_checkpoint,
+        trace: no_env,
     },
 ];
 

@@ -198,6 +198,17 @@ impl Model {
         unsafe { ffi::hl_site_bodyid(self.ptr, site as c_int) as usize }
     }
 
+    // mpc: model switches for the planner's tasks (only before the model is shared).
+    /// Turn off all sensors (`mjDSBL_SENSOR`): a task that reads none skips their cost.
+    pub fn disable_sensors(&mut self) {
+        unsafe { ffi::hl_disable_sensors(self.ptr) }
+    }
+    /// Take a geom out of collisions (`contype = conaffinity = 0`).
+    pub fn geom_disable_contacts(&mut self, geom: usize) {
+        assert!(geom < self.ngeom());
+        unsafe { ffi::hl_geom_disable_contacts(self.ptr, geom as c_int) }
+    }
+
     /// Index into `mocap_pos`/`mocap_quat` of a mocap body, or None.
     pub fn body_mocapid(&self, body: usize) -> Option<usize> {
         assert!(body < self.nbody());
@@ -330,6 +341,18 @@ impl Data {
         assert!(Arc::ptr_eq(&self.model, &src.model), "copy_from needs Data of the same Model");
         unsafe { ffi::hl_copy_data(self.ptr, self.model.raw(), src.ptr) };
         self.poisoned = src.poisoned;
+    }
+
+    // mpc: a planner's rollout start.
+    /// Copies what `mj_step` reads from `src` (same model): time, qpos, qvel,
+    /// act, ctrl, the warm start, applied forces, mocap poses, userdata; not
+    /// the derived quantities (the next step recomputes them) nor the
+    /// constraint arrays `copy_from` copies. Clears the poisoned flag and the warnings.
+    pub fn copy_state_from(&mut self, src: &Data) {
+        assert!(Arc::ptr_eq(&self.model, &src.model), "copy_state_from needs Data of the same Model");
+        unsafe { ffi::hl_copy_state(self.ptr, self.model.raw(), src.ptr) };
+        self.poisoned = src.poisoned;
+        self.clear_warnings();
     }
 
     fn slice(&self, p: *mut f64, n: usize) -> &[f64] {

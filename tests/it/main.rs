@@ -19,6 +19,7 @@ mod gridworld;
 mod gridworlds;
 mod her;
 mod learning;
+mod mpc;
 mod policy_iteration;
 mod profile;
 mod render;
