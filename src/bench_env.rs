@@ -11,7 +11,7 @@ use std::fmt::Write;
 use std::time::{Duration, Instant};
 
 /// Runs `f` repeatedly for about `secs`; returns (calls, elapsed seconds).
-fn timed(secs: f64, mut f: impl FnMut() -> Result<u64>) -> Result<(u64, f64)> {
+pub(crate) fn timed(secs: f64, mut f: impl FnMut() -> Result<u64>) -> Result<(u64, f64)> {
     let budget = Duration::from_secs_f64(secs.max(0.01));
     let start = Instant::now();
     let mut n = 0;

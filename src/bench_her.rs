@@ -5,6 +5,7 @@
 //! run at the baselines' settings. Not a test: a printable report.
 
 use crate::algos::ddpg_her::{Agent, HerJobConfig};
+use crate::bench_env::timed;
 use crate::buffers::her::HerBuffer;
 use crate::envs::fetch::{compute_reward, FetchEnv, FetchTask, ACT_DIM, N_SUBSTEPS};
 use crate::sim::Data;
@@ -12,17 +13,6 @@ use anyhow::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt::Write;
-use std::time::{Duration, Instant};
-
-fn timed(secs: f64, mut f: impl FnMut() -> Result<u64>) -> Result<(u64, f64)> {
-    let budget = Duration::from_secs_f64(secs.max(0.01));
-    let start = Instant::now();
-    let mut n = 0;
-    while start.elapsed() < budget {
-        n += f()?;
-    }
-    Ok((n, start.elapsed().as_secs_f64()))
-}
 
 /// The report; `cfg` is `cfgs/her.yaml` as composed (its nets, batch size,
 /// cycle structure), `secs` the time per case.
