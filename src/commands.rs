@@ -91,10 +91,34 @@ pub fn eval(run_dir: &Path, dir: &Path, overrides: &[String]) -> Result<()> {
     if !cfg_path.is_file() {
         return Err(ConfigError::new(format!("{} has no config.yaml: not a run directory", run_dir.display())).into());
     }
-    let composed = config::compose(dir, cfg_path.to_str().context("non-UTF-8 path")?, overrides)?;
+    let path = cfg_path.to_str().context("non-UTF-8 path")?;
+    let composed = config::compose(dir, path, overrides)?;
     let job = crate::jobs::of(&composed)?;
     (job.validate)(&composed)?;
-    let r = (job.eval)(&composed, run_dir)?;
+    let r = (job.eval)(&composed, run_dir).map_err(|e| {
+        // A checkpoint that does not load after overrides: name the override that reshaped the networks.
+        let text = format!("{e:#}");
+        if !text.contains("checkpoint") {
+            return e;
+        }
+        let Ok(own) = config::compose(dir, path, &[]) else { return e };
+        let leaf = |v: Option<&serde_yaml::Value>| !matches!(v, Some(serde_yaml::Value::Mapping(_)));
+        let changed = config::all_keys(&composed.tree).into_iter().find(|k| {
+            let (new, old) = (config::lookup(&composed.tree, k), config::lookup(&own.tree, k));
+            new != old && leaf(new) && leaf(old)
+        });
+        match changed {
+            Some(k) => {
+                let was = config::lookup(&own.tree, &k).map(config::scalar_text).unwrap_or_else(|| "unset".into());
+                ConfigError::at(
+                    &k,
+                    format!("the checkpoint was trained with {k}={was} and does not load with the override ({})", crate::error::one_line(&e)),
+                )
+                .into()
+            }
+            None => e,
+        }
+    })?;
     println!(
         "{}: {} episodes, success {:.3}, mean reward {:.3}, mean length {:.1}",
         run_dir.display(),

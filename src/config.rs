@@ -332,12 +332,14 @@ fn parse_value(raw: &str) -> Result<Value, ConfigError> {
     serde_yaml::from_str(raw).map_err(|e| ConfigError::new(format!("cannot parse value '{raw}': {e}")))
 }
 
-fn scalar_text(v: &Value) -> String {
+/// A value as one would type it in an override: scalars bare, lists `[a, b]`.
+pub fn scalar_text(v: &Value) -> String {
     match v {
         Value::String(s) => s.clone(),
         Value::Number(n) => n.to_string(),
         Value::Bool(b) => b.to_string(),
         Value::Null => "null".into(),
+        Value::Sequence(items) => format!("[{}]", items.iter().map(scalar_text).collect::<Vec<_>>().join(", ")),
         other => serde_yaml::to_string(other).unwrap_or_default().trim().to_string(),
     }
 }

@@ -96,9 +96,11 @@ pub fn load_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> 
     for (name, net) in nets {
         for (k, v) in net.named_vars() {
             let key = format!("{name}/{k}");
-            let Some(t) = map.get(&key) else { bail!("checkpoint lacks {key}") };
+            // Plain messages (no captured backtrace): these reach the user as one line.
+            let Some(t) = map.get(&key) else { return Err(candle_core::Error::Msg(format!("checkpoint lacks {key}"))) };
             if t.dims() != v.dims() {
-                bail!("checkpoint {key}: shape {:?}, network {:?}", t.dims(), v.dims());
+                let msg = format!("checkpoint {key}: shape {:?}, network {:?}", t.dims(), v.dims());
+                return Err(candle_core::Error::Msg(msg));
             }
             v.set(t)?;
         }

@@ -189,6 +189,12 @@ fn a_short_run_writes_its_csvs_and_its_checkpoint_evaluates() {
     }
     let e = bin().args(["eval", dir.to_str().unwrap()]).output().unwrap();
     assert!(e.status.success(), "{}", String::from_utf8_lossy(&e.stderr));
+    // An override that reshapes the networks: one line naming it and the trained value, exit 2.
+    let e = bin().args(["eval", dir.to_str().unwrap(), "critic_hidden=[8]"]).output().unwrap();
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert_eq!(e.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("critic_hidden: the checkpoint was trained with critic_hidden=[16, 16]"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
