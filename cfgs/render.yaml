@@ -9,5 +9,10 @@ out: results/videos/expert.mp4
 render:
   width: 480
   height: 480
+  camera: free            # free (the four values below) or a camera of the scene: topview, corner, corner2, corner3, corner4, behindGripper, gripperPOV
+  azimuth: 15.0           # degrees
+  elevation: -22.5        # degrees
+  distance: 0.75          # metres to lookat
+  lookat: [-0.15, 0.60, 0.25]
   shadows: false
   multisample: false

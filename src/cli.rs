@@ -44,7 +44,8 @@ pub enum Command {
     },
     /// Render episodes of a policy to MP4 (cfgs/render.yaml).
     Render {
-        /// Which policy: `expert`, or a run directory holding a checkpoint.
+        /// Which policy: `expert` (the scripted one). A trained run's episodes are
+        /// filmed by `hammerlab eval RUN_DIR save_video=true`.
         #[arg(long, default_value = "expert")]
         policy: String,
         /// Overrides of cfgs/render.yaml.
@@ -152,6 +153,11 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
     let (overrides, opts) = RunOptions::split(&cli.overrides)?;
     opts.check()?;
     let composed = config::compose(dir, &name, &overrides)?;
+    // The subcommands' configs (render, demos) have no job to validate: print them as they are.
+    if cli.print_config && matches!(config::lookup(&composed.tree, "job"), Some(serde_yaml::Value::String(j)) if j == "render" || j == "demos") {
+        print!("{}", composed.to_yaml());
+        return Ok(());
+    }
     // Validate (typed struct and the job's own checks) before anything is written.
     let job = jobs::of(&composed)?;
     (job.validate)(&composed)?;

@@ -47,6 +47,16 @@ pub fn render(dir: &Path, policy: &str, overrides: &[String]) -> Result<()> {
     if policy != "expert" {
         return Err(ConfigError::new(format!("--policy {policy}: only 'expert' renders here; for a trained run use `hammerlab eval RUN_DIR save_video=true`")).into());
     }
+    crate::error::require(cfg.episodes >= 1, "episodes", "must be ≥ 1 (an MP4 needs a frame)")?;
+    let camera = &cfg.render.camera;
+    if camera != crate::sim::render::FREE_CAMERA {
+        let model = crate::envs::hammer::HammerEnv::load_model(&cfg.env)?;
+        let names = model.camera_names();
+        if !names.iter().any(|n| n == camera) {
+            let msg = format!("no camera '{camera}' in the scene; cameras: free, {}", names.join(", "));
+            return Err(ConfigError::at("render.camera", msg).into());
+        }
+    }
     crate::envs::expert::render_expert_video(&cfg.env, &cfg.render, cfg.episodes, cfg.seed, &cfg.out)?;
     println!("video: {}", cfg.out.display());
     Ok(())

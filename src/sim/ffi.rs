@@ -43,6 +43,7 @@ extern "C" {
     pub fn hl_delete_data(d: *mut MjData);
     pub fn hl_call(op: c_int, m: *const MjModel, d: *mut MjData, n: c_int) -> c_int;
     pub fn hl_name2id(m: *const MjModel, kind: c_int, name: *const c_char) -> c_int;
+    pub fn hl_id2name(m: *const MjModel, kind: c_int, id: c_int) -> *const c_char;
 
     pub fn hl_nq(m: *const MjModel) -> c_int;
     pub fn hl_nv(m: *const MjModel) -> c_int;

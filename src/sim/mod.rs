@@ -153,6 +153,20 @@ impl Model {
             Ok(id as usize)
         }
     }
+    /// The names of the model's cameras, in id order (unnamed ones as `#id`).
+    pub fn camera_names(&self) -> Vec<String> {
+        (0..self.ncam())
+            .map(|i| {
+                let n = unsafe { CStr::from_ptr(ffi::hl_id2name(self.ptr, ffi::KIND_CAMERA, i as c_int)) };
+                let n = n.to_string_lossy();
+                if n.is_empty() {
+                    format!("#{i}")
+                } else {
+                    n.into_owned()
+                }
+            })
+            .collect()
+    }
     pub fn body_id(&self, name: &str) -> Result<usize, SimError> {
         self.lookup(ffi::KIND_BODY, "body", name)
     }

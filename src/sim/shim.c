@@ -110,6 +110,14 @@ int hl_name2id(const mjModel *m, int kind, const char *name) {
   return mj_name2id(m, types[kind], name);
 }
 
+/* Name of object id of kind (as hl_name2id), or "" when it has none. */
+const char *hl_id2name(const mjModel *m, int kind, int id) {
+  static const int types[] = {mjOBJ_BODY, mjOBJ_JOINT, mjOBJ_CAMERA, mjOBJ_SITE, mjOBJ_GEOM, mjOBJ_ACTUATOR};
+  if (kind < 0 || kind > 5) return "";
+  const char *n = mj_id2name(m, types[kind], id);
+  return n ? n : "";
+}
+
 /* sizes */
 int hl_nq(const mjModel *m) { return m->nq; }
 int hl_nv(const mjModel *m) { return m->nv; }

@@ -71,3 +71,27 @@ fn render_config_from_yaml() {
     assert!(c.shadows && c.distance == 1.0 && c.camera == "free");
     assert!(serde_yaml::from_str::<RenderConfig>("widht: 3\n").is_err());
 }
+
+#[test]
+fn render_options_work_as_documented_and_bad_ones_are_one_line() {
+    use crate::common::bin;
+    // The render and demos configs print like any other, with their documented keys settable.
+    for (cfg, extra) in [("render", "render.camera=topview"), ("demos", "num_demos=3")] {
+        let out = bin().args(["--config", cfg, extra, "--print-config"]).output().unwrap();
+        assert!(out.status.success(), "{cfg}: {}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout);
+        let value = extra.split('=').nth(1).unwrap();
+        assert!(text.contains(value), "{cfg}: {text}");
+    }
+    // A misspelt camera lists the scene's cameras; episodes=0 is refused; both exit 2 before writing.
+    let out_path = std::env::temp_dir().join(format!("hl-render-{}.mp4", std::process::id()));
+    let out_arg = format!("out={}", out_path.display());
+    for (arg, want) in [("render.camera=topvew", "cameras: free, topview, corner"), ("episodes=0", "episodes: must be ≥ 1")] {
+        let out = bin().args(["render", arg, &out_arg]).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{arg}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{arg}: {err}");
+        assert!(err.contains(want), "{arg}: {err}");
+        assert!(!out_path.exists(), "{arg}: an MP4 was written");
+    }
+}
