@@ -37,7 +37,7 @@ batch_size: 64            # PPO minibatch
 pretrain_steps: 10000     # BC steps before PPO; the reference policy is frozen after them
 pretrain_batch_size: 64
 num_train_frames: 1000000
-eval_every_frames: 20000
+eval_every_frames: 20000   # evaluations fall between rollouts: at the first rollout boundary ≥ this many frames after the last (0, 24576, 49152, … here)
 num_eval_episodes: 50
 demos: demos
 save_video: false

@@ -473,6 +473,17 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         "on_policy: {n_demo} demo pairs, rollout {} steps, {} frames",
         cfg.rollout_length, cfg.num_train_frames
     ))?;
+    let rollout_frames = cfg.rollout_length as u64 * cfg.env.action_repeat as u64;
+    if cfg.eval_every_frames % rollout_frames != 0 {
+        let at = eval_frames(rollout_frames, cfg.eval_every_frames, cfg.num_train_frames, 4);
+        let at: Vec<String> = at.iter().map(u64::to_string).collect();
+        run.say(&format!(
+            "note: eval_every_frames={} is not a multiple of a rollout ({rollout_frames} frames): evaluations fall \
+             at the first rollout boundary at least that far after the last one, frames {}, …",
+            cfg.eval_every_frames,
+            at.join(", ")
+        ))?;
+    }
     if resumed {
         let at = (until.frame(ls.step), ls.step, crate::snapshot::FILE);
         run.say(&format!("resuming at frame {} (step {}) from {}", at.0, at.1, at.2))?;
@@ -620,6 +631,20 @@ pub fn std_profile(actor: &Actor, obs: &[f32]) -> Result<Vec<(f64, f64)>> {
             (col[col.len() / 2] as f64, col[0] as f64)
         })
         .collect())
+}
+
+/// The first `n` frames PPO evaluates at: 0, then the first rollout boundary
+/// (every `rollout_frames`) at least `every` frames after the previous evaluation.
+pub fn eval_frames(rollout_frames: u64, every: u64, total: u64, n: usize) -> Vec<u64> {
+    let (mut f, mut next, mut at) = (0u64, every, vec![0]);
+    while at.len() < n && f < total {
+        f = (f + rollout_frames).min(total);
+        if f >= next || f == total {
+            at.push(f);
+            next = f + every;
+        }
+    }
+    at
 }
 
 /// `hammerlab eval RUN_DIR` for PPO runs; also prints σ per action dimension

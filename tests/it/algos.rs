@@ -358,3 +358,27 @@ fn ctrl_c_stops_with_130_and_valid_rows() {
 fn csv_rows(path: &Path) -> usize {
     std::fs::read_to_string(path).map(|t| t.lines().count().saturating_sub(1)).unwrap_or(0)
 }
+
+#[test]
+fn ppo_evaluates_where_its_start_note_says() {
+    use hammerlab::algos::ppo::eval_frames;
+    // The defaults: rollouts of 4096 agent steps × action_repeat 2 against eval_every_frames 20000.
+    assert_eq!(eval_frames(8192, 20000, 1_000_000, 4), vec![0, 24576, 49152, 73728]);
+    // A short run: its eval.csv frames are those, and its log says so.
+    let dir = crate::common::tmp("ppo-evals");
+    let out = crate::common::bin()
+        .args(["--config", "on_policy", "seed=2", "num_train_frames=1200", "rollout_length=70", "batch_size=32"])
+        .args(["pretrain_steps=5", "eval_every_frames=200", "num_eval_episodes=1", "agent.hidden_dim=16"])
+        .args(["agent.ppo_epochs=1", "eval_workers=1", &format!("run_dir={}", dir.display())])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let want = eval_frames(140, 200, 1200, 100);
+    assert_eq!(want, vec![0, 280, 560, 840, 1120, 1200]);
+    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    let got: Vec<u64> = eval.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+    assert_eq!(got, want);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("not a multiple of a rollout (140 frames)") && stdout.contains("frames 0, 280, 560, 840, …"), "{stdout}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
