@@ -133,6 +133,11 @@ fn resolve_name(dir: &Path, name: &str) -> Result<(PathBuf, String), ConfigError
     let path = if name.ends_with(".yaml") || name.contains('/') { as_path } else { dir.join(format!("{name}.yaml")) };
     if !path.is_file() {
         let have = list_configs(dir);
+        // `--config gridworld.yaml` from the repository root: the name without `.yaml` is meant.
+        let stem = name.strip_suffix(".yaml").unwrap_or(name);
+        if !name.contains('/') && stem != name && have.iter().any(|c| c == stem) {
+            return err(format!("no file {name} here; did you mean --config {stem} (the config cfgs/{stem}.yaml)?"));
+        }
         return err(format!(
             "no config '{name}' ({} not found); configs in {}: {}",
             path.display(),

@@ -61,6 +61,13 @@ fn bad_scenario_and_missing_config_exit_2() {
 }
 
 #[test]
+fn a_config_named_like_its_file_suggests_the_name() {
+    let (code, err) = stderr_of(&["--config", "gridworld.yaml", "--print-config"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("did you mean --config gridworld"), "{err}");
+}
+
+#[test]
 fn help_lists_configs() {
     let out = bin().arg("--help").output().unwrap();
     assert!(out.status.success());
