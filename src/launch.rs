@@ -121,10 +121,13 @@ fn check_resume(composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigEr
             .map_err(|e| ConfigError::new(format!("resolved config is not YAML ({e})")))?;
         if let Some(key) = first_difference(&old, &new) {
             let what = if done { "a finished run" } else { "a snapshot" };
+            let val = |t: &serde_yaml::Value| config::lookup(t, &key).map(config::scalar_text).unwrap_or("unset".into());
             return Err(ConfigError::new(format!(
-                "resume=true: the config differs from {} at '{key}' ({} holds {what}); resume with the run's own \
-                 overrides, or delete {} to start over",
+                "resume=true: the config differs from {} at '{key}' (the run has {key}={}, this command {key}={}; {} \
+                 holds {what}); resume with the run's own overrides (`hammerlab resume DIR`), or delete {} to start over",
                 cfg_path.display(),
+                val(&old),
+                val(&new),
                 dir.display(),
                 if done { "the folder".to_string() } else { crate::snapshot::FILE.to_string() }
             )));

@@ -279,6 +279,7 @@ fn resume_refuses_what_it_cannot_continue() {
         assert_eq!(out.status.code(), Some(2), "{case}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains("differs") && err.contains("'scenario'") && err.contains(case), "{case}: {err}");
+        assert!(err.contains("the run has scenario=1, this command scenario=2"), "{case}: {err}");
     }
     // Neither: the folder starts over with the new config (and drops no snapshot it has not got).
     std::fs::remove_file(dir.join("resume.safetensors")).unwrap();
