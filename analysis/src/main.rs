@@ -117,7 +117,8 @@ fn run(cli: Cli) -> Result<()> {
             let n: usize = settings.iter().map(|s| s.runs.len()).sum();
             let by = if keys.is_empty() { "nothing but seeds".to_string() } else { keys.join(", ") };
             let plural = if settings.len() == 1 { "setting" } else { "settings" };
-            println!("{n} runs in {} {plural} below {} (grouped by {by})", settings.len(), dir.display());
+            let runs = if n == 1 { "1 run".to_string() } else { format!("{n} runs") };
+            println!("{runs} in {} {plural} below {} (grouped by {by})", settings.len(), dir.display());
             let rows = summary::summarize(&settings, threshold);
             print!("{}", summary::format_table_by(&rows, &metric, threshold, &source.x));
             if let Some(path) = csv {

@@ -72,3 +72,22 @@ mod tests {
         assert_eq!(super::format_timestamp(951_825_600), "20000229-120000");
     }
 }
+
+/// `n` and the noun, singular for one: `count(1, "job")` is "1 job", `count(3, "job")` "3 jobs".
+pub fn count(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
+#[cfg(test)]
+mod count_tests {
+    #[test]
+    fn one_is_singular() {
+        assert_eq!(super::count(1, "job"), "1 job");
+        assert_eq!(super::count(0, "job"), "0 jobs");
+        assert_eq!(super::count(3, "running job"), "3 running jobs");
+    }
+}

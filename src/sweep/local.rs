@@ -46,7 +46,7 @@ pub fn run(sweep: &mut Sweep, dir: &Path) -> Result<()> {
     sweep.save(dir)?;
     let mut view = View::new(sweep.jobs.len());
     if !todo.is_empty() {
-        view.say(&format!("running {} jobs, {parallel} at a time", todo.len()));
+        view.say(&format!("running {}, {parallel} at a time", crate::logging::count(todo.len(), "job")));
     }
     let mut running: Vec<Running> = Vec::new();
     while !(todo.is_empty() && running.is_empty()) {
@@ -97,9 +97,9 @@ pub fn run(sweep: &mut Sweep, dir: &Path) -> Result<()> {
     let failed: Vec<String> =
         sweep.jobs.iter().filter(|j| j.status != Status::Done).map(|j| j.index.to_string()).collect();
     if !failed.is_empty() {
-        bail!("{} of {} jobs failed ({}); see {}", failed.len(), sweep.jobs.len(), failed.join(","), dir.display());
+        bail!("{} of {} failed ({}); see {}", failed.len(), crate::logging::count(sweep.jobs.len(), "job"), failed.join(","), dir.display());
     }
-    println!("sweep: all {} jobs done; results in {}", sweep.jobs.len(), dir.display());
+    println!("sweep: all {} done; results in {}", crate::logging::count(sweep.jobs.len(), "job"), dir.display());
     Ok(())
 }
 
@@ -143,7 +143,7 @@ fn exit_code(status: ExitStatus) -> i32 {
 
 /// SIGINT to every running job, wait (at most GRACE, then SIGKILL), record them.
 fn stop_all(sweep: &mut Sweep, dir: &Path, running: &mut Vec<Running>, view: &mut View) -> Result<()> {
-    view.say(&format!("interrupted: stopping {} running jobs", running.len()));
+    view.say(&format!("interrupted: stopping {}", crate::logging::count(running.len(), "running job")));
     for r in running.iter() {
         // SAFETY: kill(2) on a child we spawned and have not reaped.
         unsafe { libc::kill(r.child.id() as libc::pid_t, libc::SIGINT) };

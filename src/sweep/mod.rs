@@ -321,9 +321,9 @@ pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArg
             && old.jobs.iter().zip(&sweep.jobs).all(|(a, b)| a.overrides == b.overrides);
         if !same {
             return Err(ConfigError::new(format!(
-                "{} holds a different sweep ({} jobs of '{}'); choose another run_dir",
+                "{} holds a different sweep ({} of '{}'); choose another run_dir",
                 dir.display(),
-                old.jobs.len(),
+                crate::logging::count(old.jobs.len(), "job"),
                 old.config
             ))
             .into());
@@ -374,8 +374,8 @@ fn launch(sweep: &mut Sweep, dir: &Path) -> Result<()> {
     }
     let skipped = sweep.mark_finished(dir);
     println!(
-        "sweep: {} jobs of '{}' in {} ({} launcher{})",
-        sweep.jobs.len(),
+        "sweep: {} of '{}' in {} ({} launcher{})",
+        crate::logging::count(sweep.jobs.len(), "job"),
         sweep.config,
         dir.display(),
         match sweep.launcher.kind {

@@ -112,7 +112,7 @@ exit "$code"
 pub fn submit(sweep: &mut Sweep, dir: &Path) -> Result<()> {
     let todo: Vec<usize> = sweep.jobs.iter().filter(|j| j.status != Status::Done).map(|j| j.index).collect();
     if todo.is_empty() {
-        println!("sweep: all {} jobs done; results in {}", sweep.jobs.len(), dir.display());
+        println!("sweep: all {} done; results in {}", crate::logging::count(sweep.jobs.len(), "job"), dir.display());
         return Ok(());
     }
     let exe = std::env::current_exe().context("cannot find this program's path")?;

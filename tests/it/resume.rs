@@ -340,7 +340,7 @@ fn rerunning_a_sweep_resumes_its_stopped_job() {
     assert_eq!(child.wait().unwrap().code(), Some(130));
 
     let out = run_ok(&["sweep".into(), "run".into(), dir.display().to_string()]);
-    assert!(out.contains("all 1 jobs done") || out.contains("done"), "{out}");
+    assert!(out.contains("all 1 job done") || out.contains("done"), "{out}");
     let job = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.path()).find(|p| p.join("done").is_file()).unwrap();
     let stdout = std::fs::read_to_string(job.join("stdout.txt")).unwrap();
     assert!(stdout.contains("resuming at frame 520 "), "{stdout}");

@@ -95,7 +95,7 @@ fn layout_and_rerun_skips_finished_jobs() {
     let out = run(&["sweep", "run", dir.to_str().unwrap()]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let stdout = text(&out.stdout);
-    assert!(stdout.contains("1 done before, skipped") && stdout.contains("running 1 jobs"), "{stdout}");
+    assert!(stdout.contains("1 done before, skipped") && stdout.contains("running 1 job,"), "{stdout}");
     assert_eq!(mtime(&job0), before);
     assert!(dir.join(names[1]).join("done").is_file());
     assert_eq!(statuses(&dir), ["done", "done"]);
