@@ -105,6 +105,30 @@ pub fn load_from(root: &Path, metric: &str, source: &Source) -> Result<Loaded> {
     Ok(loaded)
 }
 
+/// The column most like `want` (edit distance at most a third of its length,
+/// or one containing it), for "did you mean".
+pub fn closest<'a>(want: &str, names: &'a [String]) -> Option<&'a str> {
+    fn dist(a: &str, b: &str) -> usize {
+        let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+        let mut row: Vec<usize> = (0..=b.len()).collect();
+        for i in 1..=a.len() {
+            let mut prev = row[0];
+            row[0] = i;
+            for j in 1..=b.len() {
+                let cur = row[j];
+                row[j] = (row[j] + 1).min(row[j - 1] + 1).min(prev + usize::from(a[i - 1] != b[j - 1]));
+                prev = cur;
+            }
+        }
+        row[b.len()]
+    }
+    let best = names.iter().map(|n| (dist(want, n), n)).min_by_key(|(d, _)| *d)?;
+    if best.0 <= (want.len() / 3).max(1) {
+        return Some(best.1.as_str());
+    }
+    names.iter().find(|n| n.contains(want) || want.contains(n.as_str())).map(|n| n.as_str())
+}
+
 /// `Ok(Err(why))` for a run directory to pass over, `Err` for an unreadable file.
 fn load_run(dir: &Path, metric: &str, source: &Source) -> Result<std::result::Result<Run, String>> {
     let cfg_path = dir.join("config.yaml");
@@ -116,8 +140,15 @@ fn load_run(dir: &Path, metric: &str, source: &Source) -> Result<std::result::Re
     let (file, x) = (&source.file, &source.x);
     let eval = read_csv(&dir.join(file))?;
     let names = column_names(&eval);
-    if !names.iter().any(|n| n == x) || !names.iter().any(|n| n == metric) {
-        return Ok(Err(format!("{file} has no '{x}' and '{metric}' columns (columns: {})", names.join(","))));
+    let missing: Vec<&str> = [x.as_str(), metric].into_iter().filter(|c| !names.iter().any(|n| n == c)).collect();
+    if !missing.is_empty() {
+        let what = missing.iter().map(|c| format!("'{c}'")).collect::<Vec<_>>().join(" or ");
+        let hint = match closest(missing[0], &names) {
+            Some(near) if missing[0] == metric => format!("; did you mean --metric {near}?"),
+            Some(near) => format!("; did you mean --x {near}?"),
+            None => String::new(),
+        };
+        return Ok(Err(format!("{file} has no {what} column{hint} (its columns: {})", names.join(", "))));
     }
     if eval.height() == 0 {
         return Ok(Err(format!("{file} has no rows yet")));

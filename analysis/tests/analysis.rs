@@ -289,3 +289,18 @@ fn another_file_and_x_column() {
     let table = summary::format_table_by(&rows, "episode_reward", 100.0, "episode");
     assert!(table.contains("episodes to ≥100") && table.contains("final episode "), "{table}");
 }
+
+#[test]
+fn a_misspelt_metric_names_the_missing_column_and_the_closest_one() {
+    let tmp = fixture("typo");
+    let res = Command::new(env!("CARGO_BIN_EXE_hammerlab-analysis"))
+        .args(["summary".as_ref(), tmp.path().as_os_str(), "--metric".as_ref(), "episode_sucess".as_ref()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success());
+    assert!(err.contains("has no 'episode_sucess' column; did you mean --metric episode_success?"), "{err}");
+    assert!(!err.contains("'frame' and"), "only the missing column is named: {err}");
+    assert_eq!(runs::closest("episode_rewrd", &["frame".into(), "episode_reward".into()]), Some("episode_reward"));
+    assert_eq!(runs::closest("zzz", &["frame".into(), "episode_reward".into()]), None);
+}
