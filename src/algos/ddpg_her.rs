@@ -26,7 +26,7 @@ use crate::logging::{check_interrupt, Mean, Progress, Row, RunDir};
 use crate::nets::mlp::{Mlp, MlpConfig};
 use crate::nets::normalizer::Normalizer;
 use crate::nets::{soft_update, Adam, AdamConfig, Grad, Params};
-use crate::seeding::{derive, RngState};
+use crate::seeding::derive;
 use crate::snapshot::{CsvMarks, PlainState, Resumable, State};
 use anyhow::{bail, Context, Result};
 use candle_core::{Device, Tensor, Var};
@@ -604,11 +604,7 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
     let mut eval_env = FetchEnv::with_model(Arc::clone(&model), &cfg.env, derive(cfg.seed, "eval_env", 0))?;
     let mut explore_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "explore", 0));
     let mut sample_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "her_sample", 0));
-    let mut env_rng = RngHolder(ChaCha8Rng::seed_from_u64(0));
-    let mut eval_rng = RngHolder(ChaCha8Rng::seed_from_u64(0));
     let mut ls = LoopState { last_success: f64::NAN, ..Default::default() };
-    env_rng.0 = env.rng().clone();
-    eval_rng.0 = eval_env.rng().clone();
     let marks = restore(
         run,
         &mut clock,
@@ -617,15 +613,13 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
             ("buffer", &mut buffer),
             ("explore_rng", &mut explore_rng),
             ("sample_rng", &mut sample_rng),
-            ("env_rng", &mut env_rng),
-            ("eval_env_rng", &mut eval_rng),
+            ("env", &mut env),
+            ("eval_env", &mut eval_env),
             ("loop", &mut ls),
         ],
     )?;
     if marks.is_some() {
         crate::snapshot::ensure_before_end(ls.epoch, cfg.n_epochs)?;
-        env.set_rng(env_rng.0.clone());
-        eval_env.set_rng(eval_rng.0.clone());
         let snap = run.file(crate::snapshot::FILE);
         run.say(&format!("resuming at frame {} (epoch {}) from {}", ls.step, ls.epoch, snap.display()))?;
     }
@@ -729,8 +723,6 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
         bar.message(format!("epoch {} eval success {:.2}", ls.epoch, out.success));
         agent.save(&run.file("checkpoint.safetensors"))?;
         if ls.epoch < cfg.n_epochs {
-            env_rng.0 = env.rng().clone();
-            eval_rng.0 = eval_env.rng().clone();
             let marks = CsvMarks::of(&[&train, &eval, &learner])?;
             save_snapshot(
                 run,
@@ -741,8 +733,8 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
                     ("buffer", &buffer),
                     ("explore_rng", &explore_rng),
                     ("sample_rng", &sample_rng),
-                    ("env_rng", &env_rng),
-                    ("eval_env_rng", &eval_rng),
+                    ("env", &env),
+                    ("eval_env", &eval_env),
                     ("loop", &ls),
                 ],
             )?;
@@ -750,18 +742,6 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
     }
     bar.finish();
     say_done(run, "her", ls.step, &clock, ls.last_success, "")
-}
-
-/// An env's RNG, saved beside it (the env itself is rebuilt from its config).
-struct RngHolder(ChaCha8Rng);
-impl Resumable for RngHolder {
-    fn save_state(&self, st: &mut State, key: &str) -> Result<()> {
-        st.put_meta(key, &RngState::of(&self.0))
-    }
-    fn load_state(&mut self, st: &State, key: &str) -> Result<()> {
-        self.0 = st.meta::<RngState>(key)?.restore()?;
-        Ok(())
-    }
 }
 
 /// `hammerlab trace` for the HER configs.

@@ -417,6 +417,17 @@ impl FetchEnv {
     }
 }
 
+/// Between episodes (where HER snapshots) an env is its RNG: the next reset
+/// draws from it and rebuilds everything else.
+impl crate::snapshot::Resumable for FetchEnv {
+    fn save_state(&self, st: &mut crate::snapshot::State, key: &str) -> Result<()> {
+        self.rng.save_state(st, key)
+    }
+    fn load_state(&mut self, st: &crate::snapshot::State, key: &str) -> Result<()> {
+        self.rng.load_state(st, key)
+    }
+}
+
 /// Gymnasium-Robotics' `mat2euler` of a row-major 3×3 rotation matrix.
 pub fn mat2euler(m: &[f64; 9]) -> [f64; 3] {
     let at = |r: usize, c: usize| m[3 * r + c];
