@@ -281,7 +281,8 @@ impl Override {
             return err(format!("override '{text}' is not key=value (or +key=value, ~key)"));
         };
         check_key(key, text)?;
-        Ok(Override::Set { key: key.to_string(), value: parse_value(raw)?, mode })
+        let value = parse_value(raw).map_err(|e| ConfigError::at(key, e.message))?;
+        Ok(Override::Set { key: key.to_string(), value, mode })
     }
 
     fn apply(&self, tree: &mut Value) -> Result<(), ConfigError> {

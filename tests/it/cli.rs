@@ -61,6 +61,13 @@ fn bad_scenario_and_missing_config_exit_2() {
 }
 
 #[test]
+fn a_value_that_is_not_yaml_names_its_key() {
+    let (code, err) = stderr_of(&["--config", "gridworld", "seed=[1,"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("seed: cannot parse value '[1,'"), "{err}");
+}
+
+#[test]
 fn a_config_named_like_its_file_suggests_the_name() {
     let (code, err) = stderr_of(&["--config", "gridworld.yaml", "--print-config"]);
     assert_eq!(code, 2, "{err}");
