@@ -76,8 +76,23 @@ impl RunOptions {
                     dir.display()
                 ),
             )),
-            (Some(_), true) => std::fs::remove_dir_all(dir)
-                .map_err(|e| ConfigError::at("overwrite", format!("cannot remove the old run in {}: {e}", dir.display()))),
+            (Some(_), true) => {
+                // Only a folder that is a hammerlab run is emptied: its config.yaml names a job.
+                let is_run = std::fs::read_to_string(dir.join("config.yaml"))
+                    .ok()
+                    .and_then(|t| serde_yaml::from_str::<serde_yaml::Value>(&t).ok())
+                    .is_some_and(|v| matches!(v.get("job"), Some(serde_yaml::Value::String(_))));
+                if !is_run {
+                    let msg = format!(
+                        "{} is not a hammerlab run directory (no config.yaml naming a job): overwrite=true removes \
+                         only runs; choose another run_dir",
+                        dir.display()
+                    );
+                    return Err(ConfigError::at("overwrite", msg));
+                }
+                std::fs::remove_dir_all(dir)
+                    .map_err(|e| ConfigError::at("overwrite", format!("cannot remove the old run in {}: {e}", dir.display())))
+            }
         }
     }
 }

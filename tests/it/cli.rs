@@ -141,6 +141,17 @@ fn gridworld_run_writes_config_and_csvs() {
     let run_dir = format!("run_dir={}", dir.display());
     let bad = bin().args(["--config", "gridworld", &run_dir, "overwrite=true", "resume=true"]).output().unwrap();
     assert_eq!(bad.status.code(), Some(2));
+    // overwrite=true never empties a folder that is not a run (a log.txt of something else).
+    let other = crate::common::tmp("not-a-run");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("log.txt"), "someone else's").unwrap();
+    let other_dir = format!("run_dir={}", other.display());
+    let out = bin().args(["--config", "gridworld", &other_dir, "overwrite=true"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("not a hammerlab run directory"), "{err}");
+    assert!(other.join("log.txt").exists());
+    let _ = std::fs::remove_dir_all(&other);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
