@@ -97,21 +97,14 @@ pub fn analysis(sub: &str, args: &[String]) -> Result<()> {
 
 /// `hammerlab eval RUN_DIR`: re-evaluate a run's checkpoint with its own config.
 pub fn eval(run_dir: &Path, dir: &Path, overrides: &[String]) -> Result<()> {
-    let cfg_path = run_dir.join("config.yaml");
-    if !cfg_path.is_file() {
-        return Err(ConfigError::new(format!("{} has no config.yaml: not a run directory", run_dir.display())).into());
-    }
-    let path = cfg_path.to_str().context("non-UTF-8 path")?;
-    let composed = config::compose(dir, path, overrides)?;
-    let job = crate::jobs::of(&composed)?;
-    (job.validate)(&composed)?;
+    let (job, composed) = crate::launch::run_config(run_dir, dir, overrides)?;
     let r = (job.eval)(&composed, run_dir).map_err(|e| {
         // A checkpoint that does not load after overrides: name the override that reshaped the networks.
         let text = format!("{e:#}");
         if !text.contains("checkpoint") {
             return e;
         }
-        let Ok(own) = config::compose(dir, path, &[]) else { return e };
+        let Ok((_, own)) = crate::launch::run_config(run_dir, dir, &[]) else { return e };
         let leaf = |v: Option<&serde_yaml::Value>| !matches!(v, Some(serde_yaml::Value::Mapping(_)));
         let changed = config::all_keys(&composed.tree).into_iter().find(|k| {
             let (new, old) = (config::lookup(&composed.tree, k), config::lookup(&own.tree, k));

@@ -198,6 +198,13 @@ pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
 /// `hammerlab resume RUN_DIR`: continue a run with its own `config.yaml`
 /// (what `--config ... run_dir=RUN_DIR resume=true` with the run's overrides does).
 pub fn resume(run_dir: &Path, cfgs: &Path) -> Result<()> {
+    let (job, composed) = run_config(run_dir, cfgs, &[])?;
+    execute(job, &composed, RunOptions { run_dir: Some(run_dir.to_path_buf()), resume: true, overwrite: false })
+}
+
+/// A run directory's own `config.yaml` with `overrides` applied, its job, checked
+/// (`hammerlab resume`, `hammerlab eval`).
+pub fn run_config(run_dir: &Path, cfgs: &Path, overrides: &[String]) -> Result<(&'static Job, Composed)> {
     let cfg_path = run_dir.join("config.yaml");
     if !cfg_path.is_file() {
         return Err(ConfigError::new(format!("{} has no config.yaml: not a run directory", run_dir.display())).into());
@@ -205,10 +212,10 @@ pub fn resume(run_dir: &Path, cfgs: &Path) -> Result<()> {
     let Some(path) = cfg_path.to_str() else {
         return Err(ConfigError::new(format!("{}: not a UTF-8 path", cfg_path.display())).into());
     };
-    let composed = config::compose(cfgs, path, &[])?;
+    let composed = config::compose(cfgs, path, overrides)?;
     let job = crate::jobs::of(&composed)?;
     (job.validate)(&composed)?;
-    execute(job, &composed, RunOptions { run_dir: Some(run_dir.to_path_buf()), resume: true, overwrite: false })
+    Ok((job, composed))
 }
 
 /// Create the run directory (default `results/<config>/<time>_<overrides>/`).

@@ -21,11 +21,8 @@ use super::planner::Planner;
 use super::spline::Spline;
 use super::MpcConfig;
 use crate::config;
-use crate::seeding::derive;
 use crate::sim::Data;
 use anyhow::Result;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use std::fmt::Write;
 use std::path::Path;
 use std::time::Instant;
@@ -49,13 +46,11 @@ fn controls(c: &Spline, t0: f64, dt: f64, steps: usize, lo: &[f64], hi: &[f64]) 
 /// One task's figures over `plans` planning steps.
 fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> {
     let r = cfg.resolved();
-    let mut task = cfg.build_task()?;
+    let (task, mut data) = cfg.start()?;
     let model = task.model().clone();
-    let mut data = Data::new(&model)?;
-    task.reset(&mut data, &mut ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0)))?;
     let task = &*task;
     let one = super::planner::PlannerConfig { threads: 1, ..r.planner.clone() };
-    let rng = || ChaCha8Rng::seed_from_u64(derive(cfg.seed, "planner", 0));
+    let rng = || cfg.planner_rng();
     let mut planner = Planner::new(&one, task, data.time(), rng())?;
     let mut multi = Planner::new(&r.planner, task, data.time(), rng())?;
     let dt = model.timestep();

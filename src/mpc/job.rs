@@ -15,25 +15,19 @@ use super::planner::Planner;
 use super::task::End;
 use super::MpcConfig;
 use crate::logging::{check_interrupt, Cell, CsvLog, Progress, RunDir};
-use crate::seeding::derive;
 use crate::sim::render::Renderer;
 use crate::sim::video::VideoWriter;
 use crate::sim::Data;
 use anyhow::{bail, Result};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
 
 /// The `mpc` job.
 pub fn run(cfg: &MpcConfig, run: &mut RunDir) -> Result<()> {
     let r = cfg.resolved();
-    let mut task = cfg.build_task()?;
+    let (task, mut data) = cfg.start()?;
     let model = task.model().clone();
-    let mut data = Data::new(&model)?;
-    task.reset(&mut data, &mut ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0)))?;
     let task = &*task;
-    let mut planner =
-        Planner::new(&r.planner, task, data.time(), ChaCha8Rng::seed_from_u64(derive(cfg.seed, "planner", 0)))?;
+    let mut planner = Planner::new(&r.planner, task, data.time(), cfg.planner_rng())?;
     let dt = model.timestep();
     let substeps = ((r.planner.agent_dt / dt).round() as usize).max(1);
     let total = ((r.duration / (substeps as f64 * dt)) - 1e-9).ceil().max(1.0) as u64;

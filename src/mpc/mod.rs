@@ -145,6 +145,23 @@ impl MpcConfig {
         Resolved { duration: self.duration.unwrap_or(self.task.duration), planner, cost }
     }
 
+    /// The task, a `Data` for it, reset to this seed's initial state (the
+    /// `init` stream): where the job, `bench mpc` and the tests start.
+    pub fn start(&self) -> anyhow::Result<(Box<dyn Task>, crate::sim::Data)> {
+        use rand::SeedableRng;
+        let mut task = self.build_task()?;
+        let mut data = crate::sim::Data::new(task.model())?;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(crate::seeding::derive(self.seed, "init", 0));
+        task.reset(&mut data, &mut rng)?;
+        Ok((task, data))
+    }
+
+    /// The planner's noise generator for this seed (the `planner` stream).
+    pub fn planner_rng(&self) -> rand_chacha::ChaCha8Rng {
+        use rand::SeedableRng;
+        rand_chacha::ChaCha8Rng::seed_from_u64(crate::seeding::derive(self.seed, "planner", 0))
+    }
+
     /// The task this config names, its model loaded.
     pub fn build_task(&self) -> anyhow::Result<Box<dyn Task>> {
         let r = self.resolved();

@@ -23,13 +23,10 @@ fn config(overrides: &[&str]) -> MpcConfig {
 /// between, as the job does), as bits, and how often a noisy candidate won.
 fn knots_after(cfg: &MpcConfig, plans: usize) -> (Vec<u64>, usize) {
     let r = cfg.resolved();
-    let mut task = cfg.build_task().unwrap();
+    let (task, mut data) = cfg.start().unwrap();
     let model = task.model().clone();
-    let mut data = Data::new(&model).unwrap();
-    task.reset(&mut data, &mut ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0))).unwrap();
     let task = &*task;
-    let rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "planner", 0));
-    let mut planner = Planner::new(&r.planner, task, data.time(), rng).unwrap();
+    let mut planner = Planner::new(&r.planner, task, data.time(), cfg.planner_rng()).unwrap();
     let substeps = (r.planner.agent_dt / model.timestep()).round() as usize;
     let (mut u, mut moved) = (vec![0.0; model.nu()], 0);
     for _ in 0..plans {
