@@ -18,6 +18,8 @@ pub struct RunOptions {
     pub resume: bool,
     /// Replace a run already in `run_dir` (every file of it removed first).
     pub overwrite: bool,
+    /// `logging.tensorboard=false`: no TensorBoard event file beside the CSVs.
+    pub no_tensorboard: bool,
 }
 
 fn flag(key: &str, v: &str) -> Result<bool, ConfigError> {
@@ -29,7 +31,8 @@ fn flag(key: &str, v: &str) -> Result<bool, ConfigError> {
 }
 
 impl RunOptions {
-    /// Split `run_dir=` and `resume=` off the overrides; the rest are config overrides.
+    /// Split `run_dir=`, `resume=`, `overwrite=` and `logging.tensorboard=` off
+    /// the overrides; the rest are config overrides.
     pub fn split(overrides: &[String]) -> Result<(Vec<String>, RunOptions), ConfigError> {
         let mut rest = Vec::new();
         let mut opts = RunOptions::default();
@@ -40,6 +43,8 @@ impl RunOptions {
                 opts.resume = flag("resume", v)?;
             } else if let Some(v) = o.strip_prefix("overwrite=") {
                 opts.overwrite = flag("overwrite", v)?;
+            } else if let Some(v) = o.strip_prefix("logging.tensorboard=") {
+                opts.no_tensorboard = !flag("logging.tensorboard", v)?;
             } else {
                 rest.push(o.clone());
             }
@@ -169,8 +174,12 @@ pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
         // A fresh run in a folder that held no run: no stray snapshot may be resumed later.
         let _ = std::fs::remove_file(run.file(crate::snapshot::FILE));
     }
+    if !opts.no_tensorboard {
+        crate::logging::tensorboard::attach(&run.path, &composed.to_yaml());
+    }
     let t0 = std::time::Instant::now();
     let result = (job.run)(composed, &mut run);
+    let result = result.and(crate::logging::tensorboard::detach(&run.path));
     // The whole run's wall time, segments before a resume included.
     let wall = run.resumed_after_s + t0.elapsed().as_secs_f64();
     match &result {
@@ -199,7 +208,18 @@ pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
 /// (what `--config ... run_dir=RUN_DIR resume=true` with the run's overrides does).
 pub fn resume(run_dir: &Path, cfgs: &Path) -> Result<()> {
     let (job, composed) = run_config(run_dir, cfgs, &[])?;
-    execute(job, &composed, RunOptions { run_dir: Some(run_dir.to_path_buf()), resume: true, overwrite: false })
+    let no_tensorboard = run_dir.join(crate::snapshot::FILE).is_file() && !has_event_file(run_dir);
+    let opts = RunOptions { run_dir: Some(run_dir.to_path_buf()), resume: true, overwrite: false, no_tensorboard };
+    execute(job, &composed, opts)
+}
+
+/// Whether a run directory holds a TensorBoard event file: `hammerlab resume`
+/// continues a snapshot of a run started with `logging.tensorboard=false` without one.
+fn has_event_file(dir: &Path) -> bool {
+    std::fs::read_dir(dir).is_ok_and(|rd| {
+        rd.filter_map(|e| e.ok())
+            .any(|e| e.file_name().to_string_lossy().starts_with(crate::logging::tensorboard::PREFIX))
+    })
 }
 
 /// A run directory's own `config.yaml` with `overrides` applied, its job, checked

@@ -197,6 +197,12 @@ impl CsvMarks {
             let name = l.path().file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             marks.insert(name, l.bytes());
         }
+        // The run's TensorBoard event file is cut back like the CSVs.
+        if let Some(dir) = logs.first().and_then(|l| l.path().parent()) {
+            if let Some((name, len)) = crate::logging::tensorboard::mark(dir)? {
+                marks.insert(name, len);
+            }
+        }
         Ok(CsvMarks(marks))
     }
 
@@ -206,6 +212,7 @@ impl CsvMarks {
             None => CsvLog::create(dir.join(name), columns),
             Some(m) => {
                 let Some(&len) = m.0.get(name) else { bail!("resume state has no length for {name}") };
+                crate::logging::tensorboard::resume(dir, &m.0)?;
                 CsvLog::resume(dir.join(name), columns, len)
             }
         }

@@ -3,7 +3,7 @@
 
 use crate::logging::{CsvLog, Row};
 use crate::snapshot::CsvMarks;
-use anyhow::{bail, Result};
+use anyhow::Result;
 use std::path::Path;
 
 pub use super::episodes::TrainRow;
@@ -47,13 +47,7 @@ impl HammerLogs {
     /// Create the logs in `dir`, or with `marks` (a resume) reopen each cut
     /// back to its mark; the learner's log is `learner_file` with `L`'s columns.
     pub fn open<L: Row>(dir: &Path, marks: Option<&CsvMarks>, learner_file: &str) -> Result<Self> {
-        let open = |name: &str, columns: &'static [&'static str]| match marks {
-            None => CsvLog::create(dir.join(name), columns),
-            Some(m) => {
-                let Some(&len) = m.0.get(name) else { bail!("resume state has no length for {name}") };
-                CsvLog::resume(dir.join(name), columns, len)
-            }
-        };
+        let open = |name: &str, columns: &'static [&'static str]| CsvMarks::open(marks, dir, name, columns);
         Ok(HammerLogs {
             train: open("train.csv", TrainRow::COLUMNS)?,
             eval: open("eval.csv", EvalRow::COLUMNS)?,

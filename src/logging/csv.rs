@@ -84,6 +84,8 @@ pub struct CsvLog {
     rows: u64,
     /// Bytes in the file (header included): everything written is flushed.
     bytes: u64,
+    /// The run's TensorBoard event file, which gets every row's numbers too.
+    tb: Option<super::tensorboard::Sink>,
 }
 
 impl CsvLog {
@@ -91,7 +93,8 @@ impl CsvLog {
     pub fn create(path: impl AsRef<Path>, columns: &[&'static str]) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         let file = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
-        let mut log = CsvLog { path, columns: columns.to_vec(), out: BufWriter::new(file), rows: 0, bytes: 0 };
+        let tb = super::tensorboard::sink(path.parent().unwrap_or(Path::new("")))?;
+        let mut log = CsvLog { path, columns: columns.to_vec(), out: BufWriter::new(file), rows: 0, bytes: 0, tb };
         let header = columns.join(",");
         writeln!(log.out, "{header}").and_then(|_| log.out.flush()).with_context(|| log.io_context())?;
         log.bytes = header.len() as u64 + 1;
@@ -124,7 +127,8 @@ impl CsvLog {
         let rows = text.matches('\n').count() as u64 - 1;
         file.set_len(bytes).with_context(|| format!("cannot truncate {}", path.display()))?;
         file.seek(SeekFrom::Start(bytes))?;
-        Ok(CsvLog { path, columns: columns.to_vec(), out: BufWriter::new(file), rows, bytes })
+        let tb = super::tensorboard::sink(path.parent().unwrap_or(Path::new("")))?;
+        Ok(CsvLog { path, columns: columns.to_vec(), out: BufWriter::new(file), rows, bytes, tb })
     }
 
     /// Make what was written durable (`fsync`; rows are already flushed).
@@ -179,7 +183,47 @@ impl CsvLog {
         self.out.write_all(&line).and_then(|_| self.out.flush()).with_context(|| self.io_context())?;
         self.rows += 1;
         self.bytes += line.len() as u64;
+        if let Some(tb) = &self.tb {
+            let (step, scalars) = self.scalars(cells);
+            let mut f = tb.lock().expect("event file");
+            f.scalars(step, &scalars).and_then(|_| f.flush())?;
+        }
         Ok(())
+    }
+
+    /// A row as TensorBoard scalars: the step (the `frame` cell, else the
+    /// first integer cell, else the row's number) and `<csv name>/<text
+    /// cells>/<column>` = value for every other number.
+    fn scalars(&self, cells: &[Cell]) -> (i64, Vec<(String, f32)>) {
+        let step_col = self
+            .columns
+            .iter()
+            .position(|c| *c == "frame")
+            .or_else(|| cells.iter().position(|c| matches!(c, Cell::Int(_))));
+        let step = match step_col.map(|i| &cells[i]) {
+            Some(Cell::Int(v)) => *v,
+            Some(Cell::Float(v)) if v.is_finite() => *v as i64,
+            _ => self.rows as i64,
+        };
+        let mut prefix = self.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        for c in cells {
+            if let Cell::Str(s) = c {
+                prefix.push('/');
+                prefix.push_str(s);
+            }
+        }
+        let mut out = Vec::with_capacity(cells.len());
+        for (i, (col, c)) in self.columns.iter().zip(cells).enumerate() {
+            let v = match c {
+                Cell::Int(v) => *v as f64,
+                Cell::Float(v) if v.is_finite() => *v,
+                _ => continue,
+            };
+            if Some(i) != step_col {
+                out.push((format!("{prefix}/{col}"), v as f32));
+            }
+        }
+        (step, out)
     }
 
     /// Write a row given as `(column, value)` pairs; every schema column must

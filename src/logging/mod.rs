@@ -5,6 +5,7 @@ pub mod csv;
 pub mod progress;
 pub mod row;
 pub mod rundir;
+pub mod tensorboard;
 
 pub use self::csv::{Cell, CsvLog};
 pub use progress::Progress;

@@ -241,7 +241,7 @@ impl Sweep {
 fn validate_jobs(cfgs: &Path, name: &str, jobs: &[Vec<String>]) -> Result<String, ConfigError> {
     let mut config_name = String::new();
     for (i, overrides) in jobs.iter().enumerate() {
-        let checked = config::compose(cfgs, name, overrides).and_then(|c| {
+        let checked = crate::launch::RunOptions::split(overrides).and_then(|(o, _)| config::compose(cfgs, name, &o)).and_then(|c| {
             crate::jobs::validate(&c)?;
             Ok(c.name)
         });
@@ -262,8 +262,12 @@ fn validate_jobs(cfgs: &Path, name: &str, jobs: &[Vec<String>]) -> Result<String
 /// validate every job, create (or reopen) the sweep directory and launch.
 pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArgs, print: bool) -> Result<()> {
     // Jobs always run with resume=true (a re-run continues them): the flag is not a grid axis.
-    let (overrides, crate::launch::RunOptions { run_dir: explicit_dir, .. }) =
+    let (mut overrides, crate::launch::RunOptions { run_dir: explicit_dir, no_tensorboard, .. }) =
         crate::launch::RunOptions::split(overrides)?;
+    if no_tensorboard {
+        // Every job's own option.
+        overrides.push("logging.tensorboard=false".into());
+    }
     let grid = expand::expand(&overrides)?;
     let name = validate_jobs(cfgs, config, &grid)?;
     if print {

@@ -27,3 +27,4 @@ mod resume;
 mod sweep_grid;
 mod sweep_local;
 mod sweep_slurm;
+mod tensorboard;

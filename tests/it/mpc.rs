@@ -11,8 +11,6 @@ use hammerlab::mpc::planner::Planner;
 use hammerlab::mpc::MpcConfig;
 use hammerlab::seeding::derive;
 use hammerlab::sim::Data;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 fn config(overrides: &[&str]) -> MpcConfig {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();

@@ -83,6 +83,30 @@ fn assert_same_csvs(a: &Path, b: &Path, files: &[&str]) {
         }
         assert_eq!(ra.len(), rb.len(), "{f}: {} rows uninterrupted, {} resumed", ra.len(), rb.len());
     }
+    assert_same_events(a, b);
+}
+
+/// The TensorBoard event file of a resumed run holds what an uninterrupted
+/// run's does, in the same order: nothing the kill cut off is written twice.
+fn assert_same_events(a: &Path, b: &Path) {
+    use hammerlab::logging::tensorboard::read_dir;
+    let flat = |dir: &Path| {
+        let mut out = Vec::new();
+        for e in read_dir(dir).unwrap() {
+            for (tag, v) in e.scalars {
+                let wall_clock = WALL_CLOCK.iter().any(|w| tag.ends_with(&format!("/{w}")));
+                out.push((e.step, tag, if wall_clock { 0.0 } else { v }));
+            }
+            out.extend(e.texts.into_iter().map(|(t, x)| (e.step, t, x.len() as f32)));
+        }
+        out
+    };
+    let (ea, eb) = (flat(a), flat(b));
+    assert!(ea.len() > 10, "too few events: {}", ea.len());
+    for (i, (x, y)) in ea.iter().zip(&eb).enumerate() {
+        assert_eq!(x, y, "event value {i} differs");
+    }
+    assert_eq!(ea.len(), eb.len(), "{} event values uninterrupted, {} resumed", ea.len(), eb.len());
 }
 
 /// The kill leaves the last row whole (the loop was stalled); tear it as a
