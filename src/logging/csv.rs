@@ -192,9 +192,11 @@ impl CsvLog {
     }
 
     /// A row as TensorBoard scalars: the step (the `frame` cell, else the
-    /// first integer cell, else the row's number) and `<csv name>/<text
-    /// cells>/<column>` = value for every other number.
+    /// first integer cell, else the row's number) and `<csv name>/<labels>/<column>`
+    /// = value for every other number; label columns
+    /// ([`super::tensorboard::LABELS`]) name the series instead of being one.
     fn scalars(&self, cells: &[Cell]) -> (i64, Vec<(String, f32)>) {
+        use super::tensorboard::LABELS;
         let step_col = self
             .columns
             .iter()
@@ -206,10 +208,13 @@ impl CsvLog {
             _ => self.rows as i64,
         };
         let mut prefix = self.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        for c in cells {
-            if let Cell::Str(s) = c {
-                prefix.push('/');
-                prefix.push_str(s);
+        for (col, c) in self.columns.iter().zip(cells) {
+            if LABELS.contains(col) {
+                match c {
+                    Cell::Int(v) => prefix.push_str(&format!("/{col}={v}")),
+                    Cell::Str(s) => prefix.push_str(&format!("/{col}={s}")),
+                    _ => {}
+                }
             }
         }
         let mut out = Vec::with_capacity(cells.len());
@@ -219,7 +224,7 @@ impl CsvLog {
                 Cell::Float(v) if v.is_finite() => *v,
                 _ => continue,
             };
-            if Some(i) != step_col {
+            if Some(i) != step_col && !LABELS.contains(col) {
                 out.push((format!("{prefix}/{col}"), v as f32));
             }
         }

@@ -13,9 +13,10 @@
 //! resume needs.
 //!
 //! - Tags: `<csv name>/<column>` (`eval/episode_success`, `train/episode_reward`,
-//!   `learner/critic_loss`, `ppo/reverse_kl`); a row's text cells become part
-//!   of the tag before the column (`eval/greedy/episode_reward` for A2C's
-//!   `policy` column).
+//!   `learner/critic_loss`, `ppo/reverse_kl`) for every number. A label column
+//!   ([`LABELS`]) names a series instead: `eval/policy=greedy/episode_reward`
+//!   (A2C), `eval/scenario=2/episode_reward` (gridworld). Other text cells
+//!   (an outcome, a trajectory) are not scalars and stay in the CSV only.
 //! - Step: the row's `frame` (the first integer column where a log has no
 //!   `frame`, e.g. policy iteration's `iteration`). Empty and non-finite cells
 //!   are left out, as the CSV leaves them empty.
@@ -37,6 +38,9 @@ use std::fs::File;
 use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
+
+/// Columns whose value names a series rather than being one.
+pub const LABELS: &[&str] = &["policy", "scenario", "state", "action"];
 
 /// The start of every event file's name (TensorBoard finds files by `tfevents`).
 pub const PREFIX: &str = "events.out.tfevents.";

@@ -5,7 +5,7 @@
 //! uninterrupted run's.)
 
 use crate::common::{bin, tmp};
-use hammerlab::logging::tensorboard::{read_dir, Event, PREFIX};
+use hammerlab::logging::tensorboard::{read_dir, Event, LABELS, PREFIX};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -33,6 +33,25 @@ fn scalars(events: &[Event]) -> BTreeMap<(String, i64), Vec<f32>> {
     m
 }
 
+/// One CSV line's fields (quoted fields may hold commas).
+fn split_csv(line: &str) -> Vec<String> {
+    let (mut out, mut cur, mut quoted) = (Vec::new(), String::new(), false);
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '"' if quoted && chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut cur)),
+            c => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
+
 /// What the CSVs of `dir` say the event file must hold: `<csv>/<text cells>/<column>`
 /// at the row's `frame` (else its first integer cell).
 fn expected_from_csvs(dir: &Path) -> BTreeMap<(String, i64), Vec<f32>> {
@@ -50,20 +69,21 @@ fn expected_from_csvs(dir: &Path) -> BTreeMap<(String, i64), Vec<f32>> {
         let mut lines = text.lines();
         let header: Vec<&str> = lines.next().unwrap().split(',').collect();
         for (row, line) in lines.enumerate() {
-            let cells: Vec<&str> = line.split(',').collect();
+            let owned = split_csv(line);
+            let cells: Vec<&str> = owned.iter().map(String::as_str).collect();
             assert_eq!(cells.len(), header.len(), "{}: row {row}", path.display());
             let is_int = |c: &str| c.parse::<i64>().is_ok();
             let step_col = header.iter().position(|c| *c == "frame").or_else(|| cells.iter().position(|c| is_int(c)));
             let step = step_col.map_or(row as i64, |i| cells[i].parse::<f64>().unwrap() as i64);
             let mut prefix = stem.clone();
-            for c in &cells {
-                if !c.is_empty() && c.parse::<f64>().is_err() {
-                    prefix = format!("{prefix}/{c}");
+            for (col, c) in header.iter().zip(&cells) {
+                if LABELS.contains(col) && !c.is_empty() {
+                    prefix = format!("{prefix}/{col}={c}");
                 }
             }
             for (i, (col, c)) in header.iter().zip(&cells).enumerate() {
                 let Ok(v) = c.parse::<f64>() else { continue };
-                if Some(i) != step_col {
+                if Some(i) != step_col && !LABELS.contains(col) {
                     m.entry((format!("{prefix}/{col}"), step)).or_default().push(v as f32);
                 }
             }
@@ -129,13 +149,21 @@ fn every_csv_number_is_a_scalar_at_its_frame() {
 }
 
 #[test]
-fn text_cells_split_tags_and_a_run_without_frames_steps_by_its_first_integer() {
+fn label_columns_split_tags_and_a_run_without_frames_steps_by_its_first_integer() {
     // A2C's eval.csv has one row per episode and a `policy` text column.
     let dir = tmp("tb-a2c");
     run(&["--config", "a2c", "episodes=6", "batch_size=50", "buffer_size=100", "test_episodes=2"], &dir);
     let events = assert_events_match_csvs(&dir);
     let got = scalars(&events);
-    assert!(got.keys().any(|(t, _)| t == "eval/greedy/episode_reward"), "{:?}", got.keys().collect::<Vec<_>>());
+    assert!(got.keys().any(|(t, _)| t == "eval/policy=greedy/episode_reward"), "{:?}", got.keys().collect::<Vec<_>>());
+    let _ = std::fs::remove_dir_all(&dir);
+    // The CS224R gridworld evaluates per scenario: one series each.
+    let dir = tmp("tb-gridworld");
+    run(&["--config", "gridworld"], &dir);
+    let got = scalars(&assert_events_match_csvs(&dir));
+    for tag in ["eval/scenario=1/episode_reward", "eval/scenario=2/episode_reward", "train/scenario=1/epsilon"] {
+        assert!(got.keys().any(|(t, _)| t == tag), "no {tag}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
     // Policy iteration's CSVs have no frame: the iteration is the step.
     let dir = tmp("tb-pi");
