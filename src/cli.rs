@@ -102,6 +102,15 @@ pub enum Command {
 
 /// Parse `std::env::args`, run, and return the process exit code.
 pub fn main() -> i32 {
+    // `hammerlab help summary|plot` is `hammerlab summary|plot --help`: their options live in hammerlab-analysis.
+    let args: Vec<String> = std::env::args().collect();
+    if let [_, help, sub] = args.as_slice() {
+        if help == "help" && (sub == "summary" || sub == "plot") {
+            let e = commands::analysis(sub, &["--help".to_string()]).unwrap_err();
+            eprintln!("hammerlab: {}", one_line(&e));
+            return 1;
+        }
+    }
     let dir = config::cfgs_dir();
     let configs = config::list_configs(&dir);
     let help = format!(

@@ -91,7 +91,8 @@ pub fn analysis(sub: &str, args: &[String]) -> Result<()> {
     if !exe.is_file() {
         bail!("{} is not built: run `make analysis` (cargo build --release -p hammerlab-analysis)", exe.display());
     }
-    let err = std::process::Command::new(&exe).arg(sub).args(args).exec();
+    // argv[0] "hammerlab": its usage lines say `hammerlab summary`, the command the user typed.
+    let err = std::process::Command::new(&exe).arg0("hammerlab").arg(sub).args(args).exec();
     Err(err).with_context(|| format!("cannot run {}", exe.display()))
 }
 

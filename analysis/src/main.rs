@@ -1,13 +1,13 @@
-//! `hammerlab-analysis summary DIR` and `hammerlab-analysis plot DIR`
-//! (also reached as `hammerlab summary` / `hammerlab plot`).
+//! `hammerlab summary DIR` and `hammerlab plot DIR` (this binary,
+//! hammerlab-analysis, is what `hammerlab summary` / `hammerlab plot` run).
 
 use anyhow::{bail, Result};
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use hammerlab_analysis::{plot, runs, summary};
 use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
-#[command(name = "hammerlab-analysis", version, about = "Summaries and learning curves of hammerlab runs")]
+#[command(name = "hammerlab", version, about = "Summaries and learning curves of hammerlab runs")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -29,15 +29,21 @@ enum Command {
         /// Its column for the x axis (e.g. `episode`).
         #[arg(long, default_value = "frame")]
         x: String,
-        /// The eval.csv column summarised.
-        #[arg(long, default_value = "episode_success")]
-        metric: String,
-        /// Level for "frames to first reach".
-        #[arg(long, default_value_t = 0.9)]
-        threshold: f64,
-        /// Config keys not to group by, besides seeds (repeatable), e.g. `--ignore eval_workers`.
+        /// The column summarised [default: the job's: episode_success where the
+        /// CSV has it, else episode_reward (the CS224R gridworld)].
+        #[arg(long)]
+        metric: Option<String>,
+        /// Level for "frames to first reach" [default: 0.9 for a rate, a metric
+        /// whose values all lie in [0, 1]; the column is left out for others].
+        #[arg(long)]
+        threshold: Option<f64>,
+        /// Config keys not to group by, besides seeds (repeatable), e.g. `--ignore save_video`.
         #[arg(long, value_name = "KEY")]
         ignore: Vec<String>,
+        /// Split on a key that is ignored by default (repeatable): the compute-only
+        /// keys eval_workers, agent.learner_threads, learner_threads, env_threads.
+        #[arg(long, value_name = "KEY")]
+        group_by: Vec<String>,
         /// Only runs whose config has KEY=VALUE (repeatable, all must hold),
         /// e.g. `--only ppo.step_per_minibatch=false`.
         #[arg(long, value_name = "KEY=VALUE")]
@@ -56,9 +62,9 @@ enum Command {
         /// Its column for the x axis (e.g. `episode`).
         #[arg(long, default_value = "frame")]
         x: String,
-        /// The eval.csv column on the y axis.
-        #[arg(long, default_value = "episode_success")]
-        metric: String,
+        /// The column on the y axis [default: the job's, as for summary].
+        #[arg(long)]
+        metric: Option<String>,
         /// Bootstrap resamples over seeds.
         #[arg(long, default_value_t = 1000)]
         resamples: usize,
@@ -71,6 +77,9 @@ enum Command {
         /// Config keys not to group by, besides seeds (repeatable).
         #[arg(long, value_name = "KEY")]
         ignore: Vec<String>,
+        /// Split on a compute-only key that is ignored by default (repeatable).
+        #[arg(long, value_name = "KEY")]
+        group_by: Vec<String>,
         /// Only runs whose config has KEY=VALUE (repeatable, all must hold).
         #[arg(long, value_name = "KEY=VALUE")]
         only: Vec<String>,
@@ -78,57 +87,114 @@ enum Command {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    // Usage lines say `hammerlab summary`: the command the README and users type.
+    let matches = Cli::command().bin_name("hammerlab").get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     if let Err(e) = run(cli) {
         let parts: Vec<String> = e.chain().map(|c| c.to_string()).collect();
-        eprintln!("hammerlab-analysis: {}", parts.join(": "));
+        eprintln!("hammerlab: {}", parts.join(": "));
         std::process::exit(1);
     }
 }
 
-/// Load and group the runs below `dir`, reporting skipped directories on stderr.
+/// Load and group the runs below `dir`, reporting skipped directories and
+/// repeated seeds on stderr.
 fn settings(
     dir: &Path,
-    metric: &str,
+    metric: Option<&str>,
     source: &runs::Source,
     ignore: &[String],
+    group_by: &[String],
     only: &[String],
 ) -> Result<(Vec<String>, Vec<runs::Setting>)> {
     if !dir.is_dir() {
         bail!("{} is not a directory", dir.display());
     }
     let filters = runs::parse_filters(only)?;
-    let loaded = runs::load_from(dir, metric, source)?;
+    let loaded = runs::load_with(dir, metric, source)?;
     for (path, why) in &loaded.skipped {
         eprintln!("skipped {}: {why}", path.display());
     }
     if loaded.runs.is_empty() {
-        bail!("no runs with '{metric}' in {} below {}", source.file, dir.display());
+        match metric {
+            Some(m) => bail!("no runs with '{m}' in {} below {}", source.file, dir.display()),
+            None => bail!("no runs with a {} to summarise below {}", source.file, dir.display()),
+        }
     }
     let kept = runs::filter(loaded.runs, &filters)?;
-    Ok(runs::group(kept, ignore))
+    let mut ignored = ignore.to_vec();
+    ignored.extend(group_by.iter().map(|k| format!("!{k}")));
+    let (keys, settings) = runs::group(kept, &ignored);
+    for (setting, seed, n) in runs::duplicate_seeds(&settings) {
+        eprintln!("warning: setting '{setting}' has {n} runs with seed={seed}: each counts as a seed");
+    }
+    Ok((keys, settings))
+}
+
+/// The settings split by the metric their runs are summarised by (one group
+/// unless jobs with different default metrics share the folder).
+fn by_metric(settings: Vec<runs::Setting>) -> Vec<(String, Vec<runs::Setting>)> {
+    let mut out: Vec<(String, Vec<runs::Setting>)> = Vec::new();
+    for s in settings {
+        let m = s.runs.first().map(|r| r.metric.clone()).unwrap_or_default();
+        match out.iter_mut().find(|(k, _)| *k == m) {
+            Some((_, v)) => v.push(s),
+            None => out.push((m, vec![s])),
+        }
+    }
+    out
+}
+
+fn count(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
+/// Whether every value of the settings' runs lies in [0, 1] (a rate).
+fn is_rate(settings: &[runs::Setting]) -> bool {
+    settings.iter().flat_map(|s| &s.runs).flat_map(|r| &r.values).all(|v| !v.is_finite() || (0.0..=1.0).contains(v))
 }
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Summary { dir, csv, file, x, metric, threshold, ignore, only } => {
+        Command::Summary { dir, csv, file, x, metric, threshold, ignore, group_by, only } => {
             let source = runs::Source { file, x };
-            let (keys, settings) = settings(&dir, &metric, &source, &ignore, &only)?;
-            let n: usize = settings.iter().map(|s| s.runs.len()).sum();
+            let (keys, settings) = settings(&dir, metric.as_deref(), &source, &ignore, &group_by, &only)?;
+            // Run directories (a CSV with label columns gives several series per run).
+            let n = settings.iter().flat_map(|s| &s.runs).map(|r| &r.path).collect::<std::collections::BTreeSet<_>>().len();
             let by = if keys.is_empty() { "nothing but seeds".to_string() } else { keys.join(", ") };
-            let plural = if settings.len() == 1 { "setting" } else { "settings" };
-            let runs = if n == 1 { "1 run".to_string() } else { format!("{n} runs") };
-            println!("{runs} in {} {plural} below {} (grouped by {by})", settings.len(), dir.display());
-            let rows = summary::summarize(&settings, threshold);
-            print!("{}", summary::format_table_by(&rows, &metric, threshold, &source.x));
-            if let Some(path) = csv {
-                summary::write_csv(&rows, &metric, &path)?;
-                println!("table: {}", path.display());
+            println!("{} in {} below {} (grouped by {by})", count(n, "run"), count(settings.len(), "setting"), dir.display());
+            let groups = by_metric(settings);
+            if csv.is_some() && groups.len() > 1 {
+                let names: Vec<&str> = groups.iter().map(|(m, _)| m.as_str()).collect();
+                bail!("--csv: the runs have different metrics ({}); choose one with --metric", names.join(", "));
+            }
+            for (metric, settings) in &groups {
+                let shown = threshold.or_else(|| is_rate(settings).then_some(0.9));
+                let rows = summary::summarize(settings, shown.unwrap_or(f64::NAN));
+                if groups.len() > 1 {
+                    println!("\n{metric}:");
+                }
+                print!("{}", summary::format_table_with(&rows, metric, shown, &source.x));
+                if let Some(path) = &csv {
+                    summary::write_csv(&rows, metric, path)?;
+                    println!("table: {}", path.display());
+                }
             }
         }
-        Command::Plot { dir, out, file, x, metric, resamples, seed, size, ignore, only } => {
+        Command::Plot { dir, out, file, x, metric, resamples, seed, size, ignore, group_by, only } => {
             let source = runs::Source { file, x };
-            let (_, settings) = settings(&dir, &metric, &source, &ignore, &only)?;
+            let (_, settings) = settings(&dir, metric.as_deref(), &source, &ignore, &group_by, &only)?;
+            // One y axis: the metric of the most settings; the others are named.
+            let mut groups = by_metric(settings);
+            groups.sort_by_key(|(_, s)| std::cmp::Reverse(s.len()));
+            for (m, s) in &groups[1..] {
+                eprintln!("left out {} summarised by {m}: `--metric {m}` plots them", count(s.len(), "setting"));
+            }
+            let (metric, settings) = groups.into_iter().next().expect("settings() returns at least one run");
             let out = out.unwrap_or_else(|| dir.join("curves.png"));
             let name = dir.canonicalize().unwrap_or(dir.clone());
             let name = name.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();

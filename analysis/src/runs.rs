@@ -13,13 +13,17 @@ use polars::prelude::{CsvReadOptions, DataFrame, DataType, SerReader};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-/// One finished or running run, with its eval curve for one metric.
+/// One finished or running run, with its eval curve for one metric (one
+/// series of it, where its CSV has label columns: see [`LABELS`]).
 #[derive(Debug, Clone)]
 pub struct Run {
     pub path: PathBuf,
+    /// The column summarised: `--metric`, or the job's default ([`default_metric`]).
+    pub metric: String,
     /// `config.yaml` flattened to dotted keys, values as YAML text.
     pub config: BTreeMap<String, String>,
-    /// `frame` and the metric column of `eval.csv`, as f64, in file order.
+    /// `frame` and the metric column of `eval.csv`, as f64, in file order;
+    /// rows at one frame (per-episode rows) are averaged into one point.
     pub frames: Vec<f64>,
     pub values: Vec<f64>,
     /// From `done` when the run finished, else the last `total_time` of
@@ -59,6 +63,23 @@ impl Default for Source {
     }
 }
 
+/// Columns whose value names a series within one CSV (A2C's `policy`, the
+/// CS224R gridworld's `scenario`): each value is a run of its own, with the
+/// key `<csv name>.<column>` (`eval.scenario=2`) added to its config, so
+/// grouping sets the series apart.
+pub const LABELS: &[&str] = &["policy", "scenario"];
+
+/// Keys that change how fast a run goes, not its results (same seed, same
+/// CSVs: tested for each): left out of grouping unless `--group-by` names them.
+pub const COMPUTE_ONLY: &[&str] = &["eval_workers", "agent.learner_threads", "learner_threads", "env_threads"];
+
+/// The column summarised when `--metric` is not given: the success rate where
+/// the job logs one (the hammer, Fetch, MPC and DQN jobs), else the episode
+/// return (the CS224R gridworld).
+pub fn default_metric(columns: &[String]) -> Option<&'static str> {
+    ["episode_success", "episode_reward"].into_iter().find(|m| columns.iter().any(|c| c == m))
+}
+
 /// Every directory below `root` (itself included) with `config.yaml` and
 /// `eval.csv`, sorted by path.
 pub fn find_run_dirs(root: &Path) -> Result<Vec<PathBuf>> {
@@ -95,10 +116,15 @@ pub fn load(root: &Path, metric: &str) -> Result<Loaded> {
 
 /// [`load`] from another CSV of each run and another x column.
 pub fn load_from(root: &Path, metric: &str, source: &Source) -> Result<Loaded> {
+    load_with(root, Some(metric), source)
+}
+
+/// [`load_from`] with the metric `None`: each run's job default ([`default_metric`]).
+pub fn load_with(root: &Path, metric: Option<&str>, source: &Source) -> Result<Loaded> {
     let mut loaded = Loaded::default();
     for dir in find_run_dirs_with(root, &source.file)? {
         match load_run(&dir, metric, source)? {
-            Ok(run) => loaded.runs.push(run),
+            Ok(runs) => loaded.runs.extend(runs),
             Err(why) => loaded.skipped.push((dir, why)),
         }
     }
@@ -130,7 +156,7 @@ pub fn closest<'a>(want: &str, names: &'a [String]) -> Option<&'a str> {
 }
 
 /// `Ok(Err(why))` for a run directory to pass over, `Err` for an unreadable file.
-fn load_run(dir: &Path, metric: &str, source: &Source) -> Result<std::result::Result<Run, String>> {
+fn load_run(dir: &Path, metric: Option<&str>, source: &Source) -> Result<std::result::Result<Vec<Run>, String>> {
     let cfg_path = dir.join("config.yaml");
     let text = std::fs::read_to_string(&cfg_path).with_context(|| format!("cannot read {}", cfg_path.display()))?;
     let yaml: serde_yaml::Value =
@@ -140,21 +166,32 @@ fn load_run(dir: &Path, metric: &str, source: &Source) -> Result<std::result::Re
     let (file, x) = (&source.file, &source.x);
     let eval = read_csv(&dir.join(file))?;
     let names = column_names(&eval);
+    let Some(metric) = metric.or_else(|| default_metric(&names)) else {
+        return Ok(Err(format!(
+            "{file} has neither 'episode_success' nor 'episode_reward': choose --metric among its columns ({})",
+            names.join(", ")
+        )));
+    };
     let missing: Vec<&str> = [x.as_str(), metric].into_iter().filter(|c| !names.iter().any(|n| n == c)).collect();
-    if !missing.is_empty() {
-        let what = missing.iter().map(|c| format!("'{c}'")).collect::<Vec<_>>().join(" or ");
-        let hint = match closest(missing[0], &names) {
-            Some(near) if missing[0] == metric => format!("; did you mean --metric {near}?"),
-            Some(near) => format!("; did you mean --x {near}?"),
-            None => String::new(),
+    if let Some(&first) = missing.first() {
+        let (flag, what) = if first == metric { ("--metric", "metric") } else { ("--x", "x column") };
+        let hint = match closest(first, &names) {
+            Some(near) => format!("; did you mean {flag} {near}?"),
+            None => format!("; choose the {what} with {flag}"),
         };
-        return Ok(Err(format!("{file} has no {what} column{hint} (its columns: {})", names.join(", "))));
+        return Ok(Err(format!("{file} has no '{first}' column{hint} (its columns: {})", names.join(", "))));
     }
     if eval.height() == 0 {
         return Ok(Err(format!("{file} has no rows yet")));
     }
     let frames = f64_column(&eval, x)?;
     let values = f64_column(&eval, metric)?;
+    let stem = file.strip_suffix(".csv").unwrap_or(file);
+    let labels: Vec<(String, Vec<String>)> = LABELS
+        .iter()
+        .filter(|l| names.iter().any(|n| n == *l))
+        .map(|l| Ok((format!("{stem}.{l}"), text_column(&eval, l)?)))
+        .collect::<Result<_>>()?;
 
     let done = dir.join("done");
     let (wall_time_s, finished) = if done.is_file() {
@@ -171,7 +208,55 @@ fn load_run(dir: &Path, metric: &str, source: &Source) -> Result<std::result::Re
         }
         (last, false)
     };
-    Ok(Ok(Run { path: dir.to_path_buf(), config, frames, values, wall_time_s, finished }))
+    // One run per combination of label values, in order of first appearance.
+    let mut series: Vec<(Vec<String>, Vec<f64>, Vec<f64>)> = Vec::new();
+    for i in 0..frames.len() {
+        let key: Vec<String> = labels.iter().map(|(_, col)| col[i].clone()).collect();
+        let pos = match series.iter().position(|(k, _, _)| *k == key) {
+            Some(p) => p,
+            None => {
+                series.push((key, vec![], vec![]));
+                series.len() - 1
+            }
+        };
+        series[pos].1.push(frames[i]);
+        series[pos].2.push(values[i]);
+    }
+    let runs = series
+        .into_iter()
+        .map(|(key, xs, ys)| {
+            let mut config = config.clone();
+            for ((name, _), v) in labels.iter().zip(key) {
+                config.insert(name.clone(), v);
+            }
+            let (frames, values) = mean_per_x(&xs, &ys);
+            Run { path: dir.to_path_buf(), metric: metric.to_string(), config, frames, values, wall_time_s, finished }
+        })
+        .collect();
+    Ok(Ok(runs))
+}
+
+/// Consecutive points at one x become one point, their mean (an evaluation's per-episode rows).
+fn mean_per_x(xs: &[f64], ys: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let (mut fx, mut fy, mut n) = (Vec::new(), Vec::new(), Vec::new());
+    for (&x, &y) in xs.iter().zip(ys) {
+        if fx.last() == Some(&x) {
+            *fy.last_mut().expect("a point") += y;
+            *n.last_mut().expect("a point") += 1.0;
+        } else {
+            fx.push(x);
+            fy.push(y);
+            n.push(1.0);
+        }
+    }
+    let fy = fy.iter().zip(&n).map(|(s, k)| s / k).collect();
+    (fx, fy)
+}
+
+/// A column as text (numbers printed as polars reads them; nulls empty).
+fn text_column(df: &DataFrame, name: &str) -> Result<Vec<String>> {
+    let col = df.column(name)?.cast(&DataType::String)?;
+    Ok(col.str()?.iter().map(|v| v.unwrap_or("").to_string()).collect())
 }
 
 /// A CSV with a header row, read by polars.
@@ -296,9 +381,25 @@ pub fn filter(runs: Vec<Run>, filters: &[(String, String)]) -> Result<Vec<Run>> 
 }
 
 /// Whether a flattened key is left out of grouping: a seed (`seed`,
-/// `*.seed`) or one of `ignore`.
+/// `*.seed`), one of `ignore`, or a [`COMPUTE_ONLY`] key (unless `ignore`
+/// holds `!KEY`: what `--group-by KEY` passes).
 fn is_ignored(key: &str, ignore: &[String]) -> bool {
-    key.rsplit('.').next() == Some("seed") || ignore.iter().any(|k| k == key)
+    let split_on = ignore.iter().any(|k| k.strip_prefix('!') == Some(key));
+    key.rsplit('.').next() == Some("seed") || ignore.iter().any(|k| k == key) || (COMPUTE_ONLY.contains(&key) && !split_on)
+}
+
+/// Settings that hold one seed more than once (runs repeated with the same
+/// seed count as seeds otherwise): `(setting, seed, runs)`.
+pub fn duplicate_seeds(settings: &[Setting]) -> Vec<(String, String, usize)> {
+    let mut out = Vec::new();
+    for s in settings {
+        let mut count: BTreeMap<&str, usize> = BTreeMap::new();
+        for r in &s.runs {
+            *count.entry(r.config.get("seed").map(String::as_str).unwrap_or("unset")).or_default() += 1;
+        }
+        out.extend(count.into_iter().filter(|(_, n)| *n > 1).map(|(seed, n)| (s.name.clone(), seed.to_string(), n)));
+    }
+    out
 }
 
 /// The keys whose values differ between runs (a key absent from some run

@@ -100,19 +100,21 @@ pub fn format_table(rows: &[SummaryRow], metric: &str, threshold: f64) -> String
 
 /// [`format_table`] with another x column than `frame` (e.g. `episode`) in the headers.
 pub fn format_table_by(rows: &[SummaryRow], metric: &str, threshold: f64, x: &str) -> String {
+    format_table_with(rows, metric, Some(threshold), x)
+}
+
+/// [`format_table_by`]; without a threshold (a metric that is not a rate) the
+/// "frames to ≥" column is left out.
+pub fn format_table_with(rows: &[SummaryRow], metric: &str, threshold: Option<f64>, x: &str) -> String {
     let xs = if x == "frame" { "frames".to_string() } else { format!("{x}s") };
-    let header = vec![
-        "setting".to_string(),
-        "seeds".into(),
-        format!("final {x}"),
-        format!("final {metric}"),
-        "IQM".into(),
-        format!("{xs} to ≥{threshold}"),
-        "wall time".into(),
-    ];
+    let mut header = vec!["setting".to_string(), "seeds".into(), format!("final {x}"), format!("final {metric}"), "IQM".into()];
+    if let Some(t) = threshold {
+        header.push(format!("{xs} to ≥{t}"));
+    }
+    header.push("wall time".into());
     let mut table = vec![header];
     for r in rows {
-        let std = r.final_std.map(|s| format!(" ± {s:.3}")).unwrap_or_default();
+        let std = r.final_std.map(|s| format!(" ± {}", value_text(s))).unwrap_or_default();
         let hit = match r.frames_to_threshold {
             Some(f) => format!("{} ({}/{})", frames_text(f), r.reached, r.seeds),
             None => format!("- (0/{})", r.seeds),
@@ -121,15 +123,18 @@ pub fn format_table_by(rows: &[SummaryRow], metric: &str, threshold: f64, x: &st
             Some(w) => format!("{w:.0} s ({}/{} done)", r.finished, r.seeds),
             None => format!("- ({}/{} done)", r.finished, r.seeds),
         };
-        table.push(vec![
+        let mut row = vec![
             r.setting.clone(),
             r.seeds.to_string(),
             frames_text(r.final_frame),
-            format!("{:.3}{std}", r.final_mean),
-            format!("{:.3}", r.final_iqm),
-            hit,
-            wall,
-        ]);
+            format!("{}{std}", value_text(r.final_mean)),
+            value_text(r.final_iqm),
+        ];
+        if threshold.is_some() {
+            row.push(hit);
+        }
+        row.push(wall);
+        table.push(row);
     }
     let widths: Vec<usize> =
         (0..table[0].len()).map(|c| table.iter().map(|row| row[c].chars().count()).max().unwrap_or(0)).collect();
@@ -144,6 +149,23 @@ pub fn format_table_by(rows: &[SummaryRow], metric: &str, threshold: f64, x: &st
         out.push('\n');
     }
     out
+}
+
+/// A metric value with three significant digits past the point for rates and
+/// small numbers (0.380), fewer for large ones (152.4, 2150).
+fn value_text(v: f64) -> String {
+    let a = v.abs();
+    if !v.is_finite() {
+        "-".into()
+    } else if a >= 1000.0 {
+        format!("{v:.0}")
+    } else if a >= 100.0 {
+        format!("{v:.1}")
+    } else if a >= 10.0 {
+        format!("{v:.2}")
+    } else {
+        format!("{v:.3}")
+    }
 }
 
 /// Frames as a whole number (they count environment steps).

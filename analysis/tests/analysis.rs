@@ -152,6 +152,7 @@ fn summary_cli_writes_csv() {
     let out = tmp.path().join("summary.csv");
     let res = Command::new(env!("CARGO_BIN_EXE_hammerlab-analysis"))
         .args(["summary".as_ref(), tmp.path().as_os_str(), "--csv".as_ref(), out.as_os_str()])
+        .args(["--metric", "episode_success"])
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&res.stdout);
@@ -303,4 +304,74 @@ fn a_misspelt_metric_names_the_missing_column_and_the_closest_one() {
     assert!(!err.contains("'frame' and"), "only the missing column is named: {err}");
     assert_eq!(runs::closest("episode_rewrd", &["frame".into(), "episode_reward".into()]), Some("episode_reward"));
     assert_eq!(runs::closest("zzz", &["frame".into(), "episode_reward".into()]), None);
+}
+
+/// Without --metric each job is summarised by its own: success where the CSV
+/// has it, else the return (the CS224R gridworld, whose eval.csv has one
+/// row per scenario: a series each); "frames to ≥" only for a rate.
+#[test]
+fn the_default_metric_follows_the_job() {
+    let tmp = fixture("default-metric");
+    let res = Command::new(env!("CARGO_BIN_EXE_hammerlab-analysis")).arg("summary").arg(tmp.path()).output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&res.stdout), String::from_utf8_lossy(&res.stderr));
+    assert!(res.status.success(), "{stderr}");
+    assert!(stdout.contains("8 runs in 3 settings"), "{stdout}");
+    let (grid, hammer) = stdout.split_once("episode_success:").expect("a table per metric");
+    assert!(hammer.contains("final episode_success") && hammer.contains("frames to ≥0.9"), "{stdout}");
+    assert!(grid.contains("final episode_reward") && !grid.contains("frames to"), "{stdout}");
+    assert!(grid.contains("episode_reward:") && grid.contains("job=gridworld "), "{stdout}");
+    assert!(!stderr.contains("skipped"), "{stderr}");
+    // An explicit metric the gridworld lacks: skipped, naming only that column.
+    let res = Command::new(env!("CARGO_BIN_EXE_hammerlab-analysis"))
+        .args(["summary".as_ref(), tmp.path().as_os_str(), "--metric".as_ref(), "episode_success".as_ref()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(stderr.contains("eval.csv has no 'episode_success' column; choose the metric with --metric"), "{stderr}");
+    // The usage names the command users type.
+    let res = Command::new(env!("CARGO_BIN_EXE_hammerlab-analysis")).args(["summary", "--help"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&res.stdout).contains("Usage: hammerlab summary"));
+}
+
+/// Per-episode rows at one frame are one point (their mean); a label column
+/// (`policy`) makes a series of each value.
+#[test]
+fn label_columns_split_series_and_rows_at_one_frame_are_averaged() {
+    let tmp = TempDir::new("labels");
+    let dir = tmp.path().join("a2c/run1");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("config.yaml"), "job: a2c\nseed: 1\n").unwrap();
+    let csv = "frame,step,policy,episode,episode_reward,episode_length,episode_success\n\
+               100,100,greedy,0,10.0,10,0\n100,100,greedy,1,30.0,30,1\n100,100,sampled,0,5.0,5,0\n\
+               200,200,greedy,0,50.0,50,1\n200,200,greedy,1,70.0,70,1\n200,200,sampled,0,9.0,9,0\n";
+    std::fs::write(dir.join("eval.csv"), csv).unwrap();
+    let loaded = runs::load_with(tmp.path(), None, &runs::Source::default()).unwrap();
+    assert_eq!(loaded.runs.len(), 2);
+    let greedy = loaded.runs.iter().find(|r| r.config["eval.policy"] == "greedy").unwrap();
+    assert_eq!((greedy.metric.as_str(), greedy.frames.clone(), greedy.values.clone()), ("episode_success", vec![100.0, 200.0], vec![0.5, 1.0]));
+    let sampled = loaded.runs.iter().find(|r| r.config["eval.policy"] == "sampled").unwrap();
+    assert_eq!(sampled.values, vec![0.0, 0.0]);
+}
+
+/// Keys that only change speed (eval_workers, learner threads) do not split
+/// settings unless --group-by names them; a seed run twice is a warning.
+#[test]
+fn compute_only_keys_are_not_settings_and_repeated_seeds_are_named() {
+    let tmp = TempDir::new("compute-only");
+    for (i, (workers, seed)) in [(1, 1), (2, 1), (2, 2)].iter().enumerate() {
+        let dir = tmp.path().join(format!("run{i}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("config.yaml"), format!("job: off_policy\nseed: {seed}\neval_workers: {workers}\n")).unwrap();
+        std::fs::write(dir.join("eval.csv"), format!("{EVAL_HEADER}\n0,0,0,0.0,0.5,100,1.0\n")).unwrap();
+    }
+    let run = |extra: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_hammerlab-analysis")).arg("summary").arg(tmp.path()).args(extra).output().unwrap();
+        (String::from_utf8_lossy(&out.stdout).to_string(), String::from_utf8_lossy(&out.stderr).to_string())
+    };
+    let (stdout, stderr) = run(&[]);
+    assert!(stdout.contains("3 runs in 1 setting below") && stdout.contains("grouped by nothing but seeds"), "{stdout}");
+    assert!(stderr.contains("warning: setting 'all' has 2 runs with seed=1"), "{stderr}");
+    let (stdout, stderr) = run(&["--group-by", "eval_workers"]);
+    assert!(stdout.contains("3 runs in 2 settings") && stdout.contains("eval_workers=2"), "{stdout}");
+    assert!(!stderr.contains("warning"), "{stderr}");
 }

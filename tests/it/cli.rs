@@ -190,6 +190,20 @@ fn summary_without_analysis_binary_says_how_to_build_it() {
 }
 
 #[test]
+fn help_summary_is_summary_help_and_names_hammerlab() {
+    // `make test` builds hammerlab-analysis beside the binary first.
+    for sub in ["summary", "plot"] {
+        let a = bin().args(["help", sub]).output().unwrap();
+        let b = bin().args([sub, "--help"]).output().unwrap();
+        let text = String::from_utf8_lossy(&a.stdout).to_string();
+        assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+        assert_eq!(text, String::from_utf8_lossy(&b.stdout));
+        assert!(text.contains(&format!("Usage: hammerlab {sub} [OPTIONS] <DIR>")), "{text}");
+        assert!(!text.contains("hammerlab-analysis"), "{text}");
+    }
+}
+
+#[test]
 fn a_value_the_job_rejects_exits_2_before_a_run_directory_exists() {
     for (config, bad, key) in [
         ("off_policy", "agent.num_critics=1", "agent.num_critics"),
