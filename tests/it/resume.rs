@@ -372,3 +372,26 @@ fn rerunning_a_sweep_resumes_its_stopped_job() {
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `eval_workers` is speed only (the summary leaves it out of settings): one
+/// or two evaluation workers give the same CSVs for a seed.
+#[test]
+fn eval_workers_do_not_change_results() {
+    let dirs: Vec<_> = ["1", "2"]
+        .iter()
+        .map(|w| {
+            let dir = tmp(&format!("eval-workers-{w}"));
+            let mut args: Vec<String> = vec!["--config".into(), "off_policy".into()];
+            args.extend(SMALL_OFF_POLICY.iter().filter(|o| !o.starts_with("eval_workers=")).map(|s| s.to_string()));
+            args.push(format!("eval_workers={w}"));
+            args.push("num_train_frames=520".into());
+            args.push(format!("run_dir={}", dir.display()));
+            run_ok(&args);
+            dir
+        })
+        .collect();
+    assert_same_csvs(&dirs[0], &dirs[1], &["train.csv", "eval.csv", "learner.csv"]);
+    for d in dirs {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
