@@ -27,7 +27,7 @@ pub struct Run {
     pub frames: Vec<f64>,
     pub values: Vec<f64>,
     /// From `done` when the run finished, else the last `total_time` of
-    /// `train.csv` or `eval_total_time` of `eval.csv`, whichever is larger.
+    /// `train.csv` or of `eval.csv`, whichever is larger.
     pub wall_time_s: Option<f64>,
     pub finished: bool,
 }
@@ -197,7 +197,8 @@ fn load_run(dir: &Path, metric: Option<&str>, source: &Source) -> Result<std::re
     let (wall_time_s, finished) = if done.is_file() {
         (read_done(&done)?, true)
     } else {
-        let mut last = last_value(&eval, "eval_total_time")?;
+        // `eval_total_time`: the same column in runs written before 2026-12-16.
+        let mut last = last_value(&eval, "total_time")?.or(last_value(&eval, "eval_total_time")?);
         let train = dir.join("train.csv");
         if train.is_file() {
             let t = last_value(&read_csv(&train)?, "total_time")?;

@@ -447,7 +447,10 @@ crate::csv_row! {
         /// The share that succeeded at any step.
         pub any_success: f64,
         pub final_distance: f64,
-        pub eval_total_time: f64,
+        /// The run's wall time so far, s (as `train.csv`'s `total_time`).
+        pub total_time: f64,
+        /// Seconds this evaluation took.
+        pub eval_time: f64,
     }
 }
 
@@ -693,6 +696,7 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
             updates_per_s: if updates > 0 { updates as f64 / learn_time.max(1e-9) } else { 0.0 },
             ..means
         })?;
+        let eval_t0 = std::time::Instant::now();
         let out = if cfg.save_video {
             std::fs::create_dir_all(run.file("videos"))?;
             let path = run.file(&format!("videos/epoch_{}.mp4", ls.epoch));
@@ -713,7 +717,8 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
             episode_success: out.success,
             any_success: out.any_success,
             final_distance: out.final_distance,
-            eval_total_time: clock.elapsed(),
+            total_time: clock.elapsed(),
+            eval_time: eval_t0.elapsed().as_secs_f64(),
         })?;
         ls.last_success = out.success;
         run.log(&format!(

@@ -276,7 +276,10 @@ crate::csv_row! {
         /// Scenario B: mines visited, and those on the mine-blind shortest path.
         pub mines_visited: Option<f64>,
         pub baseline_mines: Option<f64>,
-        pub eval_total_time: f64,
+        /// The run's wall time so far, s (as `train.csv`'s `total_time`).
+        pub total_time: f64,
+        /// Seconds this evaluation took.
+        pub eval_time: f64,
     }
 }
 
@@ -303,6 +306,7 @@ pub fn evaluate_policy(
     (step, episode, elapsed): (u64, u64, f64),
     mut policy: impl FnMut(&[f32]) -> Result<usize>,
 ) -> Result<EvalRow> {
+    let t0 = std::time::Instant::now();
     let (mut ret, mut succ, mut len, mut mines, mut base) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for k in 0..n {
         let mut env = GridEnv::new(env_cfg, reward, gamma, derive(seed, "eval", k as u64));
@@ -333,7 +337,8 @@ pub fn evaluate_policy(
         episode_length: len / nf,
         mines_visited: b.then_some(mines / nf),
         baseline_mines: b.then_some(base / nf),
-        eval_total_time: elapsed,
+        total_time: elapsed + t0.elapsed().as_secs_f64(),
+        eval_time: t0.elapsed().as_secs_f64(),
     })
 }
 

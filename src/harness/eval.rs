@@ -88,8 +88,9 @@ impl Evaluator {
             episode: at.episode,
             episode_reward: r.mean_reward,
             episode_success: r.success_rate,
-            episode_length: r.mean_length,
-            eval_total_time: clock.elapsed(),
+            episode_length: r.mean_length * self.env.action_repeat as f64,
+            total_time: clock.elapsed(),
+            eval_time: t0.elapsed().as_secs_f64(),
         })?;
         run.log(&format!(
             "eval frame {}: success {:.3} reward {:.3} ({:.1}s)",

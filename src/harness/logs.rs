@@ -18,8 +18,12 @@ crate::csv_row! {
         pub episode_reward: f64,
         /// Success at the final step (the course's metric).
         pub episode_success: f64,
+        /// Mean episode length in frames (as `train.csv`'s `episode_length`).
         pub episode_length: f64,
-        pub eval_total_time: f64,
+        /// The run's wall time so far, s (as `train.csv`'s `total_time`).
+        pub total_time: f64,
+        /// Seconds this evaluation took.
+        pub eval_time: f64,
     }
 }
 

@@ -246,7 +246,7 @@ fn one_or_two_learner_threads_give_the_same_run() {
                 .collect::<Vec<_>>()
         };
         let r = (
-            keep("eval.csv", &["eval_total_time"]),
+            keep("eval.csv", &["total_time", "eval_time"]),
             keep("learner.csv", &["env_steps_per_s", "updates_per_s"]),
             keep("train.csv", &["total_time"]),
         );

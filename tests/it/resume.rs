@@ -14,7 +14,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const WALL_CLOCK: &[&str] = &["fps", "total_time", "eval_total_time", "env_steps_per_s", "updates_per_s"];
+const WALL_CLOCK: &[&str] = &["fps", "total_time", "eval_time", "env_steps_per_s", "updates_per_s"];
 
 fn run_ok(args: &[String]) -> String {
     let out = bin().args(args).output().unwrap();
