@@ -391,6 +391,13 @@ fn eval_workers_do_not_change_results() {
         })
         .collect();
     assert_same_csvs(&dirs[0], &dirs[1], &["train.csv", "eval.csv", "learner.csv"]);
+    // One unit per column name: episode_length is frames in both files (50 agent steps × action_repeat 2).
+    let (eh, er) = rows(&dirs[0].join("eval.csv"));
+    assert_eq!(eh, "frame,step,episode,episode_reward,episode_success,episode_length,total_time,eval_time");
+    assert!(er.iter().all(|r| r[5] == "100.0"), "{er:?}");
+    let (th, tr) = rows(&dirs[0].join("train.csv"));
+    let col = th.split(',').position(|c| c == "episode_length").unwrap();
+    assert!(tr.iter().all(|r| r[col] == "100"), "{tr:?}");
     for d in dirs {
         let _ = std::fs::remove_dir_all(d);
     }
