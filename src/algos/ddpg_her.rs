@@ -721,8 +721,8 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
             eval_time: eval_t0.elapsed().as_secs_f64(),
         })?;
         ls.last_success = out.success;
-        run.log(&format!(
-            "epoch {} (step {}): eval success {:.3} (any step {:.3}), final distance {:.3} m",
+        run.note(&format!(
+            "eval epoch {} (step {}): success {:.3} (any step {:.3}), final distance {:.3} m",
             ls.epoch, ls.step, out.success, out.any_success, out.final_distance
         ))?;
         bar.message(format!("epoch {} eval success {:.2}", ls.epoch, out.success));

@@ -405,7 +405,7 @@ pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
             let row = evaluate_policy(&cfg.env, cfg.reward, cfg.gamma, seed, n, at, |o| agent.act(o, 0.0))?;
             eval.write(&row)?;
             let (s, r, l) = (row.episode_success, row.episode_reward, row.episode_length);
-            run.log(&format!("eval step {step}: success {s:.3} return {r:.3} length {l:.1}"))?;
+            run.note(&format!("eval step {step}: success {s:.3} return {r:.3} length {l:.1}"))?;
             bar.message(format!("eval success {s:.2}"));
             last_success = s;
         }

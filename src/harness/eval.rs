@@ -92,8 +92,8 @@ impl Evaluator {
             total_time: clock.elapsed(),
             eval_time: t0.elapsed().as_secs_f64(),
         })?;
-        run.log(&format!(
-            "eval frame {}: success {:.3} reward {:.3} ({:.1}s)",
+        run.note(&format!(
+            "eval frame {}: success {:.3} reward {:.3} ({:.1} s)",
             at.frame,
             r.success_rate,
             r.mean_reward,

@@ -4,11 +4,27 @@
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
+
+/// The bar on screen, if any: [`print_above`] prints above it.
+static ACTIVE: Mutex<Option<(u64, ProgressBar)>> = Mutex::new(None);
+static NEXT_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+
+/// Print a line above the progress bar on screen (plainly when there is none),
+/// so a run's notes (one per evaluation) and its bar do not overwrite each other.
+pub fn print_above(text: &str) {
+    match ACTIVE.lock().ok().and_then(|a| a.as_ref().map(|(_, b)| b.clone())) {
+        Some(bar) => bar.println(text),
+        None => println!("{text}"),
+    }
+}
 
 /// A progress reporter over `total` units (`unit` names them: "frames", "episodes").
 pub struct Progress {
     bar: Option<ProgressBar>,
+    /// Its key in [`ACTIVE`].
+    id: u64,
     label: String,
     unit: &'static str,
     total: u64,
@@ -23,6 +39,7 @@ impl Progress {
     /// A bar on a TTY, periodic lines (every 10 s) otherwise.
     pub fn new(label: &str, total: u64, unit: &'static str) -> Self {
         let tty = std::io::stdout().is_terminal() && std::env::var_os("HAMMERLAB_PLAIN").is_none();
+        let id = NEXT_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let bar = tty.then(|| {
             let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stdout());
             let style = ProgressStyle::with_template(
@@ -34,11 +51,15 @@ impl Progress {
             });
             bar.set_style(style);
             bar.set_prefix(label.to_string());
+            if let Ok(mut a) = ACTIVE.lock() {
+                *a = Some((id, bar.clone()));
+            }
             bar
         });
         let now = Instant::now();
         Progress {
             bar,
+            id,
             label: label.to_string(),
             unit,
             total,
@@ -120,6 +141,16 @@ impl Progress {
         match &self.bar {
             Some(bar) => bar.finish(),
             None => println!("{}", self.line()),
+        }
+    }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        if let Ok(mut a) = ACTIVE.lock() {
+            if a.as_ref().is_some_and(|(id, _)| *id == self.id) {
+                *a = None;
+            }
         }
     }
 }

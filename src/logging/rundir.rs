@@ -77,6 +77,14 @@ impl RunDir {
         writeln!(self.log, "{line}").and_then(|_| self.log.flush()).context("cannot write log.txt")
     }
 
+    /// Print a line above the progress bar and append it to `log.txt` (a
+    /// run's notes while it trains: one per evaluation, starting `eval `, which
+    /// a sweep shows above its job lines).
+    pub fn note(&mut self, line: &str) -> Result<()> {
+        super::progress::print_above(line);
+        self.log(line)
+    }
+
     /// Print a line and append it to `log.txt`.
     pub fn say(&mut self, line: &str) -> Result<()> {
         println!("{line}");

@@ -44,7 +44,7 @@ pub fn run(sweep: &mut Sweep, dir: &Path) -> Result<()> {
         todo.push_back(job.index);
     }
     sweep.save(dir)?;
-    let mut view = View::new(sweep.jobs.len());
+    let mut view = View::new(sweep);
     if !todo.is_empty() {
         view.say(&format!("running {}, {parallel} at a time", crate::logging::count(todo.len(), "job")));
     }
@@ -59,12 +59,12 @@ pub fn run(sweep: &mut Sweep, dir: &Path) -> Result<()> {
             match spawn(sweep, dir, index, &exe) {
                 Ok(child) => {
                     sweep.jobs[index].status = Status::Running;
-                    view.started(sweep, index);
+                    view.started(sweep, dir, index);
                     running.push(Running { index, child, started: Instant::now() });
                 }
                 Err(e) => {
                     sweep.jobs[index].status = Status::Failed;
-                    view.ended(sweep, index, &format!("failed to start: {}", crate::error::one_line(&e)));
+                    view.ended(sweep, dir, index, &format!("failed to start: {}", crate::error::one_line(&e)));
                 }
             }
             sweep.save(dir)?;
@@ -84,7 +84,7 @@ pub fn run(sweep: &mut Sweep, dir: &Path) -> Result<()> {
                     } else {
                         format!("failed (exit {}) after {secs:.1} s; see {}/stderr.txt", exit_code(status), job.run_dir)
                     };
-                    view.ended(sweep, r.index, &how);
+                    view.ended(sweep, dir, r.index, &how);
                     sweep.save(dir)?;
                 }
                 None => k += 1,
@@ -163,91 +163,170 @@ fn stop_all(sweep: &mut Sweep, dir: &Path, running: &mut Vec<Running>, view: &mu
         let job = &mut sweep.jobs[r.index];
         job.status = Status::Interrupted;
         job.exit_code = Some(exit_code(status));
-        view.ended(sweep, r.index, &format!("interrupted (exit {})", exit_code(status)));
+        view.ended(sweep, dir, r.index, &format!("interrupted (exit {})", exit_code(status)));
     }
     view.finish();
     sweep.save(dir)
 }
 
 /// What the terminal shows: a bar per started job on a TTY, else plain lines
-/// (on start and end of each job, and every 10 s the latest line of each running one).
-enum View {
+/// (on start and end of each job, and every 10 s the latest line of each
+/// running one). A job is named by its index and its own overrides (those
+/// that not every job shares; the shared ones are said once at the start);
+/// each evaluation a job reports (a line of its output starting `eval `) is
+/// printed above the bars as it comes.
+struct View {
+    mode: Mode,
+    /// `[i] own overrides` per job.
+    labels: Vec<String>,
+    /// Bytes of each job's stdout.txt already scanned for evaluation lines.
+    seen: Vec<u64>,
+}
+
+enum Mode {
     Bars { multi: MultiProgress, bars: Vec<Option<ProgressBar>>, last: Instant },
     Plain { last: Instant },
 }
 
+/// The overrides every job has, and each job's label without them.
+fn labels(sweep: &Sweep) -> (Vec<String>, Vec<String>) {
+    let shared: Vec<String> = match sweep.jobs.first() {
+        Some(first) if sweep.jobs.len() > 1 => first
+            .overrides
+            .iter()
+            .filter(|o| sweep.jobs.iter().all(|j| j.overrides.contains(o)))
+            .cloned()
+            .collect(),
+        _ => Vec::new(),
+    };
+    let labels = sweep
+        .jobs
+        .iter()
+        .map(|j| {
+            let own: Vec<&str> = j.overrides.iter().filter(|o| !shared.contains(o)).map(String::as_str).collect();
+            if own.is_empty() { format!("[{}]", j.index) } else { format!("[{}] {}", j.index, own.join(" ")) }
+        })
+        .collect();
+    (shared, labels)
+}
+
 impl View {
-    fn new(n: usize) -> View {
+    fn new(sweep: &Sweep) -> View {
+        let n = sweep.jobs.len();
         let tty = std::io::stdout().is_terminal() && std::env::var_os("HAMMERLAB_PLAIN").is_none();
-        if tty {
+        let mode = if tty {
             let multi = MultiProgress::with_draw_target(ProgressDrawTarget::stdout());
-            View::Bars { multi, bars: vec![None; n], last: Instant::now() }
+            Mode::Bars { multi, bars: vec![None; n], last: Instant::now() }
         } else {
-            View::Plain { last: Instant::now() }
+            Mode::Plain { last: Instant::now() }
+        };
+        let (shared, labels) = labels(sweep);
+        let view = View { mode, labels, seen: vec![0; n] };
+        if !shared.is_empty() {
+            view.say(&format!("every job: {}", shared.join(" ")));
         }
+        view
     }
 
-    fn label(sweep: &Sweep, index: usize) -> String {
-        format!("[{index}] {}", sweep.jobs[index].overrides.join(" "))
+    fn label(&self, index: usize) -> &str {
+        &self.labels[index]
     }
 
     fn say(&self, line: &str) {
-        match self {
-            View::Bars { multi, .. } => {
+        match &self.mode {
+            Mode::Bars { multi, .. } => {
                 let _ = multi.println(line);
             }
-            View::Plain { .. } => println!("{line}"),
+            Mode::Plain { .. } => println!("{line}"),
         }
     }
 
-    fn started(&mut self, sweep: &Sweep, index: usize) {
-        match self {
-            View::Bars { multi, bars, .. } => {
+    fn started(&mut self, sweep: &Sweep, dir: &Path, index: usize) {
+        // A re-run appends to stdout.txt: its earlier lines are not news.
+        self.seen[index] = std::fs::metadata(sweep.jobs[index].dir(dir).join("stdout.txt")).map_or(0, |m| m.len());
+        let label = self.labels[index].clone();
+        match &mut self.mode {
+            Mode::Bars { multi, bars, .. } => {
                 let style = ProgressStyle::with_template("{prefix:.bold} [{elapsed_precise}] {wide_msg}")
                     .unwrap_or_else(|_| ProgressStyle::default_bar());
                 let bar = multi.add(ProgressBar::new_spinner().with_style(style));
-                bar.set_prefix(Self::label(sweep, index));
+                bar.set_prefix(label);
                 bar.set_message("running");
                 bars[index] = Some(bar);
             }
-            View::Plain { .. } => println!("{}: started", Self::label(sweep, index)),
+            Mode::Plain { .. } => println!("{label}: started"),
         }
     }
 
-    fn ended(&mut self, sweep: &Sweep, index: usize, how: &str) {
-        match self {
-            View::Bars { bars, multi, .. } => match &bars[index] {
+    fn ended(&mut self, sweep: &Sweep, dir: &Path, index: usize, how: &str) {
+        self.news(sweep, dir, index);
+        let label = self.labels[index].clone();
+        match &mut self.mode {
+            Mode::Bars { bars, multi, .. } => match &bars[index] {
                 Some(bar) => bar.finish_with_message(how.to_string()),
                 None => {
-                    let _ = multi.println(format!("{}: {how}", Self::label(sweep, index)));
+                    let _ = multi.println(format!("{label}: {how}"));
                 }
             },
-            View::Plain { .. } => println!("{}: {how}", Self::label(sweep, index)),
+            Mode::Plain { .. } => println!("{label}: {how}"),
+        }
+    }
+
+    /// Print the evaluation lines job `index` wrote since the last look.
+    fn news(&mut self, sweep: &Sweep, dir: &Path, index: usize) {
+        use std::io::{Read, Seek, SeekFrom};
+        let path = sweep.jobs[index].dir(dir).join("stdout.txt");
+        let Ok(mut f) = std::fs::File::open(&path) else { return };
+        let len = f.metadata().map_or(0, |m| m.len());
+        if len <= self.seen[index] || f.seek(SeekFrom::Start(self.seen[index])).is_err() {
+            return;
+        }
+        let mut buf = Vec::new();
+        if f.read_to_end(&mut buf).is_err() {
+            return;
+        }
+        // Whole lines only: a line being written is read next time.
+        let Some(end) = buf.iter().rposition(|&b| b == b'\n') else { return };
+        self.seen[index] += end as u64 + 1;
+        for line in String::from_utf8_lossy(&buf[..end]).lines().map(str::trim) {
+            if line.starts_with("eval ") {
+                self.say(&format!("{}: {line}", self.label(index)));
+            }
         }
     }
 
     fn tick(&mut self, sweep: &Sweep, dir: &Path, running: &[Running]) {
-        let latest = |r: &Running| super::last_line(&sweep.jobs[r.index].dir(dir).join("stdout.txt"));
-        match self {
-            View::Bars { bars, last, .. } => {
-                if last.elapsed() < Duration::from_millis(500) {
-                    return;
-                }
+        // The latest progress line (not an evaluation line, which is printed above).
+        let latest = |r: &Running| super::last_line_where(&sweep.jobs[r.index].dir(dir).join("stdout.txt"), |l| !l.starts_with("eval "));
+        let due = match &mut self.mode {
+            Mode::Bars { last, .. } if last.elapsed() >= Duration::from_millis(500) => {
                 *last = Instant::now();
+                true
+            }
+            Mode::Plain { last } if last.elapsed() >= Duration::from_secs(10) => {
+                *last = Instant::now();
+                true
+            }
+            _ => false,
+        };
+        if !due {
+            return;
+        }
+        for r in running {
+            self.news(sweep, dir, r.index);
+        }
+        match &self.mode {
+            Mode::Bars { bars, .. } => {
                 for r in running {
                     if let Some(bar) = &bars[r.index] {
-                        bar.set_message(format!("running | {}", latest(r)));
+                        bar.set_message(latest(r));
                     }
                 }
             }
-            View::Plain { last } => {
-                if last.elapsed() < Duration::from_secs(10) {
-                    return;
-                }
-                *last = Instant::now();
+            Mode::Plain { .. } => {
                 for r in running {
                     let secs = r.started.elapsed().as_secs();
-                    println!("{}: running {secs} s | {}", Self::label(sweep, r.index), latest(r));
+                    println!("{}: running {secs} s | {}", self.label(r.index), latest(r));
                 }
             }
         }
@@ -255,7 +334,7 @@ impl View {
 
     /// Leave finished bars on screen; stop redrawing.
     fn finish(&mut self) {
-        if let View::Bars { bars, .. } = self {
+        if let Mode::Bars { bars, .. } = &self.mode {
             bars.iter().flatten().filter(|b| !b.is_finished()).for_each(ProgressBar::abandon);
         }
     }

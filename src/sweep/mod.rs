@@ -446,6 +446,11 @@ pub fn status_table(sweep: &Sweep, dir: &Path) -> String {
 
 /// The last non-empty line of a text file (its last 4 KiB), or "".
 pub fn last_line(path: &Path) -> String {
+    last_line_where(path, |_| true)
+}
+
+/// The last non-empty line of a file's last 4 KiB that `keep` accepts.
+pub fn last_line_where(path: &Path, keep: impl Fn(&str) -> bool) -> String {
     use std::io::{Read, Seek, SeekFrom};
     let Ok(mut f) = std::fs::File::open(path) else { return String::new() };
     let len = f.metadata().map(|m| m.len()).unwrap_or(0);
@@ -453,5 +458,5 @@ pub fn last_line(path: &Path) -> String {
     let mut buf = Vec::new();
     let _ = f.read_to_end(&mut buf);
     let text = String::from_utf8_lossy(&buf);
-    text.lines().rev().map(str::trim).find(|l| !l.is_empty()).unwrap_or("").to_string()
+    text.lines().rev().map(str::trim).find(|l| !l.is_empty() && keep(l)).unwrap_or("").to_string()
 }

@@ -386,7 +386,11 @@ fn eval_workers_do_not_change_results() {
             args.push(format!("eval_workers={w}"));
             args.push("num_train_frames=520".into());
             args.push(format!("run_dir={}", dir.display()));
-            run_ok(&args);
+            let out = run_ok(&args);
+            // Each evaluation is a line of the run's output (above the bar on a terminal).
+            for f in [0, 260, 520] {
+                assert!(out.contains(&format!("\neval frame {f}: success ")), "{out}");
+            }
             dir
         })
         .collect();

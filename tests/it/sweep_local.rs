@@ -223,3 +223,22 @@ fn interrupt_stops_every_job() {
     assert_eq!(y["jobs"][0]["exit_code"], Value::from(130));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn job_lines_name_only_their_own_overrides_and_each_evaluation_is_printed() {
+    let dir = tmp("job-lines");
+    let rd = format!("run_dir={}", dir.display());
+    let args = ["num_train_frames=0", "pretrain_steps=0", "num_eval_episodes=1", "eval_workers=1"];
+    let out = run(&[&["--config", "off_policy", "-m", "seed=1,2", &rd][..], &args[..]].concat());
+    let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}");
+    assert!(stdout.contains("every job: num_train_frames=0 pretrain_steps=0 num_eval_episodes=1 eval_workers=1"), "{stdout}");
+    for seed in [1, 2] {
+        let i = seed - 1;
+        assert!(stdout.contains(&format!("[{i}] seed={seed}: started")), "{stdout}");
+        assert!(stdout.contains(&format!("[{i}] seed={seed}: eval frame 0: success ")), "{stdout}");
+        assert!(stdout.contains(&format!("[{i}] seed={seed}: done in ")), "{stdout}");
+    }
+    assert!(!stdout.lines().any(|l| l.starts_with('[') && l.contains("num_train_frames")), "{stdout}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
