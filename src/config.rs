@@ -183,7 +183,7 @@ fn compose_file(dir: &Path, path: &Path, choices: &[(String, String)], depth: us
         return err(format!("{}: defaults nest too deep (a cycle?)", path.display()));
     }
     let mut own = read_yaml(path)?;
-    let defaults = match own.as_mapping_mut().and_then(|m| m.remove("defaults")) {
+    let defaults = match own.as_mapping_mut().and_then(|m| m.shift_remove("defaults")) {
         None => Vec::new(),
         Some(Value::Sequence(s)) => s,
         Some(_) => return err(format!("{}: 'defaults' must be a list", path.display())),
