@@ -190,8 +190,14 @@ pub fn policy_grid(grid: &GridConfig, q: &[[f64; 4]]) -> String {
         out.push_str("|\n");
     }
     out.push_str(&border);
+    out.push_str(POLICY_LEGEND);
+    out.push('\n');
     out
 }
+
+/// What [`policy_grid`]'s marks mean (printed under every grid).
+pub const POLICY_LEGEND: &str =
+    "  greedy action per cell, y up (top row y = height-1, bottom row y = 0); S: the start; several arrows: a tie; · all four tie; 1, 2: the goals";
 
 /// Names of the scenarios the config selects, in order.
 pub fn selected(cfg: &QLearningConfig) -> Result<Vec<String>> {

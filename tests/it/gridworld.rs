@@ -67,3 +67,17 @@ fn no_learning_without_episodes_means_a_timeout() {
     let r = solve(&c, "1");
     assert_eq!(r.outcome, Outcome::Timeout);
 }
+
+#[test]
+fn the_policy_grid_says_what_its_marks_mean() {
+    let c = cfg(&[]);
+    let r = solve(&c, "1");
+    let text = hammerlab::algos::q_learning::policy_grid(&c.grid, &r.q);
+    let lines: Vec<&str> = text.lines().collect();
+    // Top row first (y up): goal 1, at (4, 3), is in the top row, the start (0, 0) in the bottom one.
+    assert!(lines[1].contains('1') && lines[lines.len() - 3].starts_with("|S"), "{text}");
+    let legend = lines.last().unwrap();
+    for part in ["y up", "S: the start", "a tie", "· all four tie", "1, 2: the goals"] {
+        assert!(legend.contains(part), "{legend}");
+    }
+}
