@@ -142,7 +142,24 @@ pub fn draw(curves: &[Curve], opts: &PlotOptions) -> Result<()> {
         }
         title_size -= 1.0;
     }
-    let mut chart = ChartBuilder::on(&root)
+    // The legend goes below the chart, never over a curve: entries in as many
+    // columns as the widest label allows, one row of 24 px each.
+    let labels: Vec<String> = curves.iter().map(|c| format!("{} (n={})", c.setting, c.seeds)).collect();
+    let label_style = ("sans-serif", 16).into_text_style(&root);
+    let widest = labels
+        .iter()
+        .map(|l| root.estimate_text_size(l, &label_style).map(|(w, _)| w))
+        .collect::<Result<Vec<u32>, _>>()
+        .map_err(|e| err(&e))?
+        .into_iter()
+        .max()
+        .unwrap_or(0)
+        + 44;
+    let columns = ((opts.size.0.saturating_sub(40)) / widest.max(1)).clamp(1, labels.len().max(1) as u32) as usize;
+    let rows = labels.len().div_ceil(columns);
+    let legend_h = (rows as u32 * 24 + 16).min(opts.size.1 / 2);
+    let (plot_area, legend_area) = root.split_vertically(opts.size.1 - legend_h);
+    let mut chart = ChartBuilder::on(&plot_area)
         .caption(&opts.title, ("sans-serif", title_size))
         .margin(20)
         .x_label_area_size(55)
@@ -173,11 +190,7 @@ pub fn draw(curves: &[Curve], opts: &PlotOptions) -> Result<()> {
     for (k, c) in curves.iter().enumerate() {
         let color = COLORS[k % COLORS.len()];
         let line = c.points.iter().map(|p| (p.frame, p.mean));
-        chart
-            .draw_series(LineSeries::new(line, color.stroke_width(2)))
-            .map_err(|e| err(&e))?
-            .label(format!("{} (n={})", c.setting, c.seeds))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3)));
+        chart.draw_series(LineSeries::new(line, color.stroke_width(2))).map_err(|e| err(&e))?;
         // Markers at the eval points while they are few enough to tell apart
         // (a curve of one eval is only its marker).
         if c.points.len() <= 40 {
@@ -185,14 +198,17 @@ pub fn draw(curves: &[Curve], opts: &PlotOptions) -> Result<()> {
             chart.draw_series(marks).map_err(|e| err(&e))?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font(("sans-serif", 16))
-        .draw()
-        .map_err(|e| err(&e))?;
+    let col_w = (opts.size.0.saturating_sub(40) / columns as u32) as i32;
+    for (k, label) in labels.iter().enumerate() {
+        let color = COLORS[k % COLORS.len()];
+        let (x, y) = (20 + (k % columns) as i32 * col_w, 8 + (k / columns) as i32 * 24 + 12);
+        legend_area
+            .draw(&PathElement::new(vec![(x, y), (x + 30, y)], color.stroke_width(3)))
+            .map_err(|e| err(&e))?;
+        legend_area
+            .draw(&Text::new(label.clone(), (x + 38, y - 9), label_style.clone()))
+            .map_err(|e| err(&e))?;
+    }
     root.present().with_context(|| format!("cannot write {}", opts.out.display()))?;
     Ok(())
 }
