@@ -158,7 +158,11 @@ impl State {
         let n = bytes.len();
         map.insert(META_KEY.to_string(), Tensor::from_vec(bytes, n, &Device::Cpu)?);
         let tmp = path.with_extension("tmp");
-        candle_core::safetensors::save(&map, &tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+        if let Err(e) = candle_core::safetensors::save(&map, &tmp) {
+            // A snapshot that could not be written whole (a full disk) never replaces the last one, nor keeps its space.
+            let _ = std::fs::remove_file(&tmp);
+            return Err(anyhow::Error::from(e).context(format!("cannot write {}", tmp.display())));
+        }
         // On disk before it replaces the old snapshot, and the rename on disk
         // too, so that a power cut leaves one whole snapshot or the other.
         crate::durable::replace_with(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;

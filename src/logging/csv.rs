@@ -156,6 +156,21 @@ impl CsvLog {
         &self.path
     }
 
+    /// After a failed write: drop what the buffer still holds and truncate the
+    /// file to the rows counted as written (best effort: the disk may be gone).
+    fn cut_back(&mut self) {
+        let file = self.out.get_ref().try_clone();
+        // A fresh writer on the same file: the old one's unwritten bytes are discarded, not retried.
+        if let Ok(f) = file {
+            let _ = f.set_len(self.bytes);
+            use std::io::Seek;
+            let mut g = f;
+            let _ = g.seek(std::io::SeekFrom::Start(self.bytes));
+            let old = std::mem::replace(&mut self.out, BufWriter::new(g));
+            let (_, _) = old.into_parts();
+        }
+    }
+
     fn io_context(&self) -> String {
         format!("cannot write {}", self.path.display())
     }
@@ -180,7 +195,12 @@ impl CsvLog {
             c.write(&mut line).expect("write to Vec");
         }
         line.push(b'\n');
-        self.out.write_all(&line).and_then(|_| self.out.flush()).with_context(|| self.io_context())?;
+        if let Err(e) = self.out.write_all(&line).and_then(|_| self.out.flush()) {
+            // A full disk may have taken part of the row: cut the file back to
+            // its last whole row, so that every row in it stays valid.
+            self.cut_back();
+            return Err(anyhow::Error::from(e).context(self.io_context()));
+        }
         self.rows += 1;
         self.bytes += line.len() as u64;
         if let Some(tb) = &self.tb {

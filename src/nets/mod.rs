@@ -84,7 +84,10 @@ pub fn save_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> 
     // full disk never leaves a half-written checkpoint in place.
     let path = path.as_ref();
     let tmp = path.with_extension("tmp");
-    candle_core::safetensors::save(&map, &tmp)?;
+    if let Err(e) = candle_core::safetensors::save(&map, &tmp) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
     crate::durable::replace_with(&tmp, path)?;
     Ok(())
 }

@@ -406,3 +406,91 @@ fn eval_workers_do_not_change_results() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// A small tmpfs mounted for one test, unmounted when dropped (pass or fail).
+struct SmallDisk(std::path::PathBuf);
+
+impl SmallDisk {
+    /// Needs root (CI and this project's machines run as root).
+    fn mount(name: &str, size: &str) -> SmallDisk {
+        let dir = tmp(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        let st = Command::new("mount").args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"]).arg(&dir).status().unwrap();
+        assert!(st.success(), "cannot mount a {size} tmpfs on {} (the disk-full test needs root)", dir.display());
+        SmallDisk(dir)
+    }
+
+    fn grow(&self, size: &str) {
+        let st = Command::new("mount").args(["-o", &format!("remount,size={size}")]).arg(&self.0).status().unwrap();
+        assert!(st.success());
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Every line of a CSV is a whole row of its header's width.
+fn assert_whole_rows(path: &Path) {
+    let text = std::fs::read_to_string(path).unwrap();
+    assert!(text.is_empty() || text.ends_with('\n'), "{}: a torn last row", path.display());
+    let mut lines = text.lines();
+    let width = lines.next().map_or(0, |h| h.split(',').count());
+    for l in lines {
+        assert_eq!(l.split(',').count(), width, "{}: {l}", path.display());
+    }
+}
+
+#[test]
+fn a_full_disk_stops_the_run_with_its_cause_and_loses_nothing() {
+    // A CSV on a full disk keeps whole rows only.
+    let disk = SmallDisk::mount("full-csv", "8k");
+    let path = disk.0.join("t.csv");
+    let mut log = hammerlab::logging::CsvLog::create(&path, &["frame", "text"]).unwrap();
+    let err = loop {
+        if let Err(e) = log.row(&[1i64.into(), "x".repeat(97).into()]) {
+            break format!("{e:#}");
+        }
+    };
+    assert!(err.contains("No space left on device") && err.contains("t.csv"), "{err}");
+    assert_eq!(std::fs::metadata(&path).unwrap().len(), log.bytes());
+    assert_whole_rows(&path);
+    drop(log);
+    drop(disk);
+
+    // A run whose disk fills up: one line naming the file and ENOSPC, exit 1,
+    // whole CSV rows, the last whole snapshot kept (the one being written is
+    // never half there), and after space is freed `resume=true` ends with the
+    // CSVs of an uninterrupted run.
+    let args = |dir: &Path| {
+        let mut v: Vec<String> = vec!["--config".into(), "off_policy".into()];
+        v.extend(SMALL_OFF_POLICY.iter().map(|s| s.to_string()));
+        v.push(format!("run_dir={}", dir.display()));
+        v
+    };
+    let whole = tmp("full-whole");
+    run_ok(&args(&whole));
+    let disk = SmallDisk::mount("full-run", "400k");
+    let cut = disk.0.join("run");
+    let out = bin().args(args(&cut)).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("No space left on device") && stderr.contains(&cut.display().to_string()), "{stderr}");
+    for f in ["train.csv", "eval.csv", "learner.csv", "pretrain.csv"] {
+        assert_whole_rows(&cut.join(f));
+    }
+    assert!(cut.join("resume.safetensors").is_file(), "the last whole snapshot is kept");
+    assert!(!cut.join("resume.tmp").exists(), "a snapshot that did not fit is removed");
+    assert!(!cut.join("done").exists());
+    disk.grow("20m");
+    let mut resume = args(&cut);
+    resume.push("resume=true".into());
+    let text = run_ok(&resume);
+    assert!(text.contains("resuming at frame "), "{text}");
+    assert_same_csvs(&whole, &cut, &["train.csv", "eval.csv", "learner.csv", "pretrain.csv"]);
+    let _ = std::fs::remove_dir_all(&whole);
+}
