@@ -25,6 +25,9 @@ pub struct Cli {
     /// Print the resolved config as YAML and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// Print each numeric key's valid range (checked before a run starts) and exit.
+    #[arg(long)]
+    pub print_ranges: bool,
     /// Overrides: key=value, +key=value (add), ++key=value (force), ~key (delete).
     /// `run_dir=PATH` chooses the run directory (with -m: the sweep directory);
     /// `resume=true` with `run_dir=` continues a stopped run from its last snapshot.
@@ -172,6 +175,13 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
     (job.validate)(&composed)?;
     if cli.print_config {
         print!("{}", composed.to_yaml());
+        return Ok(());
+    }
+    if cli.print_ranges {
+        for (key, interval) in jobs::ranges(&composed)? {
+            let value = config::lookup(&composed.tree, key.split('[').next().unwrap_or(&key)).map(config::scalar_text);
+            println!("{key}: {interval}  (now {})", value.unwrap_or_else(|| "derived".into()));
+        }
         return Ok(());
     }
     launch::execute(job, &composed, opts)

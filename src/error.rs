@@ -38,9 +38,37 @@ pub fn require(ok: bool, key: &str, what: &str) -> Result<(), ConfigError> {
     }
 }
 
+thread_local! {
+    /// While [`recorded_ranges`] runs: every `(key, interval)` [`within`] checks.
+    static RANGES: std::cell::RefCell<Option<Vec<(String, String)>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Run `f` (a config's checks) and return, besides its result, every key and
+/// interval [`within`] checked on the way: the documented range of each key
+/// (`hammerlab --config NAME --print-ranges`; the test over every shipped
+/// config's keys reads them).
+pub fn recorded_ranges<T>(f: impl FnOnce() -> T) -> (T, Vec<(String, String)>) {
+    RANGES.with(|r| *r.borrow_mut() = Some(Vec::new()));
+    let out = f();
+    let ranges = RANGES.with(|r| r.borrow_mut().take()).unwrap_or_default();
+    (out, ranges)
+}
+
+/// [`within`] for a count: `v` at least `min` (`"[min, inf)"`).
+pub fn at_least(key: &str, v: impl Into<f64>, min: u32) -> Result<(), ConfigError> {
+    within(key, v.into(), &format!("[{min}, inf)"))
+}
+
 /// `Err(ConfigError)` unless `v` lies in `interval`, written as in
 /// mathematics: `"(0, inf)"`, `"[0, 1]"`, `"(0, 1]"`. NaN lies in none.
 pub fn within(key: &str, v: f64, interval: &str) -> Result<(), ConfigError> {
+    RANGES.with(|r| {
+        if let Some(list) = r.borrow_mut().as_mut() {
+            if !list.iter().any(|(k, _)| k == key) {
+                list.push((key.to_string(), interval.to_string()));
+            }
+        }
+    });
     fn bad_spec(interval: &str) -> ! {
         panic!("interval '{interval}' is not of the form (a, b] / [a, b)")
     }

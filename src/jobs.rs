@@ -154,3 +154,11 @@ pub fn of(composed: &Composed) -> Result<&'static Job, ConfigError> {
 pub fn validate(composed: &Composed) -> Result<(), ConfigError> {
     (of(composed)?.validate)(composed)
 }
+
+/// The documented range of every key `composed`'s job checks, in the order
+/// its checks run: `(dotted key, interval)` ([`crate::error::within`]).
+pub fn ranges(composed: &Composed) -> Result<Vec<(String, String)>, ConfigError> {
+    let (checked, ranges) = crate::error::recorded_ranges(|| validate(composed));
+    checked?;
+    Ok(ranges)
+}

@@ -78,15 +78,19 @@ pub struct A2cConfig {
 
 impl JobConfig for A2cConfig {
     fn validate(&self) -> Result<(), ConfigError> {
+        use crate::error::{at_least, within};
         self.env.validate()?;
-        require(self.episodes >= 1, "episodes", "must be ≥ 1")?;
-        require((0.0..=1.0).contains(&self.gamma), "gamma", "must be in [0, 1]")?;
-        require(self.failure_reward.is_finite(), "failure_reward", "must be finite")?;
-        require(self.batch_size >= 1, "batch_size", "must be ≥ 1")?;
+        within("seed", self.seed as f64, "[0, inf)")?;
+        at_least("episodes", self.episodes as f64, 1)?;
+        at_least("test_episodes", self.test_episodes as f64, 0)?;
+        within("gamma", self.gamma, "[0, 1]")?;
+        within("failure_reward", self.failure_reward, "(-inf, inf)")?;
+        at_least("batch_size", self.batch_size as f64, 1)?;
+        at_least("buffer_size", self.buffer_size as f64, 1)?;
         require(self.buffer_size >= self.batch_size, "buffer_size", "must be ≥ batch_size")?;
-        require(self.hidden_dim >= 1, "hidden_dim", "must be ≥ 1")?;
+        at_least("hidden_dim", self.hidden_dim as f64, 1)?;
         for (key, lr) in [("actor_lr", self.actor_lr), ("critic_lr", self.critic_lr)] {
-            require(lr > 0.0 && lr.is_finite(), key, "must be a finite number > 0")?;
+            within(key, lr, "(0, inf)")?;
         }
         Ok(())
     }

@@ -14,7 +14,7 @@
 use crate::buffers::replay::{Batch, ReplayConfig};
 use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
-use crate::error::{within, ConfigError};
+use crate::error::{at_least, within, ConfigError};
 use crate::evaluate::{mean_action, EvalResult};
 use crate::harness::{
     demos::{pretrain, Demos},
@@ -102,24 +102,34 @@ pub struct OffPolicyConfig {
 
 impl JobConfig for OffPolicyConfig {
     fn validate(&self) -> Result<(), ConfigError> {
-        require(self.agent.num_critics >= 2, "agent.num_critics", "must be ≥ 2 (the target takes a min over two)")?;
+        // (the target takes a min over two critics)
+        at_least("agent.num_critics", self.agent.num_critics as f64, 2)?;
         let a = &self.agent;
+        within("seed", self.seed as f64, "[0, inf)")?;
+        within("agent.learner_threads", a.learner_threads as f64, "[1, 2]")?;
         let counts = [("utd", self.utd), ("batch_size", self.batch_size), ("nstep", self.nstep)];
         let more = [("agent.hidden_dim", a.hidden_dim), ("num_eval_episodes", self.num_eval_episodes)];
         for (key, v) in counts.into_iter().chain(more) {
-            require(v >= 1, key, "must be ≥ 1")?;
+            at_least(key, v as f64, 1)?;
         }
+        // Frames; agent steps for bc_freq.
         for (key, v) in [("eval_every_frames", self.eval_every_frames), ("log_every_frames", self.log_every_frames)] {
-            require(v >= 1, key, "must be ≥ 1 (frames)")?;
+            at_least(key, v as f64, 1)?;
         }
-        require(self.bc_freq >= 1, "bc_freq", "must be ≥ 1 (agent steps)")?;
+        at_least("bc_freq", self.bc_freq as f64, 1)?;
+        for (key, v) in [("num_train_frames", self.num_train_frames), ("warmup", self.warmup)] {
+            at_least(key, v as f64, 0)?;
+        }
+        at_least("pretrain_steps", self.pretrain_steps as f64, 0)?;
+        at_least("eval_workers", self.eval_workers as f64, 0)?;
+        at_least("replay_buffer_size", self.replay_buffer_size as f64, 1)?;
         require(self.replay_buffer_size >= self.batch_size, "replay_buffer_size", "must be ≥ batch_size")?;
         within("agent.lr", a.lr, "(0, inf)")?;
         within("agent.critic_target_tau", a.critic_target_tau, "(0, 1]")?;
         within("agent.stddev", a.stddev, "(0, inf)")?;
         within("agent.stddev_clip", a.stddev_clip, "[0, inf)")?;
         within("discount", self.discount, "[0, 1]")?;
-        self.env.validate().map_err(|e| ConfigError::new(format!("env: {e}")))
+        self.env.validate()
     }
 }
 

@@ -83,16 +83,20 @@ fn two() -> usize {
 
 impl JobConfig for HerJobConfig {
     fn validate(&self) -> Result<(), ConfigError> {
+        use crate::error::at_least;
         self.env.validate()?;
-        require((0.0..1.0).contains(&self.gamma), "gamma", "must be in [0, 1)")?;
+        within("seed", self.seed as f64, "[0, inf)")?;
+        within("gamma", self.gamma, "[0, 1)")?;
         for (k, v) in [
             ("n_epochs", self.n_epochs),
             ("n_cycles", self.n_cycles),
             ("rollouts_per_cycle", self.rollouts_per_cycle),
         ] {
-            require(v >= 1, k, "must be ≥ 1")?;
+            at_least(k, v as f64, 1)?;
         }
-        require(self.batch_size >= 1, "batch_size", "must be ≥ 1")?;
+        at_least("batches_per_cycle", self.batches_per_cycle as f64, 0)?;
+        at_least("batch_size", self.batch_size as f64, 1)?;
+        at_least("buffer_size", self.buffer_size as f64, 1)?;
         require(self.buffer_size >= self.env.max_episode_steps, "buffer_size", "must hold one episode (≥ env.max_episode_steps)")?;
         for (k, h) in [("actor_hidden", &self.actor_hidden), ("critic_hidden", &self.critic_hidden)] {
             require(!h.is_empty() && h.iter().all(|&w| w >= 1), k, "must be a non-empty list of widths ≥ 1")?;
@@ -102,14 +106,15 @@ impl JobConfig for HerJobConfig {
         within("norm_clip", self.norm_clip, "(0, inf)")?;
         within("clip_obs", self.clip_obs, "(0, inf)")?;
         within("norm_eps", self.norm_eps, "(0, inf)")?;
-        require((0.0..=1.0).contains(&self.polyak), "polyak", "must be in [0, 1]")?;
-        require(self.action_l2.is_finite() && self.action_l2 >= 0.0, "action_l2", "must be a finite number ≥ 0")?;
-        require((0.0..=1.0).contains(&self.random_eps), "random_eps", "must be a probability in [0, 1]")?;
-        require(self.noise_eps.is_finite() && self.noise_eps >= 0.0, "noise_eps", "must be a finite number ≥ 0")?;
+        within("polyak", self.polyak, "[0, 1]")?;
+        within("action_l2", self.action_l2, "[0, inf)")?;
+        within("random_eps", self.random_eps, "[0, 1]")?;
+        within("noise_eps", self.noise_eps, "[0, inf)")?;
+        // k relabelled goals per real one: ≥ 1 for the future and episode strategies.
         let needs_k = matches!(self.her.strategy, HerStrategy::Future | HerStrategy::Episode);
-        require(!needs_k || self.her.k >= 1, "her.k", "must be ≥ 1 for the future and episode strategies")?;
-        require(matches!(self.learner_threads, 1 | 2), "learner_threads", "must be 1 or 2")?;
-        require(self.num_eval_episodes >= 1, "num_eval_episodes", "must be ≥ 1")
+        within("her.k", self.her.k as f64, if needs_k { "[1, inf)" } else { "[0, inf)" })?;
+        within("learner_threads", self.learner_threads as f64, "[1, 2]")?;
+        at_least("num_eval_episodes", self.num_eval_episodes as f64, 1)
     }
 }
 

@@ -62,24 +62,29 @@ pub struct DqnConfig {
 
 impl JobConfig for DqnConfig {
     fn validate(&self) -> Result<(), ConfigError> {
+        use crate::error::{at_least, within};
         self.env.validate()?;
-        require((0.0..=1.0).contains(&self.gamma), "gamma", "must be in [0, 1]")?;
-        require(self.lr > 0.0 && self.lr.is_finite(), "lr", "must be a finite number > 0")?;
+        within("seed", self.seed as f64, "[0, inf)")?;
+        within("gamma", self.gamma, "[0, 1]")?;
+        within("lr", self.lr, "(0, inf)")?;
         for (k, v) in [("num_train_steps", self.num_train_steps), ("train_every", self.train_every)] {
-            require(v >= 1, k, "must be ≥ 1")?;
+            at_least(k, v as f64, 1)?;
         }
         for (k, v) in [("target_update_every", self.target_update_every), ("eval_every", self.eval_every)] {
-            require(v >= 1, k, "must be ≥ 1")?;
+            at_least(k, v as f64, 1)?;
         }
-        require(self.log_every >= 1, "log_every", "must be ≥ 1")?;
-        require(self.batch_size >= 1, "batch_size", "must be ≥ 1")?;
+        at_least("log_every", self.log_every as f64, 1)?;
+        at_least("learning_starts", self.learning_starts as f64, 0)?;
+        at_least("epsilon_decay_steps", self.epsilon_decay_steps as f64, 0)?;
+        at_least("batch_size", self.batch_size as f64, 1)?;
+        at_least("buffer_size", self.buffer_size as f64, 1)?;
         require(self.buffer_size >= self.batch_size, "buffer_size", "must be ≥ batch_size")?;
-        require(self.hidden_dim >= 1, "hidden_dim", "must be ≥ 1")?;
-        require(self.target_tau > 0.0 && self.target_tau <= 1.0, "target_tau", "must be in (0, 1]")?;
+        at_least("hidden_dim", self.hidden_dim as f64, 1)?;
+        within("target_tau", self.target_tau, "(0, 1]")?;
         for (k, v) in [("epsilon_start", self.epsilon_start), ("epsilon_end", self.epsilon_end)] {
-            require((0.0..=1.0).contains(&v), k, "must be a probability in [0, 1]")?;
+            within(k, v, "[0, 1]")?;
         }
-        require(self.num_eval_episodes >= 1, "num_eval_episodes", "must be ≥ 1")
+        at_least("num_eval_episodes", self.num_eval_episodes as f64, 1)
     }
 }
 

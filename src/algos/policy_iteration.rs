@@ -70,13 +70,10 @@ impl PolicyIterationConfig {
                 return Err(ConfigError::at(key, format!("'{d}' appears twice")));
             }
         }
-        require(
-            (0.0..1.0).contains(&self.gamma),
-            "gamma",
-            &format!("{} is not in [0, 1) (the values would not be finite)", self.gamma),
-        )?;
-        require(self.tolerance > 0.0 && self.tolerance.is_finite(), "tolerance", "must be a finite number > 0")?;
-        require(self.max_iterations >= 1, "max_iterations", "must be ≥ 1")?;
+        // γ = 1 would leave the values infinite.
+        crate::error::within("gamma", self.gamma, "[0, 1)")?;
+        crate::error::within("tolerance", self.tolerance, "(0, inf)")?;
+        crate::error::at_least("max_iterations", self.max_iterations as f64, 1)?;
         require(self.rewards.len() == n, "rewards", &format!("has {} rows for {n} states", self.rewards.len()))?;
         for (s, row) in self.rewards.iter().enumerate() {
             let key = format!("rewards.{s}");

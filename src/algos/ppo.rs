@@ -30,14 +30,14 @@
 use crate::buffers::rollout::{ppo_clip_loss, RolloutBatch, RolloutBuffer, RolloutStep};
 use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
-use crate::error::{within, ConfigError};
+use crate::error::{at_least, within, ConfigError};
 use crate::evaluate::{mean_action, EvalResult};
 use crate::harness::demos::{pretrain, Demos};
 use crate::harness::episodes::Episodes;
 use crate::harness::eval::{At, Evaluator};
 use crate::harness::logs::HammerLogs;
 use crate::harness::schedule::{Every, Until};
-use crate::harness::{require, restore, stall_hook, Clock, JobConfig};
+use crate::harness::{restore, stall_hook, Clock, JobConfig};
 use crate::logging::{check_interrupt, Progress, RunDir};
 use crate::nets::{
     clip_grad_norm, Actor, ActorConfig, Adam, AdamConfig, Checkpoint, Grad, Params, Std, StdBounds, StdMode, ValueNet,
@@ -142,10 +142,14 @@ impl JobConfig for OnPolicyConfig {
         let counts = [("rollout_length", self.rollout_length), ("batch_size", self.batch_size)];
         let more = [("agent.ppo_epochs", a.ppo_epochs), ("agent.hidden_dim", a.hidden_dim)];
         let rest = [("pretrain_batch_size", self.pretrain_batch_size), ("num_eval_episodes", self.num_eval_episodes)];
+        within("seed", self.seed as f64, "[0, inf)")?;
         for (key, v) in counts.into_iter().chain(more).chain(rest) {
-            require(v >= 1, key, "must be ≥ 1")?;
+            at_least(key, v as f64, 1)?;
         }
-        require(self.eval_every_frames >= 1, "eval_every_frames", "must be ≥ 1 (frames)")?;
+        at_least("eval_every_frames", self.eval_every_frames as f64, 1)?;
+        at_least("num_train_frames", self.num_train_frames as f64, 0)?;
+        at_least("pretrain_steps", self.pretrain_steps as f64, 0)?;
+        at_least("eval_workers", self.eval_workers as f64, 0)?;
         within("agent.lr", a.lr, "(0, inf)")?;
         within("agent.clip_eps", a.clip_eps, "(0, 1)")?;
         for (key, v) in [("agent.value_coef", a.value_coef), ("agent.entropy_coef", a.entropy_coef)] {
@@ -157,7 +161,10 @@ impl JobConfig for OnPolicyConfig {
         within("agent.max_grad_norm", a.max_grad_norm, "(0, inf)")?;
         let key = Some("agent.min_std".to_string());
         self.agent.std_bounds().map_err(|e| ConfigError { key, message: e.to_string() })?;
-        self.env.validate().map_err(|e| ConfigError::new(format!("env: {e}")))
+        // std_bounds() said what is wrong with the two together; these record their ranges.
+        within("agent.min_std", a.min_std, "(0, inf)")?;
+        within("agent.max_std", a.max_std, "(0, inf)")?;
+        self.env.validate()
     }
 }
 

@@ -214,13 +214,22 @@ pub fn selected(cfg: &QLearningConfig) -> Result<Vec<String>> {
 
 impl crate::harness::JobConfig for QLearningConfig {
     fn validate(&self) -> Result<(), crate::error::ConfigError> {
-        use crate::error::{require, within};
+        use crate::error::{at_least, within};
+        within("seed", self.seed as f64, "[0, inf)")?;
+        at_least("grid.width", self.grid.width, 1)?;
+        at_least("grid.height", self.grid.height, 1)?;
+        for (name, r) in &self.scenarios {
+            for (k, v) in [("r_step", r.r_step), ("r_goal_1", r.r_goal_1), ("r_goal_2", r.r_goal_2)] {
+                within(&format!("scenarios.{name}.{k}"), v, "(-inf, inf)")?;
+            }
+        }
         within("alpha", self.alpha, "(0, 1]")?;
         within("gamma", self.gamma, "[0, 1]")?;
         within("epsilon_start", self.epsilon_start, "[0, 1]")?;
         within("epsilon_end", self.epsilon_end, "[0, 1]")?;
-        require(self.num_episodes >= 1, "num_episodes", "must be ≥ 1")?;
-        require(self.horizon >= 1, "horizon", "must be ≥ 1")?;
+        at_least("epsilon_decay_episodes", self.epsilon_decay_episodes as f64, 0)?;
+        at_least("num_episodes", self.num_episodes as f64, 1)?;
+        at_least("horizon", self.horizon as f64, 1)?;
         let key = Some("scenario".to_string());
         selected(self).map(drop).map_err(|e| crate::error::ConfigError { key, message: e.to_string() })
     }

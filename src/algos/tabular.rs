@@ -10,7 +10,7 @@ use crate::algos::dqn::{evaluate_policy, TrainRow};
 use crate::envs::gridworlds::{GridEnv, GridEnvConfig, RewardMode};
 use crate::error::ConfigError;
 use crate::harness::schedule::Every;
-use crate::harness::{require, JobConfig};
+use crate::harness::JobConfig;
 use crate::logging::{check_interrupt, CsvLog, Progress, Row, RunDir};
 use crate::seeding::derive;
 use anyhow::Result;
@@ -40,14 +40,18 @@ pub struct TabularConfig {
 
 impl JobConfig for TabularConfig {
     fn validate(&self) -> Result<(), ConfigError> {
+        use crate::error::{at_least, within};
         self.env.validate()?;
-        require((0.0..=1.0).contains(&self.gamma), "gamma", "must be in [0, 1]")?;
-        require(self.alpha > 0.0 && self.alpha <= 1.0, "alpha", "must be in (0, 1]")?;
-        require(self.num_train_steps >= 1 && self.eval_every >= 1, "num_train_steps", "and eval_every must be ≥ 1")?;
+        within("seed", self.seed as f64, "[0, inf)")?;
+        within("gamma", self.gamma, "[0, 1]")?;
+        within("alpha", self.alpha, "(0, 1]")?;
+        at_least("num_train_steps", self.num_train_steps as f64, 1)?;
+        at_least("eval_every", self.eval_every as f64, 1)?;
+        at_least("epsilon_decay_steps", self.epsilon_decay_steps as f64, 0)?;
         for (k, v) in [("epsilon_start", self.epsilon_start), ("epsilon_end", self.epsilon_end)] {
-            require((0.0..=1.0).contains(&v), k, "must be a probability in [0, 1]")?;
+            within(k, v, "[0, 1]")?;
         }
-        require(self.num_eval_episodes >= 1, "num_eval_episodes", "must be ≥ 1")
+        at_least("num_eval_episodes", self.num_eval_episodes as f64, 1)
     }
 }
 

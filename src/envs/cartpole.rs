@@ -37,7 +37,7 @@ pub struct CartPoleConfig {
 
 impl CartPoleConfig {
     pub fn validate(&self) -> std::result::Result<(), crate::error::ConfigError> {
-        crate::error::require(self.max_steps >= 1, "env.max_steps", "must be ≥ 1")?;
+        crate::error::at_least("env.max_steps", self.max_steps as f64, 1)?;
         let ok = self.init_state.is_none_or(|s| s.iter().all(|v| v.is_finite()));
         crate::error::require(ok, "env.init_state", "must be four finite numbers")
     }

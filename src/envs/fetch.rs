@@ -96,15 +96,11 @@ pub struct FetchConfig {
 
 impl FetchConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        require(self.max_episode_steps >= 1, "env.max_episode_steps", "must be ≥ 1")?;
-        for (k, v) in [
-            ("env.distance_threshold", self.distance_threshold),
-            ("env.target_range", self.target_range),
-            ("env.obj_range", self.obj_range),
-        ] {
-            require(v.is_finite() && v >= 0.0, k, "must be a finite number ≥ 0 (metres)")?;
-        }
-        require(self.distance_threshold > 0.0, "env.distance_threshold", "must be > 0")?;
+        // Metres.
+        crate::error::at_least("env.max_episode_steps", self.max_episode_steps as f64, 1)?;
+        crate::error::within("env.distance_threshold", self.distance_threshold, "(0, inf)")?;
+        crate::error::within("env.target_range", self.target_range, "[0, inf)")?;
+        crate::error::within("env.obj_range", self.obj_range, "[0, inf)")?;
         // Push places the block ≥ 0.1 from the grip inside the box: the box must allow it.
         let ok = self.name != FetchTask::FetchPush || self.obj_range * std::f64::consts::SQRT_2 > 0.1;
         require(ok, "env.obj_range", "must be > 0.0708 for fetch_push (the block starts ≥ 0.1 from the gripper)")

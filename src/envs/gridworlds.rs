@@ -26,7 +26,6 @@
 //! N×N in grid coordinates (`view: absolute`) or (2N − 1)² centred on the
 //! agent (`view: egocentric`, the default), see [`View`].
 
-use crate::error::require;
 use crate::error::ConfigError;
 use anyhow::{bail, Result};
 use rand::{Rng, SeedableRng};
@@ -139,14 +138,11 @@ impl GridEnvConfig {
                 ],
             ),
         };
-        require(
-            (4..=64).contains(&size),
-            "env.size",
-            &format!("{size}: N must be in [4, 64] (the handout asks N ≥ 4)"),
-        )?;
-        require(max_steps >= 1, "env.max_steps", "must be ≥ 1")?;
+        // (the handout asks N ≥ 4)
+        crate::error::within("env.size", size as f64, "[4, 64]")?;
+        crate::error::at_least("env.max_steps", max_steps as f64, 1)?;
         for (k, w) in weights {
-            require(w.is_finite() && w >= 0.0, &format!("env.shaping.{k}"), "must be a finite number ≥ 0")?;
+            crate::error::within(&format!("env.shaping.{k}"), w, "[0, inf)")?;
         }
         Ok(())
     }

@@ -69,21 +69,16 @@ impl HammerConfig {
         }
     }
 
-    pub fn validate(&self) -> Result<()> {
-        if self.action_repeat == 0 {
-            bail!("action_repeat must be ≥ 1");
-        }
-        if self.episode_length == 0 {
-            bail!("episode_length must be ≥ 1");
-        }
-        if self.frame_skip == 0 {
-            bail!("frame_skip must be ≥ 1");
-        }
-        if !(self.hand_init_noise >= 0.0 && self.hand_init_noise.is_finite()) {
-            bail!("hand_init_noise must be a finite number ≥ 0");
-        }
-        if self.hand_init.iter().any(|v| !v.is_finite()) {
-            bail!("hand_init must be finite");
+    /// Ranges of the keys (named `env.KEY`, as every job config nests them).
+    pub fn validate(&self) -> std::result::Result<(), crate::error::ConfigError> {
+        use crate::error::{at_least, within};
+        at_least("env.action_repeat", self.action_repeat as f64, 1)?;
+        at_least("env.episode_length", self.episode_length as f64, 1)?;
+        at_least("env.frame_skip", self.frame_skip as f64, 1)?;
+        at_least("env.zero_steps_after_reset", self.zero_steps_after_reset as f64, 0)?;
+        within("env.hand_init_noise", self.hand_init_noise, "[0, inf)")?;
+        for (i, v) in self.hand_init.iter().enumerate() {
+            within(&format!("env.hand_init[{i}]"), *v, "(-inf, inf)")?;
         }
         Ok(())
     }

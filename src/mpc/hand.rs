@@ -55,16 +55,14 @@ impl HandParams {
     pub fn validate(&self) -> Result<(), ConfigError> {
         let n = self.goal_axis.iter().map(|v| v * v).sum::<f64>();
         require(n.is_finite() && n > 0.0, "task.hand.goal_axis", "must be a non-zero vector")?;
-        require(self.goal_angle_deg.is_finite(), "task.hand.goal_angle_deg", "must be finite")?;
-        require(self.drop_below > 0.0, "task.hand.drop_below", "must be > 0")?;
-        require(self.init_noise >= 0.0 && self.init_noise <= 0.02, "task.hand.init_noise", "must be in [0, 0.02]")?;
-        require(
-            self.init_yaw_deg >= 0.0 && self.init_yaw_deg <= 180.0,
-            "task.hand.init_yaw_deg",
-            "must be in [0, 180]",
-        )?;
-        require(self.settle >= 0.0, "task.hand.settle", "must be ≥ 0")?;
-        require(self.bar_deg > 0.0 && self.bar_time > 0.0, "task.hand.bar_deg", "bar_deg and bar_time must be > 0")?;
+        use crate::error::within;
+        within("task.hand.goal_angle_deg", self.goal_angle_deg, "(-inf, inf)")?;
+        within("task.hand.drop_below", self.drop_below, "(0, inf)")?;
+        within("task.hand.init_noise", self.init_noise, "[0, 0.02]")?;
+        within("task.hand.init_yaw_deg", self.init_yaw_deg, "[0, 180]")?;
+        within("task.hand.settle", self.settle, "[0, inf)")?;
+        within("task.hand.bar_deg", self.bar_deg, "(0, inf)")?;
+        within("task.hand.bar_time", self.bar_time, "(0, inf)")?;
         Ok(())
     }
 }

@@ -22,7 +22,7 @@ pub mod quadruped;
 pub mod spline;
 pub mod task;
 
-use crate::error::{require, ConfigError};
+use crate::error::{require, within, ConfigError};
 use crate::harness::JobConfig;
 use crate::sim::render::RenderConfig;
 use norm::{Norm, NormKind};
@@ -212,9 +212,11 @@ fn check_cost(
 impl JobConfig for MpcConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         let r = self.resolved();
-        require(r.duration.is_finite() && r.duration > 0.0, "duration", "must be a finite number > 0")?;
-        require(r.duration <= 3600.0, "duration", "must be ≤ 3600 simulated seconds")?;
-        require((1..=240).contains(&self.video_fps), "video_fps", "must be in [1, 240]")?;
+        within("seed", self.seed as f64, "[0, inf)")?;
+        // Simulated seconds; named where it was set.
+        within(if self.duration.is_some() { "duration" } else { "task.duration" }, r.duration, "(0, 3600]")?;
+        within("video_fps", self.video_fps as f64, "[1, 240]")?;
+        self.task.render.validate("task.render")?;
         // An error names the top-level key when it was set there, else the task's.
         let o = &self.planner;
         let set = |f: &str| match f {

@@ -22,7 +22,7 @@
 use super::norm::Norm;
 use super::task::{Costs, End, Task, Term};
 use super::CostConfig;
-use crate::error::{require, ConfigError};
+use crate::error::ConfigError;
 use crate::logging::Cell;
 use crate::sim::{Data, Model};
 use anyhow::Result;
@@ -52,11 +52,12 @@ pub struct QuadrupedParams {
 
 impl QuadrupedParams {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        require(self.height_target > 0.0, "task.quadruped.height_target", "must be > 0")?;
-        require(self.fall_height >= 0.0, "task.quadruped.fall_height", "must be ≥ 0")?;
-        require((0.0..=0.5).contains(&self.init_noise), "task.quadruped.init_noise", "must be in [0, 0.5]")?;
-        require(self.settle >= 0.0, "task.quadruped.settle", "must be ≥ 0")?;
-        require(self.bar_tracking > 0.0, "task.quadruped.bar_tracking", "must be > 0")?;
+        use crate::error::within;
+        within("task.quadruped.height_target", self.height_target, "(0, inf)")?;
+        within("task.quadruped.fall_height", self.fall_height, "[0, inf)")?;
+        within("task.quadruped.init_noise", self.init_noise, "[0, 0.5]")?;
+        within("task.quadruped.settle", self.settle, "[0, inf)")?;
+        within("task.quadruped.bar_tracking", self.bar_tracking, "(0, inf)")?;
         Ok(())
     }
 }

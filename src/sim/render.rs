@@ -154,3 +154,19 @@ impl Drop for Renderer {
         unsafe { ffi::hl_renderer_delete(self.ptr) }
     }
 }
+
+impl RenderConfig {
+    /// Ranges of the keys, named `{prefix}.KEY` (`task.render.width`).
+    pub fn validate(&self, prefix: &str) -> Result<(), crate::error::ConfigError> {
+        use crate::error::within;
+        within(&format!("{prefix}.width"), self.width as f64, "[1, 8192]")?;
+        within(&format!("{prefix}.height"), self.height as f64, "[1, 8192]")?;
+        within(&format!("{prefix}.azimuth"), self.azimuth, "(-inf, inf)")?;
+        within(&format!("{prefix}.elevation"), self.elevation, "[-90, 90]")?;
+        within(&format!("{prefix}.distance"), self.distance, "(0, inf)")?;
+        for (i, v) in self.lookat.iter().enumerate() {
+            within(&format!("{prefix}.lookat[{i}]"), *v, "(-inf, inf)")?;
+        }
+        Ok(())
+    }
+}

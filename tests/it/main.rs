@@ -10,6 +10,7 @@ mod cartpole;
 mod cli;
 mod common;
 mod config_layer;
+mod config_ranges;
 mod demos;
 mod dist;
 mod env;

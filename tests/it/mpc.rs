@@ -9,8 +9,6 @@ use crate::common::{bin, root, tmp};
 use hammerlab::config::compose;
 use hammerlab::mpc::planner::Planner;
 use hammerlab::mpc::MpcConfig;
-use hammerlab::seeding::derive;
-use hammerlab::sim::Data;
 
 fn config(overrides: &[&str]) -> MpcConfig {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
