@@ -80,6 +80,22 @@ pub struct AgentConfig {
     /// far wider range of the head than the clamp (see `nets::StdBounds`).
     #[serde(default)]
     pub soft_std_bounds: bool,
+    /// How the reverse-KL term is computed: `sampled` (the course's estimate
+    /// on rollout actions, mean(ρ·(log π(a) − log π_ref(a)))) or `analytic`
+    /// (the closed-form KL between the two diagonal Gaussians, summed over
+    /// dimensions: finite for any actions, no sampling noise). Absent in run
+    /// configs written before the key existed: `sampled`.
+    #[serde(default)]
+    pub kl_estimator: KlEstimator,
+}
+
+/// See [`AgentConfig::kl_estimator`].
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum KlEstimator {
+    #[default]
+    Sampled,
+    Analytic,
 }
 
 fn course_min_std() -> f64 {
@@ -275,9 +291,14 @@ impl Agent {
         let v = self.value.forward(&b.obs, Grad::Track)?;
         let value_loss = (&v - &b.ret)?.sqr()?.mean_all()?;
         let entropy = dist.entropy()?.sum(D::Minus1)?.mean_all()?;
-        let ref_logp =
-            self.reference.dist_with(&b.obs, None, Grad::Frozen)?.log_prob(&b.act)?.sum_keepdim(D::Minus1)?.detach();
-        let reverse_kl = reverse_kl(&ratio, &logp, &ref_logp)?;
+        let reference = self.reference.dist_with(&b.obs, None, Grad::Frozen)?;
+        let reverse_kl = match cfg.kl_estimator {
+            KlEstimator::Sampled => {
+                let ref_logp = reference.log_prob(&b.act)?.sum_keepdim(D::Minus1)?.detach();
+                reverse_kl(&ratio, &logp, &ref_logp)?
+            }
+            KlEstimator::Analytic => crate::nets::dist::kl_normal(&dist, &reference)?.sum(D::Minus1)?.mean_all()?,
+        };
         let loss = (((&policy_loss + (&value_loss * cfg.value_coef)?)? - (&entropy * cfg.entropy_coef)?)?
             + (&reverse_kl * cfg.reverse_kl_coef)?)?;
         let m = UpdateMetrics {

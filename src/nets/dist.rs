@@ -93,6 +93,25 @@ impl TruncatedNormal {
     }
 }
 
+/// KL(p ‖ q) of the untruncated Normals per dimension, `[B, A]`:
+/// ln(σ_q/σ_p) + (σ_p² + (μ_p − μ_q)²) / (2σ_q²) − ½. Gradients flow into
+/// `p` (and `q` unless it was built frozen). Computed from the parameters, it
+/// stays finite wherever σ_q is above f32's range limits, whatever the actions.
+pub fn kl_normal(p: &TruncatedNormal, q: &TruncatedNormal) -> Result<Tensor> {
+    let shape = p.mean.shape().clone();
+    let sd = |d: &TruncatedNormal| -> Result<Tensor> {
+        match &d.std {
+            Std::Fixed(s) => p.mean.ones_like()? * *s,
+            Std::Tensor(s) => s.broadcast_as(&shape)?.contiguous(),
+        }
+    };
+    let (sp, sq) = (sd(p)?, sd(q)?);
+    let log_ratio = (sq.log()? - sp.log()?)?;
+    let num = (sp.sqr()? + (&p.mean - &q.mean)?.sqr()?)?;
+    let quad = (num / (sq.sqr()? * 2.0)?)?;
+    (log_ratio + quad)? - 0.5
+}
+
 /// Forward: `clamp(x, lo, hi)`; backward: identity (gradient 1 everywhere).
 ///
 /// Written `clamp(x).detach() + (x − x.detach())` rather than DrQ-v2's

@@ -120,6 +120,7 @@ fn reverse_kl_is_zero_at_the_reference_and_positive_after_a_change() {
         min_std: 1e-5,
         max_std: 1.0,
         soft_std_bounds: false,
+        kl_estimator: ppo::KlEstimator::Sampled,
     };
     let mut agent = ppo::Agent::new(&cfg, 5).unwrap();
     agent.freeze_reference().unwrap();
@@ -380,5 +381,30 @@ fn ppo_evaluates_where_its_start_note_says() {
     assert_eq!(got, want);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("not a multiple of a rollout (140 frames)") && stdout.contains("frames 0, 280, 560, 840, …"), "{stdout}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn ppo_with_the_analytic_kl_logs_the_closed_form() {
+    // The course's σ floor, where the sampled estimate is largest: the analytic
+    // KL is logged instead, finite, ≥ 0, and 0 at the first minibatch of the
+    // first update (the policy still is its reference).
+    let dir = crate::common::tmp("ppo-analytic-kl");
+    let out = crate::common::bin()
+        .args(["--config", "on_policy", "seed=2", "num_train_frames=560", "rollout_length=70", "batch_size=70"])
+        .args(["pretrain_steps=50", "eval_every_frames=560", "num_eval_episodes=1", "agent.hidden_dim=16"])
+        .args(["agent.ppo_epochs=1", "eval_workers=1", "agent.min_std=0.00001", "+agent.kl_estimator=analytic"])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(dir.join("ppo.csv")).unwrap();
+    let mut lines = text.lines();
+    let col = lines.next().unwrap().split(',').position(|c| c == "reverse_kl").unwrap();
+    let kl: Vec<f64> = lines.map(|l| l.split(',').nth(col).unwrap().parse().unwrap()).collect();
+    assert_eq!(kl.len(), 4);
+    assert!(kl[0].abs() < 1e-6, "{kl:?}");
+    assert!(kl.iter().all(|v| v.is_finite() && *v >= -1e-6), "{kl:?}");
+    assert!(std::fs::read_to_string(dir.join("config.yaml")).unwrap().contains("kl_estimator: analytic"));
     let _ = std::fs::remove_dir_all(&dir);
 }

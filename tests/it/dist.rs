@@ -74,3 +74,44 @@ fn mean_is_the_untruncated_mean() {
     let d = TruncatedNormal::new(m.clone(), Std::Fixed(0.3));
     assert_eq!(d.mean().to_vec2::<f32>().unwrap(), m.to_vec2::<f32>().unwrap());
 }
+
+/// The analytic KL between two diagonal Normals: 0 for one and the same, the
+/// closed form otherwise, equal to a Monte-Carlo estimate of E_p[ln p − ln q],
+/// and finite with a reference σ of 1e-5 where the sampled estimate is huge.
+#[test]
+fn kl_normal_matches_its_closed_form_and_a_monte_carlo_estimate() {
+    use hammerlab::nets::dist::kl_normal;
+    let dev = Device::Cpu;
+    let mp = Tensor::new(&[[0.2f32, -0.4]], &dev).unwrap();
+    let mq = Tensor::new(&[[0.0f32, -0.1]], &dev).unwrap();
+    let sp = Tensor::new(&[[0.3f32, 0.05]], &dev).unwrap();
+    let p = TruncatedNormal::new(mp.clone(), Std::Tensor(sp.clone()));
+    let q = TruncatedNormal::new(mq.clone(), Std::Fixed(0.2));
+    let kl: Vec<f32> = kl_normal(&p, &q).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let same: Vec<f32> = kl_normal(&p, &p).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    assert!(same.iter().all(|v| v.abs() < 1e-6), "{same:?}");
+    let (m1, m2, s1, s2) = ([0.2f64, -0.4], [0.0f64, -0.1], [0.3f64, 0.05], 0.2f64);
+    for i in 0..2 {
+        let want = (s2 / s1[i]).ln() + (s1[i] * s1[i] + (m1[i] - m2[i]).powi(2)) / (2.0 * s2 * s2) - 0.5;
+        assert!((kl[i] as f64 - want).abs() < 1e-5, "dim {i}: {} vs {want}", kl[i]);
+    }
+    // Monte Carlo with 200k draws of the untruncated p (no clamp: σ small enough).
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let n = 200_000;
+    let big_p = TruncatedNormal::new(mp.broadcast_as((n, 2)).unwrap().contiguous().unwrap(), Std::Tensor(sp.clone()));
+    let big_q = TruncatedNormal::new(mq.broadcast_as((n, 2)).unwrap().contiguous().unwrap(), Std::Fixed(0.2));
+    let x = big_p.sample(None, &mut rng).unwrap();
+    let est: Vec<f32> = (big_p.log_prob(&x).unwrap() - big_q.log_prob(&x).unwrap())
+        .unwrap()
+        .mean(0)
+        .unwrap()
+        .to_vec1()
+        .unwrap();
+    for i in 0..2 {
+        assert!((est[i] - kl[i]).abs() < 0.02 * kl[i].max(0.1), "dim {i}: MC {} vs {}", est[i], kl[i]);
+    }
+    // A near-deterministic reference (the course's σ floor): finite, as the closed form says.
+    let tiny = TruncatedNormal::new(mq, Std::Fixed(1e-5));
+    let kl: Vec<f32> = kl_normal(&p, &tiny).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    assert!(kl.iter().all(|v| v.is_finite() && *v > 1e6), "{kl:?}");
+}
