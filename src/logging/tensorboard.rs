@@ -35,7 +35,7 @@
 use anyhow::{bail, Context, Result};
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -202,21 +202,12 @@ impl EventFile {
     /// Reopen `path` to continue it after its first `bytes` bytes (a length
     /// [`EventFile::bytes`] returned); what follows is cut off.
     pub fn resume(path: &Path, bytes: u64) -> Result<Self> {
-        let mut file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .open(path)
-            .with_context(|| format!("cannot reopen {} to resume", path.display()))?;
-        let len = file.metadata().with_context(|| format!("cannot read {}", path.display()))?.len();
-        if len < bytes {
-            bail!("{} has {len} bytes, fewer than the {bytes} of the resume point: it was changed", path.display());
-        }
-        let mut kept = vec![0u8; bytes as usize];
-        file.read_exact(&mut kept).with_context(|| format!("cannot read {}", path.display()))?;
-        let events = parse(&kept).with_context(|| format!("{}: not an event file up to the resume point", path.display()))?;
-        file.set_len(bytes).with_context(|| format!("cannot truncate {}", path.display()))?;
-        file.seek(SeekFrom::Start(bytes))?;
-        let last_step = events.last().map_or(0, |e| e.step);
+        let mut last_step = 0;
+        let (file, _) = super::csv::reopen_at_mark(path, bytes, |kept| {
+            let events = parse(kept).context("not an event file up to the resume point")?;
+            last_step = events.last().map_or(0, |e| e.step);
+            Ok(())
+        })?;
         Ok(EventFile { path: path.to_path_buf(), out: BufWriter::new(file), bytes, last_step })
     }
 
