@@ -76,29 +76,6 @@ impl Cell {
     }
 }
 
-/// Reopen a log file to continue it after its first `bytes` bytes (a resume
-/// mark): `check` judges those bytes before anything is cut; then what follows
-/// them is cut off and the file is positioned at the mark. Returns the file
-/// and the bytes kept.
-pub fn reopen_at_mark(path: &Path, bytes: u64, check: impl FnOnce(&[u8]) -> Result<()>) -> Result<(File, Vec<u8>)> {
-    use std::io::{Read, Seek, SeekFrom};
-    let mut file = std::fs::OpenOptions::new()
-        .read(true)
-        .write(true)
-        .open(path)
-        .with_context(|| format!("cannot reopen {} to resume", path.display()))?;
-    let len = file.metadata().with_context(|| format!("cannot read {}", path.display()))?.len();
-    if len < bytes {
-        bail!("{} has {len} bytes, fewer than the {bytes} of the resume point: it was changed", path.display());
-    }
-    let mut kept = vec![0u8; bytes as usize];
-    file.read_exact(&mut kept).with_context(|| format!("cannot read {}", path.display()))?;
-    check(&kept).with_context(|| path.display().to_string())?;
-    file.set_len(bytes).with_context(|| format!("cannot truncate {}", path.display()))?;
-    file.seek(SeekFrom::Start(bytes))?;
-    Ok((file, kept))
-}
-
 /// A CSV file with a fixed schema.
 pub struct CsvLog {
     path: PathBuf,
@@ -131,7 +108,7 @@ impl CsvLog {
     pub fn resume(path: impl AsRef<Path>, columns: &[&'static str], bytes: u64) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         let header = columns.join(",");
-        let (file, kept) = reopen_at_mark(&path, bytes, |kept| {
+        let (file, kept) = crate::durable::reopen_at_mark(&path, bytes, |kept| {
             let text = String::from_utf8_lossy(kept);
             if text.lines().next() != Some(header.as_str()) || !text.ends_with('\n') {
                 bail!("its first {bytes} bytes are not a '{header}' log cut at a row end");
