@@ -87,6 +87,12 @@ pub struct AgentConfig {
     /// configs written before the key existed: `sampled`.
     #[serde(default)]
     pub kl_estimator: KlEstimator,
+    /// `true`: the σ clamp passes its gradient through (a dimension whose head
+    /// starts beyond `max_std` is pulled back instead of staying at σ = max_std
+    /// for good, which weakens BC on some seeds); `false`: the course's clamp.
+    /// Absent in run configs written before the key existed: `false`.
+    #[serde(default)]
+    pub std_straight_through: bool,
 }
 
 /// See [`AgentConfig::kl_estimator`].
@@ -109,7 +115,7 @@ fn course_max_std() -> f64 {
 impl AgentConfig {
     /// The actor's σ bounds, checked (see [`StdBounds::checked`]).
     pub fn std_bounds(&self) -> Result<StdBounds> {
-        StdBounds::checked(self.min_std, self.max_std, self.soft_std_bounds)
+        Ok(StdBounds::checked(self.min_std, self.max_std, self.soft_std_bounds)?.with_straight_through(self.std_straight_through))
     }
 }
 

@@ -37,6 +37,11 @@ pub struct StdBounds {
     /// gradient for |head| up to ≈ 17 (where tanh rounds to ±1 in f32). A head
     /// of 0 gives σ = √(min·max), where the clamp gives 1.
     pub soft: bool,
+    /// With the clamp (`soft: false`): `true` passes the gradient through it
+    /// (log σ = clamp(head, ln min, ln max) forward, identity backward), so a
+    /// head beyond a bound is pulled back when the loss asks for another σ;
+    /// `false` is the course's clamp, which passes none. Same σ forward.
+    pub straight_through: bool,
 }
 
 impl StdBounds {
@@ -58,11 +63,16 @@ impl StdBounds {
                 f32::MAX
             );
         }
-        Ok(StdBounds { min, max, soft })
+        Ok(StdBounds { min, max, soft, straight_through: false })
+    }
+
+    /// The same bounds with the clamp's gradient passed through (see [`StdBounds::straight_through`]).
+    pub fn with_straight_through(self, on: bool) -> Self {
+        StdBounds { straight_through: on, ..self }
     }
 
     /// The course's PPO actor: exp(head).clamp(1e-5, 1).
-    pub const COURSE: StdBounds = StdBounds { min: 1e-5, max: 1.0, soft: false };
+    pub const COURSE: StdBounds = StdBounds { min: 1e-5, max: 1.0, soft: false, straight_through: false };
 
     /// σ of a head tensor (any shape).
     pub fn apply(&self, head: &Tensor) -> Result<Tensor> {
@@ -71,6 +81,8 @@ impl StdBounds {
             // sigmoid(h) = (tanh(h/2) + 1)/2: no overflow for any h (exp(−h) would).
             let sig = (head * 0.5)?.tanh()?.affine(0.5, 0.5)?;
             sig.affine(hi - lo, lo)?.exp()
+        } else if self.straight_through {
+            crate::nets::dist::straight_through_clamp(head, self.min.ln(), self.max.ln())?.exp()
         } else {
             head.exp()?.clamp(self.min, self.max)
         }

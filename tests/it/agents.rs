@@ -306,7 +306,7 @@ fn learned_std_bounds_course_clamp_and_soft_sigmoid() {
 
     // Soft: exp(ln lo + (ln hi − ln lo)·sigmoid(h)): inside (lo, hi), the geometric
     // mean at h = 0, increasing, and a non-zero gradient at every finite head.
-    let soft = StdBounds { min: 0.1, max: 1.0, soft: true };
+    let soft = StdBounds { min: 0.1, max: 1.0, soft: true, straight_through: false };
     let s = soft.apply(head.as_tensor()).unwrap();
     let sv = values(&s);
     for (h, v) in heads.iter().zip(&sv) {
@@ -322,9 +322,22 @@ fn learned_std_bounds_course_clamp_and_soft_sigmoid() {
     assert!(g[1..].iter().all(|&x| x > 0.0), "soft bound must pass a gradient: {g:?}");
     assert!(g[0].is_finite() && g[0] >= 0.0);
 
+    // Straight-through clamp: the clamp's σ forward, dσ/dh = σ everywhere
+    // (a head beyond a bound still learns).
+    let st = StdBounds::COURSE.with_straight_through(true);
+    let t = st.apply(head.as_tensor()).unwrap();
+    for (a, b) in values(&t).iter().zip(values(&hard)) {
+        assert!((a - b).abs() <= 1e-6 * b, "the same σ as the clamp (up to exp∘ln rounding): {a} vs {b}");
+    }
+    let g = t.sum_all().unwrap().backward().unwrap();
+    let g = values(g.get(head.as_tensor()).unwrap());
+    for (gi, si) in g.iter().zip(values(&t)) {
+        assert!((gi - si).abs() < 1e-6 && *gi > 0.0, "dσ/dh = σ: {g:?}");
+    }
+
     // The PPO actor built with a floor never reports σ below it.
     let cfg =
-        ActorConfig { std: StdMode::Learned(StdBounds { min: 0.1, max: 1.0, soft: false }), ..ActorConfig::ppo(39, 4) };
+        ActorConfig { std: StdMode::Learned(StdBounds { min: 0.1, max: 1.0, soft: false, straight_through: false }), ..ActorConfig::ppo(39, 4) };
     let actor = Actor::new(&cfg, &dev, &mut rng(21)).unwrap();
     match actor.dist(&(randn((64, 39), 22) * 30.0).unwrap(), None).unwrap().std() {
         hammerlab::nets::Std::Tensor(t) => assert!(values(t).iter().all(|&v| (0.1 - 1e-6..=1.0).contains(&v))),

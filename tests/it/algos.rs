@@ -121,6 +121,7 @@ fn reverse_kl_is_zero_at_the_reference_and_positive_after_a_change() {
         max_std: 1.0,
         soft_std_bounds: false,
         kl_estimator: ppo::KlEstimator::Sampled,
+        std_straight_through: false,
     };
     let mut agent = ppo::Agent::new(&cfg, 5).unwrap();
     agent.freeze_reference().unwrap();
