@@ -87,9 +87,10 @@ pub struct AgentConfig {
     /// configs written before the key existed: `sampled`.
     #[serde(default)]
     pub kl_estimator: KlEstimator,
-    /// `true`: the σ clamp passes its gradient through (a dimension whose head
-    /// starts beyond `max_std` is pulled back instead of staying at σ = max_std
-    /// for good, which weakens BC on some seeds); `false`: the course's clamp.
+    /// `true`: the σ clamp passes its gradient through at `max_std` (a
+    /// dimension whose head starts above it is pulled back instead of staying
+    /// at σ = max_std for good, which weakens BC on some seeds); `false`: the
+    /// course's clamp.
     /// Absent in run configs written before the key existed: `false`.
     #[serde(default)]
     pub std_straight_through: bool,

@@ -37,10 +37,12 @@ pub struct StdBounds {
     /// gradient for |head| up to ≈ 17 (where tanh rounds to ±1 in f32). A head
     /// of 0 gives σ = √(min·max), where the clamp gives 1.
     pub soft: bool,
-    /// With the clamp (`soft: false`): `true` passes the gradient through it
-    /// (log σ = clamp(head, ln min, ln max) forward, identity backward), so a
-    /// head beyond a bound is pulled back when the loss asks for another σ;
-    /// `false` is the course's clamp, which passes none. Same σ forward.
+    /// With the clamp (`soft: false`): `true` passes the gradient through its
+    /// upper bound (log σ = min(head, ln max) forward, identity backward
+    /// there), so a head that starts above `max` is pulled back when the loss
+    /// asks for a smaller σ; below `min` it stays the course's flat clamp (a
+    /// pass-through there lets the head drift down without end, measured to
+    /// wreck BC). `false` is the course's clamp. Same σ forward either way.
     pub straight_through: bool,
 }
 
@@ -82,7 +84,8 @@ impl StdBounds {
             let sig = (head * 0.5)?.tanh()?.affine(0.5, 0.5)?;
             sig.affine(hi - lo, lo)?.exp()
         } else if self.straight_through {
-            crate::nets::dist::straight_through_clamp(head, self.min.ln(), self.max.ln())?.exp()
+            let floored = head.clamp(self.min.ln(), f64::INFINITY)?;
+            crate::nets::dist::straight_through_clamp(&floored, self.min.ln(), self.max.ln())?.exp()
         } else {
             head.exp()?.clamp(self.min, self.max)
         }

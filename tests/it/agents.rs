@@ -322,8 +322,8 @@ fn learned_std_bounds_course_clamp_and_soft_sigmoid() {
     assert!(g[1..].iter().all(|&x| x > 0.0), "soft bound must pass a gradient: {g:?}");
     assert!(g[0].is_finite() && g[0] >= 0.0);
 
-    // Straight-through clamp: the clamp's σ forward, dσ/dh = σ everywhere
-    // (a head beyond a bound still learns).
+    // Straight-through at the ceiling: the clamp's σ forward, dσ/dh = σ inside
+    // and above max (a head that starts above 1 still learns), 0 below min as the course.
     let st = StdBounds::COURSE.with_straight_through(true);
     let t = st.apply(head.as_tensor()).unwrap();
     for (a, b) in values(&t).iter().zip(values(&hard)) {
@@ -331,7 +331,8 @@ fn learned_std_bounds_course_clamp_and_soft_sigmoid() {
     }
     let g = t.sum_all().unwrap().backward().unwrap();
     let g = values(g.get(head.as_tensor()).unwrap());
-    for (gi, si) in g.iter().zip(values(&t)) {
+    assert_eq!(g[0], 0.0, "below 1e-5 the clamp stays flat: {g:?}");
+    for (gi, si) in g.iter().zip(values(&t)).skip(1) {
         assert!((gi - si).abs() < 1e-6 && *gi > 0.0, "dσ/dh = σ: {g:?}");
     }
 
