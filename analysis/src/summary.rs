@@ -176,3 +176,17 @@ fn frames_text(f: f64) -> String {
         "-".into()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn values_keep_three_significant_places_for_rates_and_fewer_for_large_numbers() {
+        use super::value_text;
+        assert_eq!(value_text(0.38), "0.380");
+        assert_eq!(value_text(-3.0), "-3.000");
+        assert_eq!(value_text(20.0), "20.00");
+        assert_eq!(value_text(152.37), "152.4");
+        assert_eq!(value_text(2150.4), "2150");
+        assert_eq!(value_text(f64::NAN), "-");
+    }
+}
