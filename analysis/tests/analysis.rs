@@ -211,6 +211,11 @@ fn plot_writes_a_drawn_png() {
     for rgb in [[31u8, 119, 180], [255, 127, 14]] {
         let n = pixels.iter().filter(|p| **p == rgb).count();
         assert!(n > 200, "colour {rgb:?}: {n} pixels");
+        // The legend sits below the chart (two rows of 24 px, 16 px margin: the
+        // bottom 64 px), where no curve is drawn: each colour's swatch is there.
+        let w = info.width as usize;
+        let below = pixels[(info.height as usize - 64) * w..].iter().filter(|p| **p == rgb).count();
+        assert!(below >= 30, "colour {rgb:?}: {below} legend pixels at the bottom");
     }
 }
 
