@@ -110,10 +110,14 @@ impl CsvLog {
         let header = columns.join(",");
         let (file, kept) = crate::durable::reopen_at_mark(&path, bytes, |kept| {
             let text = String::from_utf8_lossy(kept);
-            if text.lines().next() != Some(header.as_str()) || !text.ends_with('\n') {
-                bail!("its first {bytes} bytes are not a '{header}' log cut at a row end");
+            match text.lines().next() {
+                Some(h) if h == header && text.ends_with('\n') => Ok(()),
+                Some(h) if h != header && text.ends_with('\n') => bail!(
+                    "its columns are '{h}' but this hammerlab writes '{header}': the run was started by another \
+                     version and cannot be resumed by this one (delete resume.safetensors to start it over)"
+                ),
+                _ => bail!("its first {bytes} bytes are not a '{header}' log cut at a row end"),
             }
-            Ok(())
         })?;
         let rows = kept.iter().filter(|&&b| b == b'\n').count() as u64 - 1;
         let tb = super::tensorboard::sink(path.parent().unwrap_or(Path::new("")))?;
@@ -302,7 +306,8 @@ mod tests {
         // A mark past the end, a mark inside a row and another schema are refused.
         assert!(CsvLog::resume(&p, cols, 100).is_err());
         assert!(CsvLog::resume(&p, cols, 13).is_err());
-        assert!(CsvLog::resume(&p, &["frame", "x"], 15).is_err());
+        let other = CsvLog::resume(&p, &["frame", "x"], 15).err().map(|e| format!("{e:#}")).unwrap_or_default();
+        assert!(other.contains("columns are 'frame,step'") && other.contains("another version"), "{other}");
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "frame,step\n1,1\n5,5\n");
         std::fs::remove_dir_all(&dir).unwrap();
     }

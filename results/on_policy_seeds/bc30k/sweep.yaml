@@ -18,15 +18,15 @@ jobs:
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 0_eval_workers=1,pretrain_steps=30000,seed=6
-  status: running
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 1
   overrides:
   - seed=7
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 1_eval_workers=1,pretrain_steps=30000,seed=7
-  status: pending
+  status: running
   exit_code: null
 - index: 2
   overrides:
