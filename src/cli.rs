@@ -167,21 +167,23 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
     let composed = config::compose(dir, &name, &overrides)?;
     // The subcommands' configs (render, demos) have no job to validate: print them as they are.
     if cli.print_config && matches!(config::lookup(&composed.tree, "job"), Some(serde_yaml::Value::String(j)) if j == "render" || j == "demos") {
-        print!("{}", composed.to_yaml());
+        logging::print_out(&composed.to_yaml());
         return Ok(());
     }
     // Validate (typed struct and the job's own checks) before anything is written.
     let job = jobs::of(&composed)?;
     (job.validate)(&composed)?;
     if cli.print_config {
-        print!("{}", composed.to_yaml());
+        logging::print_out(&composed.to_yaml());
         return Ok(());
     }
     if cli.print_ranges {
+        let mut text = String::new();
         for (key, interval) in jobs::ranges(&composed)? {
             let value = config::lookup(&composed.tree, key.split('[').next().unwrap_or(&key)).map(config::scalar_text);
-            println!("{key}: {interval}  (now {})", value.unwrap_or_else(|| "derived".into()));
+            text.push_str(&format!("{key}: {interval}  (now {})\n", value.unwrap_or_else(|| "derived".into())));
         }
+        logging::print_out(&text);
         return Ok(());
     }
     launch::execute(job, &composed, opts)

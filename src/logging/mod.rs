@@ -41,6 +41,14 @@ pub fn check_interrupt() -> anyhow::Result<()> {
     }
 }
 
+/// Write `text` to stdout; a reader that went away (`| head`) ends the output
+/// quietly instead of a panic (println! panics on a broken pipe).
+pub fn print_out(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes()).and_then(|_| out.flush());
+}
+
 /// UTC wall-clock time as `YYYYmmdd-HHMMSS`.
 pub fn timestamp() -> String {
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);

@@ -276,7 +276,7 @@ pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArg
             .enumerate()
             .map(|(i, o)| serde_yaml::to_value(JobLine { index: i, overrides: o.clone() }).unwrap_or_default())
             .collect();
-        print!("{}", serde_yaml::to_string(&list).unwrap_or_default());
+        crate::logging::print_out(&serde_yaml::to_string(&list).unwrap_or_default());
         return Ok(());
     }
 

@@ -51,14 +51,14 @@ jobs:
   - seed=11
   - eval_workers=1
   run_dir: 5_eval_workers=1,seed=11
-  status: running
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 6
   overrides:
   - seed=12
   - eval_workers=1
   run_dir: 6_eval_workers=1,seed=12
-  status: pending
+  status: running
   exit_code: null
 - index: 7
   overrides:
