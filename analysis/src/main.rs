@@ -145,6 +145,13 @@ fn by_metric(settings: Vec<runs::Setting>) -> Vec<(String, Vec<runs::Setting>)> 
     out
 }
 
+/// Standard output that ends quietly when its reader goes away (`| head`).
+fn out(text: &str) {
+    use std::io::Write;
+    let mut o = std::io::stdout().lock();
+    let _ = o.write_all(text.as_bytes()).and_then(|_| o.flush());
+}
+
 fn count(n: usize, noun: &str) -> String {
     if n == 1 {
         format!("1 {noun}")
@@ -166,7 +173,7 @@ fn run(cli: Cli) -> Result<()> {
             // Run directories (a CSV with label columns gives several series per run).
             let n = settings.iter().flat_map(|s| &s.runs).map(|r| &r.path).collect::<std::collections::BTreeSet<_>>().len();
             let by = if keys.is_empty() { "nothing but seeds".to_string() } else { keys.join(", ") };
-            println!("{} in {} below {} (grouped by {by})", count(n, "run"), count(settings.len(), "setting"), dir.display());
+            out(&format!("{} in {} below {} (grouped by {by})\n", count(n, "run"), count(settings.len(), "setting"), dir.display()));
             let groups = by_metric(settings);
             if csv.is_some() && groups.len() > 1 {
                 let names: Vec<&str> = groups.iter().map(|(m, _)| m.as_str()).collect();
@@ -176,12 +183,12 @@ fn run(cli: Cli) -> Result<()> {
                 let shown = threshold.or_else(|| is_rate(settings).then_some(0.9));
                 let rows = summary::summarize(settings, shown.unwrap_or(f64::NAN));
                 if groups.len() > 1 {
-                    println!("\n{metric}:");
+                    out(&format!("\n{metric}:\n"));
                 }
-                print!("{}", summary::format_table_with(&rows, metric, shown, &source.x));
+                out(&summary::format_table_with(&rows, metric, shown, &source.x));
                 if let Some(path) = &csv {
                     summary::write_csv(&rows, metric, path)?;
-                    println!("table: {}", path.display());
+                    out(&format!("table: {}\n", path.display()));
                 }
             }
         }
@@ -208,7 +215,7 @@ fn run(cli: Cli) -> Result<()> {
                 seed,
             };
             plot::draw(&plot::curves(&settings, resamples, seed), &opts)?;
-            println!("curves: {}", out.display());
+            self::out(&format!("curves: {}\n", out.display()));
         }
     }
     Ok(())
