@@ -180,7 +180,17 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
     if cli.print_ranges {
         let mut text = String::new();
         for (key, interval) in jobs::ranges(&composed)? {
-            let value = config::lookup(&composed.tree, key.split('[').next().unwrap_or(&key)).map(config::scalar_text);
+            // `env.hand_init[1]`: the element of the list.
+            let (base, index) = match key.split_once('[') {
+                Some((b, i)) => (b, i.trim_end_matches(']').parse::<usize>().ok()),
+                None => (key.as_str(), None),
+            };
+            let value = config::lookup(&composed.tree, base)
+                .map(|v| match (v, index) {
+                    (serde_yaml::Value::Sequence(s), Some(i)) => s.get(i).unwrap_or(v),
+                    _ => v,
+                })
+                .map(config::scalar_text);
             text.push_str(&format!("{key}: {interval}  (now {})\n", value.unwrap_or_else(|| "derived".into())));
         }
         logging::print_out(&text);

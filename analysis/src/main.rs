@@ -110,6 +110,14 @@ fn settings(
     if !dir.is_dir() {
         bail!("{} is not a directory", dir.display());
     }
+    for k in group_by {
+        if !runs::COMPUTE_ONLY.contains(&k.as_str()) {
+            bail!("--group-by {k}: only the keys left out by default can be asked for ({}); every other key that differs already splits settings", runs::COMPUTE_ONLY.join(", "));
+        }
+        if ignore.contains(k) {
+            bail!("--group-by {k} and --ignore {k} contradict each other");
+        }
+    }
     let filters = runs::parse_filters(only)?;
     let loaded = runs::load_with(dir, metric, source)?;
     for (path, why) in &loaded.skipped {

@@ -395,8 +395,9 @@ pub fn duplicate_seeds(settings: &[Setting]) -> Vec<(String, String, usize)> {
     let mut out = Vec::new();
     for s in settings {
         let mut count: BTreeMap<&str, usize> = BTreeMap::new();
-        for r in &s.runs {
-            *count.entry(r.config.get("seed").map(String::as_str).unwrap_or("unset")).or_default() += 1;
+        // Runs without a seed (policy iteration: deterministic) have none to repeat.
+        for seed in s.runs.iter().filter_map(|r| r.config.get("seed")) {
+            *count.entry(seed.as_str()).or_default() += 1;
         }
         out.extend(count.into_iter().filter(|(_, n)| *n > 1).map(|(seed, n)| (s.name.clone(), seed.to_string(), n)));
     }

@@ -379,4 +379,9 @@ fn compute_only_keys_are_not_settings_and_repeated_seeds_are_named() {
     let (stdout, stderr) = run(&["--group-by", "eval_workers"]);
     assert!(stdout.contains("3 runs in 2 settings") && stdout.contains("eval_workers=2"), "{stdout}");
     assert!(!stderr.contains("warning"), "{stderr}");
+    // --group-by names only a key left out by default, and not one --ignore drops.
+    let (_, stderr) = run(&["--group-by", "seed"]);
+    assert!(stderr.contains("--group-by seed: only the keys left out by default"), "{stderr}");
+    let (_, stderr) = run(&["--group-by", "eval_workers", "--ignore", "eval_workers"]);
+    assert!(stderr.contains("contradict"), "{stderr}");
 }

@@ -266,8 +266,9 @@ crate::csv_row! {
         pub q: f64,
         /// V(s) of the iteration's policy (value iteration: after the sweep).
         pub value: f64,
-        /// The iteration's action at s, and the greedy one after it.
-        pub policy: String,
+        /// The iteration's action at s (`policy_action`: a result, not a
+        /// series name like A2C's `policy`), and the greedy one after it.
+        pub policy_action: String,
         pub improved: String,
     }
 }
@@ -304,7 +305,7 @@ pub fn run(cfg: &PolicyIterationConfig, run: &mut RunDir) -> Result<()> {
                     action: mdp.actions[a].clone(),
                     q: it.q[s][a],
                     value: it.v[s],
-                    policy: mdp.actions[it.policy[s]].clone(),
+                    policy_action: mdp.actions[it.policy[s]].clone(),
                     improved: mdp.actions[it.improved[s]].clone(),
                 })?;
             }

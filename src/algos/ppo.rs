@@ -37,7 +37,7 @@ use crate::harness::episodes::Episodes;
 use crate::harness::eval::{At, Evaluator};
 use crate::harness::logs::HammerLogs;
 use crate::harness::schedule::{Every, Until};
-use crate::harness::{restore, stall_hook, Clock, JobConfig};
+use crate::harness::{require, restore, stall_hook, Clock, JobConfig};
 use crate::logging::{check_interrupt, Progress, RunDir};
 use crate::nets::{
     clip_grad_norm, Actor, ActorConfig, Adam, AdamConfig, Checkpoint, Grad, Params, Std, StdBounds, StdMode, ValueNet,
@@ -184,6 +184,8 @@ impl JobConfig for OnPolicyConfig {
         within("agent.max_grad_norm", a.max_grad_norm, "(0, inf)")?;
         let key = Some("agent.min_std".to_string());
         self.agent.std_bounds().map_err(|e| ConfigError { key, message: e.to_string() })?;
+        let both = a.std_straight_through && a.soft_std_bounds;
+        require(!both, "agent.std_straight_through", "applies to the clamp: it cannot be combined with agent.soft_std_bounds=true")?;
         // std_bounds() said what is wrong with the two together; these record their ranges.
         within("agent.min_std", a.min_std, "(0, inf)")?;
         within("agent.max_std", a.max_std, "(0, inf)")?;

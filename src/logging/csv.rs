@@ -204,23 +204,26 @@ impl CsvLog {
         Ok(())
     }
 
-    /// A row as TensorBoard scalars: the step (the `frame` cell, else the
-    /// first integer cell, else the row's number) and `<csv name>/<labels>/<column>`
+    /// A row as TensorBoard scalars: the step (the `frame` cell, `step` for
+    /// the logs of [`super::tensorboard::STEP_BY_STEP`], else the first
+    /// integer cell, else the row's number) and `<csv name>/<labels>/<column>`
     /// = value for every other number; label columns
     /// ([`super::tensorboard::LABELS`]) name the series instead of being one.
     fn scalars(&self, cells: &[Cell]) -> (i64, Vec<(String, f32)>) {
         use super::tensorboard::LABELS;
+        let stem = self.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let by = if super::tensorboard::STEP_BY_STEP.contains(&stem.as_str()) { "step" } else { "frame" };
         let step_col = self
             .columns
             .iter()
-            .position(|c| *c == "frame")
+            .position(|c| *c == by)
             .or_else(|| cells.iter().position(|c| matches!(c, Cell::Int(_))));
         let step = match step_col.map(|i| &cells[i]) {
             Some(Cell::Int(v)) => *v,
             Some(Cell::Float(v)) if v.is_finite() => *v as i64,
             _ => self.rows as i64,
         };
-        let mut prefix = self.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let mut prefix = stem;
         for (col, c) in self.columns.iter().zip(cells) {
             if LABELS.contains(col) {
                 match c {

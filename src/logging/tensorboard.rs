@@ -18,8 +18,12 @@
 //!   (A2C), `eval/scenario=2/episode_reward` (gridworld). Other text cells
 //!   (an outcome, a trajectory) are not scalars and stay in the CSV only.
 //! - Step: the row's `frame` (the first integer column where a log has no
-//!   `frame`, e.g. policy iteration's `iteration`). Empty and non-finite cells
-//!   are left out, as the CSV leaves them empty.
+//!   `frame`, e.g. policy iteration's `iteration`; `step` for the logs in
+//!   [`STEP_BY_STEP`], whose rows all precede training at frame 0: BC
+//!   pretraining). Rows of one evaluation's episodes share its frame. Empty
+//!   and non-finite cells are left out, as the CSV leaves them empty.
+//! - A run that starts over removes the event files already in its directory
+//!   (its CSVs are recreated too); a resumed one keeps only the marked file.
 //! - The resolved config is a text summary `config` at step 0; every MP4 a run
 //!   writes is a text summary `videos` naming its path, at the step of the row
 //!   logged just before it.
@@ -38,6 +42,10 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
+
+/// Logs (by file stem) whose TensorBoard step is their `step` column: every
+/// row of `pretrain.csv` is at frame 0.
+pub const STEP_BY_STEP: &[&str] = &["pretrain"];
 
 /// Columns whose value names a series rather than being one.
 pub const LABELS: &[&str] = &["policy", "scenario", "state", "action"];
@@ -446,7 +454,21 @@ pub fn detach(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Remove the event files in `dir` but `keep`: a run that starts over (its
+/// CSVs recreated) or continues one marked file leaves no older steps behind.
+fn remove_others(dir: &Path, keep: Option<&str>) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
+    for e in entries.filter_map(|e| e.ok()) {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with(PREFIX) && Some(name.as_str()) != keep {
+            std::fs::remove_file(e.path()).with_context(|| format!("cannot remove the old {}", e.path().display()))?;
+        }
+    }
+    Ok(())
+}
+
 fn start(dir: &Path, slot: &mut Slot, resume_at: Option<(&str, u64)>) -> Result<Sink> {
+    remove_others(dir, resume_at.map(|(name, _)| name))?;
     let file = match resume_at {
         Some((name, len)) => EventFile::resume(&dir.join(name), len)?,
         None => {

@@ -181,6 +181,8 @@ struct View {
     labels: Vec<String>,
     /// Bytes of each job's stdout.txt already scanned for evaluation lines.
     seen: Vec<u64>,
+    /// Which jobs started in this process.
+    started: Vec<bool>,
 }
 
 enum Mode {
@@ -221,7 +223,7 @@ impl View {
             Mode::Plain { last: Instant::now() }
         };
         let (shared, labels) = labels(sweep);
-        let view = View { mode, labels, seen: vec![0; n] };
+        let view = View { mode, labels, seen: vec![0; n], started: vec![false; n] };
         if !shared.is_empty() {
             view.say(&format!("every job: {}", shared.join(" ")));
         }
@@ -244,6 +246,7 @@ impl View {
     fn started(&mut self, sweep: &Sweep, dir: &Path, index: usize) {
         // A re-run appends to stdout.txt: its earlier lines are not news.
         self.seen[index] = std::fs::metadata(sweep.jobs[index].dir(dir).join("stdout.txt")).map_or(0, |m| m.len());
+        self.started[index] = true;
         let label = self.labels[index].clone();
         match &mut self.mode {
             Mode::Bars { multi, bars, .. } => {
@@ -259,7 +262,10 @@ impl View {
     }
 
     fn ended(&mut self, sweep: &Sweep, dir: &Path, index: usize, how: &str) {
-        self.news(sweep, dir, index);
+        // Only a job that started has news (one that failed to start would show an older run's lines).
+        if self.started[index] {
+            self.news(sweep, dir, index);
+        }
         let label = self.labels[index].clone();
         match &mut self.mode {
             Mode::Bars { bars, multi, .. } => match &bars[index] {

@@ -5,7 +5,7 @@
 //! uninterrupted run's.)
 
 use crate::common::{bin, tmp};
-use hammerlab::logging::tensorboard::{read_dir, Event, LABELS, PREFIX};
+use hammerlab::logging::tensorboard::{read_dir, Event, LABELS, PREFIX, STEP_BY_STEP};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -73,7 +73,8 @@ fn expected_from_csvs(dir: &Path) -> BTreeMap<(String, i64), Vec<f32>> {
             let cells: Vec<&str> = owned.iter().map(String::as_str).collect();
             assert_eq!(cells.len(), header.len(), "{}: row {row}", path.display());
             let is_int = |c: &str| c.parse::<i64>().is_ok();
-            let step_col = header.iter().position(|c| *c == "frame").or_else(|| cells.iter().position(|c| is_int(c)));
+            let by = if STEP_BY_STEP.contains(&stem.as_str()) { "step" } else { "frame" };
+            let step_col = header.iter().position(|c| *c == by).or_else(|| cells.iter().position(|c| is_int(c)));
             let step = step_col.map_or(row as i64, |i| cells[i].parse::<f64>().unwrap() as i64);
             let mut prefix = stem.clone();
             for (col, c) in header.iter().zip(&cells) {
@@ -140,8 +141,10 @@ fn every_csv_number_is_a_scalar_at_its_frame() {
     for (_, v) in &videos {
         assert!(dir.join(v).is_file(), "{v}");
     }
-    // Tags in the convention users know.
+    // Tags in the convention users know; the BC loss is a curve over BC steps.
     let got = scalars(&events);
+    let bc_steps: Vec<i64> = got.keys().filter(|(t, _)| t == "pretrain/bc_loss").map(|(_, s)| *s).collect();
+    assert_eq!(bc_steps, vec![0, 19], "pretrain rows every 100 BC steps and at the last (20 steps)");
     for tag in ["eval/episode_success", "train/episode_reward", "learner/critic_loss", "pretrain/bc_loss"] {
         assert!(got.keys().any(|(t, _)| t == tag), "no {tag}");
     }
@@ -186,4 +189,20 @@ fn logging_tensorboard_false_writes_no_event_file() {
     let out = bin().args(["--config", "gridworld", "-m", "seed=1,2", "logging.tensorboard=false", "--print-config"]).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(String::from_utf8_lossy(&out.stdout).matches("logging.tensorboard=false").count(), 2);
+}
+
+#[test]
+fn a_run_that_starts_over_leaves_no_older_event_file() {
+    // Gridworld keeps no snapshot: `resume=true` (what every sweep re-run
+    // passes) starts it over, CSVs recreated; the event file must be too.
+    let dir = tmp("tb-restart");
+    run(&["--config", "gridworld", "scenario=1"], &dir);
+    // As if stopped before the end (a finished run is left alone by resume=true).
+    std::fs::remove_file(dir.join("done")).unwrap();
+    assert_eq!(event_files(&dir).len(), 1);
+    std::thread::sleep(std::time::Duration::from_millis(1100)); // another second in the new file's name
+    run(&["--config", "gridworld", "scenario=1", "resume=true"], &dir);
+    let events = assert_events_match_csvs(&dir);
+    assert_eq!(events.iter().filter(|e| e.texts.iter().any(|(t, _)| t == "config")).count(), 1);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -26,15 +26,15 @@ jobs:
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 1_eval_workers=1,pretrain_steps=30000,seed=7
-  status: running
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 2
   overrides:
   - seed=8
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 2_eval_workers=1,pretrain_steps=30000,seed=8
-  status: pending
+  status: running
   exit_code: null
 - index: 3
   overrides:

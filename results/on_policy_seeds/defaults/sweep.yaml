@@ -58,14 +58,14 @@ jobs:
   - seed=12
   - eval_workers=1
   run_dir: 6_eval_workers=1,seed=12
-  status: running
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 7
   overrides:
   - seed=13
   - eval_workers=1
   run_dir: 7_eval_workers=1,seed=13
-  status: pending
+  status: running
   exit_code: null
 - index: 8
   overrides:
