@@ -504,7 +504,8 @@ pub fn resume(dir: &Path, marks: &BTreeMap<String, u64>) -> Result<()> {
     if slot.file.is_some() {
         return Ok(());
     }
-    let marked = marks.iter().find(|(k, _)| k.starts_with(PREFIX));
+    // A marked file the user deleted: start a new one (TensorBoard then shows the resumed part only).
+    let marked = marks.iter().find(|(k, _)| k.starts_with(PREFIX) && dir.join(k).is_file());
     start(dir, slot, marked.map(|(k, &v)| (k.as_str(), v)))?;
     Ok(())
 }
