@@ -71,7 +71,14 @@ pub const LABELS: &[&str] = &["policy", "scenario"];
 
 /// Keys that change how fast a run goes, not its results (same seed, same
 /// CSVs: tested for each): left out of grouping unless `--group-by` names them.
-pub const COMPUTE_ONLY: &[&str] = &["eval_workers", "agent.learner_threads", "learner_threads", "env_threads"];
+pub const COMPUTE_ONLY: &[&str] = &[
+    "eval_workers",
+    "agent.learner_threads",
+    "learner_threads",
+    "env_threads",
+    "planner.threads",
+    "task.planner.threads",
+];
 
 /// The column summarised when `--metric` is not given: the success rate where
 /// the job logs one (the hammer, Fetch, MPC and DQN jobs), else the episode
