@@ -41,7 +41,7 @@ enum Command {
         #[arg(long, value_name = "KEY")]
         ignore: Vec<String>,
         /// Split on a key that is ignored by default (repeatable): the compute-only
-        /// keys eval_workers, agent.learner_threads, learner_threads, env_threads.
+        /// keys eval_workers, agent.learner_threads, learner_threads, env_threads, planner.threads.
         #[arg(long, value_name = "KEY")]
         group_by: Vec<String>,
         /// Only runs whose config has KEY=VALUE (repeatable, all must hold),
