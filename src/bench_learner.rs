@@ -118,6 +118,61 @@ pub fn time_act(learner: &Learner, rounds: usize) -> Result<f64> {
     Ok(median(times))
 }
 
+/// The matmuls of one agent step: `(in, out, times)` per Linear shape, each
+/// time one [B, in]·[in, out] product. Per critic update: the actor on s′,
+/// two target critics and the N members forward, and the members' backward
+/// (a weight gradient and an input gradient per layer); per actor update: the
+/// actor forward and backward, the N critics forward and their input
+/// gradients; half a BC step (actor forward and backward).
+pub fn agent_step_matmuls(n: usize, utd: usize, hidden: usize) -> Vec<(usize, usize, f64)> {
+    let (n, utd) = (n as f64, utd as f64);
+    let critic = [(OBS + ACT, hidden), (hidden, hidden), (hidden, 1)];
+    let actor = [(OBS, hidden), (hidden, hidden), (hidden, ACT)];
+    let mut out = Vec::new();
+    for (i, o) in critic {
+        let fwd = utd * (2.0 + n) + n;
+        let bwd = utd * 2.0 * n + n;
+        out.push((i, o, fwd + bwd));
+    }
+    for (i, o) in actor {
+        let fwd = utd + 1.0 + 0.5;
+        let bwd = 2.0 * (1.0 + 0.5);
+        out.push((i, o, fwd + bwd));
+    }
+    out
+}
+
+/// FLOPs of [`agent_step_matmuls`] at batch `BATCH` (2 per multiply-add).
+pub fn agent_step_flops(n: usize, utd: usize, hidden: usize) -> f64 {
+    agent_step_matmuls(n, utd, hidden).iter().map(|(i, o, k)| 2.0 * BATCH as f64 * *i as f64 * *o as f64 * k).sum()
+}
+
+/// Seconds for the agent step's matmuls alone, each shape timed as candle
+/// runs it on this thread (median of `rounds`): the step's GEMM floor.
+pub fn gemm_floor(n: usize, utd: usize, hidden: usize, rounds: usize) -> Result<f64> {
+    let dev = Device::Cpu;
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut rand = |r: usize, c: usize| -> Result<candle_core::Tensor> {
+        let v: Vec<f32> = (0..r * c).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        Ok(candle_core::Tensor::from_vec(v, (r, c), &dev)?)
+    };
+    let mut total = 0.0;
+    for (i, o, k) in agent_step_matmuls(n, utd, hidden) {
+        let (x, w) = (rand(BATCH, i)?, rand(i, o)?);
+        let reps = 50;
+        let mut times = Vec::with_capacity(rounds);
+        for _ in 0..rounds {
+            let t0 = Instant::now();
+            for _ in 0..reps {
+                std::hint::black_box(x.matmul(&w)?);
+            }
+            times.push(t0.elapsed().as_secs_f64() / reps as f64);
+        }
+        total += median(times) * k;
+    }
+    Ok(total)
+}
+
 /// The printable report: agent-step time for (N=2, UTD=1) and (N=10, UTD=5),
 /// single-threaded and with the ensemble split over two threads, plus acting.
 pub fn bench_learner(rounds: usize) -> Result<String> {
@@ -130,17 +185,48 @@ pub fn bench_learner(rounds: usize) -> Result<String> {
         env("CANDLE_NUM_THREADS")
     );
     for (n, utd, steps) in [(2usize, 1usize, 20usize), (10, 5, 4)] {
+        let mut one_thread = f64::NAN;
         for split in [false, true] {
             let mut l = learner(n, 256, 1, split)?;
             let t = time_agent_step(&mut l, utd, rounds, steps)?;
+            if !split {
+                one_thread = t;
+            }
             out += &format!(
-                "agent step N={n:<2} UTD={utd} {:<13} {:8.2} ms\n",
+                "agent step N={n:<2} UTD={utd} {:<13} {:8.2} ms  {:6.1} GFLOP/s\n",
                 if split { "(2 threads)" } else { "(1 thread)" },
-                t * 1e3
+                t * 1e3,
+                agent_step_flops(n, utd, 256) / t / 1e9
             );
         }
+        // The same matmuls alone, on one thread, in this run: how close the step is to its limit.
+        // (Forward-shaped products stand for the backward ones of the same size.)
+        let floor = gemm_floor(n, utd, 256, rounds)?;
+        let flops = agent_step_flops(n, utd, 256);
+        out += &format!(
+            "  its matmuls: {:.2} GFLOP; the same-shape sgemms alone {:.2} ms ({:.1} GFLOP/s, 1 thread): step ÷ floor {:.2} (1 thread)\n",
+            flops / 1e9,
+            floor * 1e3,
+            flops / floor / 1e9,
+            one_thread / floor
+        );
     }
     let l = learner(2, 256, 1, false)?;
     out += &format!("actor act batch 1              {:8.2} us\n", time_act(&l, rounds)? * 1e6);
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn flop_count_of_the_n10_utd5_step() {
+        // Critic member 43→256→256→1, actor 39→256→256→4, batch 256: forward
+        // matmuls 2·256·76800 and 2·256·76544 FLOPs; the step's count is
+        // utd·(actor + 2 targets + 3N members) + 3 actor + 2N critics + 1.5 actor.
+        let (fc, fa) = (2.0 * 256.0 * 76800.0, 2.0 * 256.0 * 76544.0);
+        let want = 5.0 * (fa + 2.0 * fc + 30.0 * fc) + 3.0 * fa + 20.0 * fc + 1.5 * fa;
+        let got = super::agent_step_flops(10, 5, 256);
+        assert!((got - want).abs() < 1.0, "{got} vs {want}");
+        assert!((7.0e9..7.6e9).contains(&got), "{got}");
+    }
 }
