@@ -34,32 +34,32 @@ jobs:
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 2_eval_workers=1,pretrain_steps=30000,seed=8
-  status: running
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 3
   overrides:
   - seed=9
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 3_eval_workers=1,pretrain_steps=30000,seed=9
-  status: pending
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 4
   overrides:
   - seed=10
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 4_eval_workers=1,pretrain_steps=30000,seed=10
-  status: pending
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 5
   overrides:
   - seed=11
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 5_eval_workers=1,pretrain_steps=30000,seed=11
-  status: pending
-  exit_code: null
+  status: interrupted
+  exit_code: 130
 - index: 6
   overrides:
   - seed=12

@@ -65,19 +65,19 @@ jobs:
   - seed=13
   - eval_workers=1
   run_dir: 7_eval_workers=1,seed=13
-  status: running
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 8
   overrides:
   - seed=14
   - eval_workers=1
   run_dir: 8_eval_workers=1,seed=14
-  status: pending
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 9
   overrides:
   - seed=15
   - eval_workers=1
   run_dir: 9_eval_workers=1,seed=15
-  status: pending
-  exit_code: null
+  status: done
+  exit_code: 0
