@@ -17,7 +17,7 @@ agent:
   gamma: 0.99
   max_grad_norm: 1.0
   # The learned σ = exp(head).clamp(min_std, max_std). The course clamps at
-  # (1e-5, 1); min_std=0.1 is the one default here that is not the course's:
+  # (1e-5, 1); min_std=0.1 is one of the two defaults here that are not the course's:
   # the demos' gripper action is exactly 0 or 0.8, so under a 1e-5 floor BC
   # shrinks that σ to ~3e-3, which skews the BC fit and blows up the reverse-KL
   # estimate (results/README.md, PPO). agent.min_std=1e-5 is the course's actor.
@@ -34,7 +34,11 @@ ppo:
   bootstrap_time_limit: false
 rollout_length: 4096      # agent steps per rollout, spanning episodes
 batch_size: 64            # PPO minibatch
-pretrain_steps: 10000     # BC steps before PPO; the reference policy is frozen after them
+# BC steps before PPO; the reference policy is frozen after them. The course
+# takes 10000 (pretrain_steps=10000); the second default here that is not the
+# course's: after 10k steps BC-only success is 0.29 ± 0.08 on seeds 6-15 and
+# PPO ends ≥ 25 % on 8 of 10; after 30k 0.57 ± 0.23 and 10 of 10 (results/README.md).
+pretrain_steps: 30000
 pretrain_batch_size: 64
 num_train_frames: 1000000
 eval_every_frames: 20000   # evaluations fall between rollouts: at the first rollout boundary ≥ this many frames after the last (0, 24576, 49152, … here)

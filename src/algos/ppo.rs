@@ -17,7 +17,7 @@
 //! was measured with it.
 //!
 //! The actor's σ = exp(head).clamp(`agent.min_std`, `agent.max_std`). The
-//! course clamps at 1e-5; the default here is 0.1, the one default that is not
+//! course clamps at 1e-5; the default here is 0.1, one of two defaults that are not
 //! the course's: the demos' gripper action is exactly 0 or 0.8, and under a
 //! 1e-5 floor BC shrinks that dimension's σ to a median of 0.003–0.004 on the
 //! demo states (`hammerlab eval` prints it). Its 1/σ² weight then

@@ -9,7 +9,7 @@ overrides:
 - eval_workers=1
 launcher:
   kind: local
-  jobs: 1
+  jobs: 2
   threads_per_job: 1
 jobs:
 - index: 0
@@ -58,37 +58,37 @@ jobs:
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 5_eval_workers=1,pretrain_steps=30000,seed=11
-  status: interrupted
-  exit_code: 130
+  status: done
+  exit_code: 0
 - index: 6
   overrides:
   - seed=12
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 6_eval_workers=1,pretrain_steps=30000,seed=12
-  status: pending
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 7
   overrides:
   - seed=13
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 7_eval_workers=1,pretrain_steps=30000,seed=13
-  status: pending
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 8
   overrides:
   - seed=14
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 8_eval_workers=1,pretrain_steps=30000,seed=14
-  status: pending
-  exit_code: null
+  status: done
+  exit_code: 0
 - index: 9
   overrides:
   - seed=15
   - pretrain_steps=30000
   - eval_workers=1
   run_dir: 9_eval_workers=1,pretrain_steps=30000,seed=15
-  status: pending
-  exit_code: null
+  status: done
+  exit_code: 0

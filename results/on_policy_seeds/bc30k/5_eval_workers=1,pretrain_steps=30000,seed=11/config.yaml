@@ -10,7 +10,6 @@ env:
   zero_steps_after_reset: 10
   frame_skip: 5
   forward_after_step: true
-eval_fresh_starts: false
 job: on_policy
 seed: 11
 agent:
@@ -40,3 +39,4 @@ num_eval_episodes: 50
 demos: demos
 save_video: false
 eval_workers: 1
+eval_fresh_starts: false
