@@ -216,10 +216,7 @@ pub fn resume(run_dir: &Path, cfgs: &Path) -> Result<()> {
 /// Whether a run directory holds a TensorBoard event file: `hammerlab resume`
 /// continues a snapshot of a run started with `logging.tensorboard=false` without one.
 fn has_event_file(dir: &Path) -> bool {
-    std::fs::read_dir(dir).is_ok_and(|rd| {
-        rd.filter_map(|e| e.ok())
-            .any(|e| e.file_name().to_string_lossy().starts_with(crate::logging::tensorboard::PREFIX))
-    })
+    crate::logging::tensorboard::event_files(dir).is_ok_and(|f| !f.is_empty())
 }
 
 /// A run directory's own `config.yaml` with `overrides` applied, its job, checked

@@ -409,14 +409,19 @@ pub fn parse(data: &[u8]) -> Result<Vec<Event>> {
     Ok(out)
 }
 
-/// The events of every event file in `dir`, files in name order.
-pub fn read_dir(dir: &Path) -> Result<Vec<Event>> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("cannot list {}", dir.display()))?
+/// The event files in `dir`, in name order (the order TensorBoard reads them).
+pub fn event_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with(PREFIX)))
         .collect();
     files.sort();
+    Ok(files)
+}
+
+/// The events of every event file in `dir`, files in name order.
+pub fn read_dir(dir: &Path) -> Result<Vec<Event>> {
+    let files = event_files(dir).with_context(|| format!("cannot list {}", dir.display()))?;
     let mut out = Vec::new();
     for f in files {
         let data = std::fs::read(&f).with_context(|| format!("cannot read {}", f.display()))?;
@@ -457,11 +462,9 @@ pub fn detach(dir: &Path) -> Result<()> {
 /// Remove the event files in `dir` but `keep`: a run that starts over (its
 /// CSVs recreated) or continues one marked file leaves no older steps behind.
 fn remove_others(dir: &Path, keep: Option<&str>) -> Result<()> {
-    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
-    for e in entries.filter_map(|e| e.ok()) {
-        let name = e.file_name().to_string_lossy().into_owned();
-        if name.starts_with(PREFIX) && Some(name.as_str()) != keep {
-            std::fs::remove_file(e.path()).with_context(|| format!("cannot remove the old {}", e.path().display()))?;
+    for f in event_files(dir).unwrap_or_default() {
+        if f.file_name().and_then(|n| n.to_str()) != keep {
+            std::fs::remove_file(&f).with_context(|| format!("cannot remove the old {}", f.display()))?;
         }
     }
     Ok(())

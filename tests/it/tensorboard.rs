@@ -5,7 +5,7 @@
 //! uninterrupted run's.)
 
 use crate::common::{bin, tmp};
-use hammerlab::logging::tensorboard::{read_dir, Event, LABELS, PREFIX, STEP_BY_STEP};
+use hammerlab::logging::tensorboard::{read_dir, Event, LABELS, STEP_BY_STEP};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -14,12 +14,8 @@ fn run(args: &[&str], dir: &Path) {
     assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
 }
 
-fn event_files(dir: &Path) -> Vec<String> {
-    std::fs::read_dir(dir)
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
-        .filter(|n| n.starts_with(PREFIX))
-        .collect()
+fn event_files(dir: &Path) -> Vec<std::path::PathBuf> {
+    hammerlab::logging::tensorboard::event_files(dir).unwrap()
 }
 
 /// (tag, step) → the values logged there, in order.
