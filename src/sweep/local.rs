@@ -179,10 +179,9 @@ struct View {
     mode: Mode,
     /// `[i] own overrides` per job.
     labels: Vec<String>,
-    /// Bytes of each job's stdout.txt already scanned for evaluation lines.
-    seen: Vec<u64>,
-    /// Which jobs started in this process.
-    started: Vec<bool>,
+    /// Bytes of each job's stdout.txt already scanned for evaluation lines;
+    /// None for a job that did not start in this process (nothing to scan).
+    seen: Vec<Option<u64>>,
 }
 
 enum Mode {
@@ -223,7 +222,7 @@ impl View {
             Mode::Plain { last: Instant::now() }
         };
         let (shared, labels) = labels(sweep);
-        let view = View { mode, labels, seen: vec![0; n], started: vec![false; n] };
+        let view = View { mode, labels, seen: vec![None; n] };
         if !shared.is_empty() {
             view.say(&format!("every job: {}", shared.join(" ")));
         }
@@ -245,8 +244,7 @@ impl View {
 
     fn started(&mut self, sweep: &Sweep, dir: &Path, index: usize) {
         // A re-run appends to stdout.txt: its earlier lines are not news.
-        self.seen[index] = std::fs::metadata(sweep.jobs[index].dir(dir).join("stdout.txt")).map_or(0, |m| m.len());
-        self.started[index] = true;
+        self.seen[index] = Some(std::fs::metadata(sweep.jobs[index].dir(dir).join("stdout.txt")).map_or(0, |m| m.len()));
         let label = self.labels[index].clone();
         match &mut self.mode {
             Mode::Bars { multi, bars, .. } => {
@@ -262,10 +260,7 @@ impl View {
     }
 
     fn ended(&mut self, sweep: &Sweep, dir: &Path, index: usize, how: &str) {
-        // Only a job that started has news (one that failed to start would show an older run's lines).
-        if self.started[index] {
-            self.news(sweep, dir, index);
-        }
+        self.news(sweep, dir, index);
         let label = self.labels[index].clone();
         match &mut self.mode {
             Mode::Bars { bars, multi, .. } => match &bars[index] {
@@ -278,13 +273,15 @@ impl View {
         }
     }
 
-    /// Print the evaluation lines job `index` wrote since the last look.
+    /// Print the evaluation lines job `index` wrote since the last look (none
+    /// for a job that did not start here: it would show an older run's lines).
     fn news(&mut self, sweep: &Sweep, dir: &Path, index: usize) {
         use std::io::{Read, Seek, SeekFrom};
+        let Some(seen) = self.seen[index] else { return };
         let path = sweep.jobs[index].dir(dir).join("stdout.txt");
         let Ok(mut f) = std::fs::File::open(&path) else { return };
         let len = f.metadata().map_or(0, |m| m.len());
-        if len <= self.seen[index] || f.seek(SeekFrom::Start(self.seen[index])).is_err() {
+        if len <= seen || f.seek(SeekFrom::Start(seen)).is_err() {
             return;
         }
         let mut buf = Vec::new();
@@ -293,7 +290,7 @@ impl View {
         }
         // Whole lines only: a line being written is read next time.
         let Some(end) = buf.iter().rposition(|&b| b == b'\n') else { return };
-        self.seen[index] += end as u64 + 1;
+        self.seen[index] = Some(seen + end as u64 + 1);
         for line in String::from_utf8_lossy(&buf[..end]).lines().map(str::trim) {
             if line.starts_with("eval ") {
                 self.say(&format!("{}: {line}", self.label(index)));
