@@ -26,6 +26,12 @@ agent:
   min_std: 0.1
   max_std: 1.0
   soft_std_bounds: false
+  # sampled: the course's reverse-KL estimate on rollout actions,
+  # mean(ρ·(log π(a) − log π_ref(a))); analytic: the closed-form KL between the
+  # two diagonal Gaussians (finite for any actions, no sampling noise).
+  kl_estimator: sampled
+  # true: the σ clamp passes its gradient through at max_std (false: the course's clamp).
+  std_straight_through: false
 ppo:
   # false: sum the gradients of an epoch's minibatches, one step per epoch (the course code);
   # true: one Adam step per minibatch (standard PPO).
@@ -33,6 +39,10 @@ ppo:
   # false: an episode end (time limit) masks the bootstrap, as the course does.
   bootstrap_time_limit: false
 rollout_length: 4096      # agent steps per rollout, spanning episodes
+# Envs stepped in lockstep, each with its own seed (1 = the course): a rollout's
+# steps are split evenly across them, GAE per env. It changes the data.
+num_envs: 1
+env_threads: 1            # threads stepping the envs (speed only: same CSVs for any value)
 batch_size: 64            # PPO minibatch
 # BC steps before PPO; the reference policy is frozen after them. The course
 # takes 10000 (pretrain_steps=10000); the second default here that is not the

@@ -124,7 +124,8 @@ pub fn bench_her(cfg: &HerJobConfig, secs: f64) -> Result<String> {
     let (cycles, rollouts, batches) = (50u64, pcfg.rollouts_per_cycle, pcfg.batches_per_cycle);
     let steps = (cycles * rollouts) as f64 * horizon as f64;
     let push_step = per_task.iter().find(|(t, _)| *t == FetchTask::FetchPush).map(|p| p.1).unwrap_or(0.0);
-    let env_s = steps * (push_step + act) + (cycles * rollouts) as f64 * horizon as f64 * sample / pcfg.batch_size as f64;
+    let env_s =
+        steps * (push_step + act) + (cycles * rollouts) as f64 * horizon as f64 * sample / pcfg.batch_size as f64;
     let eval_s = (pcfg.num_eval_episodes * horizon) as f64 * (push_step + act);
     for (threads, u) in [(1, update_s[0]), (2, update_s[1])] {
         let learn_s = (cycles * batches) as f64 * (u + sample);

@@ -166,7 +166,9 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
     opts.check()?;
     let composed = config::compose(dir, &name, &overrides)?;
     // The subcommands' configs (render, demos) have no job to validate: print them as they are.
-    if cli.print_config && matches!(config::lookup(&composed.tree, "job"), Some(serde_yaml::Value::String(j)) if j == "render" || j == "demos") {
+    if cli.print_config
+        && matches!(config::lookup(&composed.tree, "job"), Some(serde_yaml::Value::String(j)) if j == "render" || j == "demos")
+    {
         logging::print_out(&composed.to_yaml());
         return Ok(());
     }

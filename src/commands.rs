@@ -116,7 +116,10 @@ pub fn eval(run_dir: &Path, dir: &Path, overrides: &[String]) -> Result<()> {
                 let was = config::lookup(&own.tree, &k).map(config::scalar_text).unwrap_or_else(|| "unset".into());
                 ConfigError::at(
                     &k,
-                    format!("the checkpoint was trained with {k}={was} and does not load with the override ({})", crate::error::one_line(&e)),
+                    format!(
+                        "the checkpoint was trained with {k}={was} and does not load with the override ({})",
+                        crate::error::one_line(&e)
+                    ),
                 )
                 .into()
             }

@@ -4,6 +4,7 @@
 //! of workers.
 
 use crate::envs::hammer::{HammerConfig, HammerEnv};
+use crate::envs::vec::Workers;
 use crate::nets::Actor;
 use crate::sim::Model;
 use anyhow::Result;
@@ -86,34 +87,22 @@ where
     }
 }
 
-/// Evaluate `policy` on one episode per seed, over `workers` threads.
+/// Evaluate `policy` on one episode per seed, up to `parallel` episodes at
+/// once on `workers` (the run's shared pool, see [`crate::envs::vec`]).
 pub fn evaluate<P>(
     model: &Arc<Model>,
     cfg: &HammerConfig,
     seeds: &[u64],
-    workers: usize,
+    workers: &Workers,
+    parallel: usize,
     policy: &P,
 ) -> Result<EvalResult>
 where
     P: Fn(&[f32; 39]) -> Result<[f32; 4]> + Sync,
 {
-    let workers = workers.clamp(1, seeds.len().max(1));
-    let mut slots: Vec<Option<Result<EpisodeStats>>> = (0..seeds.len()).map(|_| None).collect();
-    std::thread::scope(|s| {
-        let chunks: Vec<_> = slots.chunks_mut(seeds.len().div_ceil(workers).max(1)).collect();
-        let mut start = 0;
-        for chunk in chunks {
-            let first = start;
-            start += chunk.len();
-            s.spawn(move || {
-                for (i, slot) in chunk.iter_mut().enumerate() {
-                    *slot = Some(run_episode(model, cfg, seeds[first + i], policy));
-                }
-            });
-        }
-    });
-    let episodes = slots.into_iter().map(|s| s.expect("every slot filled")).collect::<Result<Vec<_>>>()?;
-    Ok(EvalResult::from(episodes))
+    let mut seeds = seeds.to_vec();
+    let episodes = workers.map_mut(&mut seeds, parallel, |_, seed| run_episode(model, cfg, *seed, policy));
+    Ok(EvalResult::from(episodes.into_iter().collect::<Result<Vec<_>>>()?))
 }
 
 /// Render one episode of `policy` (env seed `seed`) to an H.264 MP4 at `path`:

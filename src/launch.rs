@@ -59,7 +59,8 @@ impl RunOptions {
             return Err(ConfigError { key: Some("resume".into()), message });
         }
         if self.resume && self.overwrite {
-            let message = "resume=true and overwrite=true contradict each other: continue the run or replace it".to_string();
+            let message =
+                "resume=true and overwrite=true contradict each other: continue the run or replace it".to_string();
             return Err(ConfigError { key: Some("overwrite".into()), message });
         }
         Ok(())
@@ -95,8 +96,9 @@ impl RunOptions {
                     );
                     return Err(ConfigError::at("overwrite", msg));
                 }
-                std::fs::remove_dir_all(dir)
-                    .map_err(|e| ConfigError::at("overwrite", format!("cannot remove the old run in {}: {e}", dir.display())))
+                std::fs::remove_dir_all(dir).map_err(|e| {
+                    ConfigError::at("overwrite", format!("cannot remove the old run in {}: {e}", dir.display()))
+                })
             }
         }
     }
@@ -141,7 +143,8 @@ fn check_resume(composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigEr
             .map_err(|e| ConfigError::new(format!("resolved config is not YAML ({e})")))?;
         if let Some(key) = first_difference(&old, &new) {
             let what = if done { "a finished run" } else { "a snapshot" };
-            let val = |t: &serde_yaml::Value| config::lookup(t, &key).map(config::scalar_text).unwrap_or("unset".into());
+            let val =
+                |t: &serde_yaml::Value| config::lookup(t, &key).map(config::scalar_text).unwrap_or("unset".into());
             return Err(ConfigError::new(format!(
                 "resume=true: the config differs from {} at '{key}' (the run has {key}={}, this command {key}={}; {} \
                  holds {what}); resume with the run's own overrides (`hammerlab resume DIR`), or delete {} to start over",

@@ -451,7 +451,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     pretrain(steps, &mut logs.pretrain, || agent.bc(&demo_buf.sample(cfg.batch_size, &device)?))?;
 
     // 2. RL with the replay buffer.
-    let evaluator = Evaluator::new(model.clone(), &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)
+    let evaluator = Evaluator::new(model.clone(), &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)?
         .with(cfg.eval_fresh_starts, cfg.save_video);
     let (mut last_success, first_step) = (f64::NAN, ls.step);
     let mut bar = Progress::new("off_policy", cfg.num_train_frames, "frames");
@@ -528,7 +528,7 @@ pub fn eval_checkpoint(cfg: &OffPolicyConfig, run_dir: &Path) -> Result<EvalResu
     let agent = Agent::new(&cfg.agent, cfg.seed)?;
     agent.load(&run_dir.join("checkpoint.safetensors"))?;
     let evaluator =
-        Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)
+        Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)?
             .with(cfg.eval_fresh_starts, cfg.save_video);
     let r = evaluator.reevaluate(run_dir, &mean_action(&agent.actor, Some(cfg.agent.stddev)));
     r

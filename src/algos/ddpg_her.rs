@@ -20,8 +20,8 @@
 use crate::buffers::her::{Episode, HerBatch, HerBuffer, HerConfig, HerStrategy};
 use crate::envs::fetch::{compute_reward, FetchConfig, FetchEnv, GoalObs, ACT_DIM, GOAL_DIM};
 use crate::error::{within, ConfigError};
-use crate::harness::{require, restore, save_snapshot, say_done, Clock, JobConfig};
 use crate::evaluate::{EpisodeStats, EvalResult};
+use crate::harness::{require, restore, save_snapshot, say_done, Clock, JobConfig};
 use crate::logging::{check_interrupt, Mean, Progress, Row, RunDir};
 use crate::nets::mlp::{Mlp, MlpConfig};
 use crate::nets::normalizer::Normalizer;
@@ -87,17 +87,19 @@ impl JobConfig for HerJobConfig {
         self.env.validate()?;
         within("seed", self.seed as f64, "[0, inf)")?;
         within("gamma", self.gamma, "[0, 1)")?;
-        for (k, v) in [
-            ("n_epochs", self.n_epochs),
-            ("n_cycles", self.n_cycles),
-            ("rollouts_per_cycle", self.rollouts_per_cycle),
-        ] {
+        for (k, v) in
+            [("n_epochs", self.n_epochs), ("n_cycles", self.n_cycles), ("rollouts_per_cycle", self.rollouts_per_cycle)]
+        {
             at_least(k, v as f64, 1)?;
         }
         at_least("batches_per_cycle", self.batches_per_cycle as f64, 0)?;
         at_least("batch_size", self.batch_size as f64, 1)?;
         at_least("buffer_size", self.buffer_size as f64, 1)?;
-        require(self.buffer_size >= self.env.max_episode_steps, "buffer_size", "must hold one episode (≥ env.max_episode_steps)")?;
+        require(
+            self.buffer_size >= self.env.max_episode_steps,
+            "buffer_size",
+            "must hold one episode (≥ env.max_episode_steps)",
+        )?;
         for (k, h) in [("actor_hidden", &self.actor_hidden), ("critic_hidden", &self.critic_hidden)] {
             require(!h.is_empty() && h.iter().all(|&w| w >= 1), k, "must be a non-empty list of widths ≥ 1")?;
         }
@@ -312,11 +314,8 @@ impl Agent {
             let grads = v.is_finite().then(|| loss.backward()).transpose()?;
             Ok((v, grads))
         };
-        let (c, a) = if self.threads == 2 {
-            crate::nets::join(critic_side, actor_side)
-        } else {
-            (critic_side(), actor_side())
-        };
+        let (c, a) =
+            if self.threads == 2 { crate::nets::join(critic_side, actor_side) } else { (critic_side(), actor_side()) };
         let ((cl, cg, q_mean, target_mean, clipped), (al, ag)) = (c?, a?);
         let (Some(cg), Some(ag)) = (cg, ag) else {
             bail!("her: critic loss {cl}, actor loss {al}: training diverged (NaN/inf in a loss)");
@@ -349,8 +348,7 @@ impl Agent {
         let mut nets = self.nets();
         nets.push(("o_norm", &o));
         nets.push(("g_norm", &g));
-        crate::nets::save_checkpoint(path, &nets)
-            .with_context(|| format!("cannot write checkpoint {}", path.display()))
+        crate::nets::save_checkpoint(path, &nets).with_context(|| format!("cannot write checkpoint {}", path.display()))
     }
 
     /// Loads what [`Agent::save`] wrote into an agent of the same config.
@@ -359,7 +357,8 @@ impl Agent {
         let mut nets = self.nets();
         nets.push(("o_norm", &o));
         nets.push(("g_norm", &g));
-        crate::nets::load_checkpoint(path, &nets).with_context(|| format!("cannot load checkpoint {}", path.display()))?;
+        crate::nets::load_checkpoint(path, &nets)
+            .with_context(|| format!("cannot load checkpoint {}", path.display()))?;
         o.into(&mut self.o_norm)?;
         g.into(&mut self.g_norm)
     }
@@ -768,7 +767,11 @@ pub fn eval_checkpoint(cfg: &HerJobConfig, dir: &std::path::Path) -> Result<Eval
     let mut episodes = Vec::new();
     for _ in 0..cfg.num_eval_episodes {
         let out = evaluate(&agent, &mut env, 1, None)?;
-        episodes.push(EpisodeStats { reward: out.reward, success: out.success > 0.5, length: cfg.env.max_episode_steps });
+        episodes.push(EpisodeStats {
+            reward: out.reward,
+            success: out.success > 0.5,
+            length: cfg.env.max_episode_steps,
+        });
     }
     let n = episodes.len() as f64;
     Ok(EvalResult {

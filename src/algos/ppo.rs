@@ -30,6 +30,7 @@
 use crate::buffers::rollout::{ppo_clip_loss, RolloutBatch, RolloutBuffer, RolloutStep};
 use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
+use crate::envs::vec::{VecEnv, Workers};
 use crate::error::{at_least, within, ConfigError};
 use crate::evaluate::{mean_action, EvalResult};
 use crate::harness::demos::{pretrain, Demos};
@@ -50,6 +51,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// `agent.*` of `cfgs/on_policy.yaml`.
@@ -116,7 +118,8 @@ fn course_max_std() -> f64 {
 impl AgentConfig {
     /// The actor's σ bounds, checked (see [`StdBounds::checked`]).
     pub fn std_bounds(&self) -> Result<StdBounds> {
-        Ok(StdBounds::checked(self.min_std, self.max_std, self.soft_std_bounds)?.with_straight_through(self.std_straight_through))
+        Ok(StdBounds::checked(self.min_std, self.max_std, self.soft_std_bounds)?
+            .with_straight_through(self.std_straight_through))
     }
 }
 
@@ -157,6 +160,21 @@ pub struct OnPolicyConfig {
     /// states; `true`: new ones per evaluation.
     #[serde(default)]
     pub eval_fresh_starts: bool,
+    /// Envs stepped in lockstep, each with its own seed (1 = the course). A
+    /// rollout's `rollout_length` steps are split evenly across them, one
+    /// stream each for GAE; acting for all of them is one batched forward.
+    /// Part of the algorithm: it changes the data. Absent in run configs
+    /// written before the key existed: 1.
+    #[serde(default = "one")]
+    pub num_envs: usize,
+    /// Threads stepping the envs (shared with the evaluation): speed only,
+    /// the CSVs are the same for any value. Absent in older run configs: 1.
+    #[serde(default = "one")]
+    pub env_threads: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl JobConfig for OnPolicyConfig {
@@ -173,6 +191,16 @@ impl JobConfig for OnPolicyConfig {
         at_least("num_train_frames", self.num_train_frames as f64, 0)?;
         at_least("pretrain_steps", self.pretrain_steps as f64, 0)?;
         at_least("eval_workers", self.eval_workers as f64, 0)?;
+        within("num_envs", self.num_envs as f64, "[1, 1024]")?;
+        within("env_threads", self.env_threads as f64, "[1, 1024]")?;
+        require(
+            self.rollout_length.is_multiple_of(self.num_envs),
+            "num_envs",
+            &format!(
+                "must divide rollout_length ({}) so that every env gets the same share of a rollout",
+                self.rollout_length
+            ),
+        )?;
         within("agent.lr", a.lr, "(0, inf)")?;
         within("agent.clip_eps", a.clip_eps, "(0, 1)")?;
         for (key, v) in [("agent.value_coef", a.value_coef), ("agent.entropy_coef", a.entropy_coef)] {
@@ -185,7 +213,11 @@ impl JobConfig for OnPolicyConfig {
         let key = Some("agent.min_std".to_string());
         self.agent.std_bounds().map_err(|e| ConfigError { key, message: e.to_string() })?;
         let both = a.std_straight_through && a.soft_std_bounds;
-        require(!both, "agent.std_straight_through", "applies to the clamp: it cannot be combined with agent.soft_std_bounds=true")?;
+        require(
+            !both,
+            "agent.std_straight_through",
+            "applies to the clamp: it cannot be combined with agent.soft_std_bounds=true",
+        )?;
         // std_bounds() said what is wrong with the two together; these record their ranges.
         within("agent.min_std", a.min_std, "(0, inf)")?;
         within("agent.max_std", a.max_std, "(0, inf)")?;
@@ -278,6 +310,19 @@ impl Agent {
         let mut out = [0f32; ACT];
         out.copy_from_slice(&v);
         Ok((out, lp))
+    }
+
+    /// Sample an action for each of a batch of observations (row-major
+    /// `[n, 39]`, one per env): the actions and their log π(a|s) summed, in
+    /// row order. One row draws exactly what [`Agent::sample`] draws.
+    pub fn sample_batch(&mut self, obs: &[f32]) -> Result<(Vec<[f32; ACT]>, Vec<f32>)> {
+        let n = obs.len() / OBS;
+        let o = Tensor::from_slice(obs, (n, OBS), &self.device)?;
+        let dist = self.actor.dist_with(&o, None, Grad::Frozen)?;
+        let a = dist.sample(None, &mut self.rng)?;
+        let lp = dist.log_prob(&a)?.sum(D::Minus1)?.to_vec1::<f32>()?;
+        let acts = a.to_vec2::<f32>()?.into_iter().map(|r| [r[0], r[1], r[2], r[3]]).collect();
+        Ok((acts, lp))
     }
 
     /// V(s) of a batch of observations (row-major `[n, 39]`), no graph.
@@ -497,7 +542,12 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     let n_demo = demo_act.len() / ACT;
     let until = Until::frames(cfg.num_train_frames, cfg.env.action_repeat);
     let eval_every = Every::new(cfg.eval_every_frames);
-    let mut env = TapedEnv::new(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
+    // One pool for the env workers and the evaluation episodes.
+    let pool = Arc::new(Workers::new(cfg.env_threads.max(crate::evaluate::workers(cfg.eval_workers)))?);
+    let envs = (0..cfg.num_envs)
+        .map(|k| TapedEnv::new(model.clone(), &cfg.env, derive(cfg.seed, "train_env", k as u64)))
+        .collect::<Result<Vec<_>>>()?;
+    let mut env = VecEnv::new(envs, pool.clone(), cfg.env_threads)?;
     let mut ls = LoopState::default();
     // Pretraining is skipped on resume; the reference comes from the snapshot too.
     let marks = restore(run, &mut clock, &mut [("agent", &mut agent), ("env", &mut env), ("loop", &mut ls)])?;
@@ -506,8 +556,18 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         crate::snapshot::ensure_before_end(ls.step, until.total_steps)?;
     }
     let mut logs = HammerLogs::open::<PpoRow>(&run.path, marks.as_ref(), "ppo.csv")?;
+    let envs = if cfg.num_envs > 1 {
+        format!(
+            " ({} envs × {} steps, env_threads={})",
+            cfg.num_envs,
+            cfg.rollout_length / cfg.num_envs,
+            cfg.env_threads
+        )
+    } else {
+        String::new()
+    };
     run.say(&format!(
-        "on_policy: {n_demo} demo pairs, rollout {} steps, {} frames",
+        "on_policy: {n_demo} demo pairs, rollout {} steps{envs}, {} frames",
         cfg.rollout_length, cfg.num_train_frames
     ))?;
     let rollout_frames = cfg.rollout_length as u64 * cfg.env.action_repeat as u64;
@@ -542,8 +602,9 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     }
 
     // 2. PPO.
-    let evaluator = Evaluator::new(model.clone(), &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)
-        .with(cfg.eval_fresh_starts, cfg.save_video);
+    let evaluator = Evaluator::new(model.clone(), &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)?
+        .with(cfg.eval_fresh_starts, cfg.save_video)
+        .on(pool);
     let mut last_success = f64::NAN;
     let mut roll = RolloutBuffer::new(OBS, ACT, cfg.rollout_length);
     let mut bar = Progress::new("on_policy", cfg.num_train_frames, "frames");
@@ -574,26 +635,16 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         let t0 = Instant::now();
         roll.clear();
         let steps_this = (cfg.rollout_length as u64).min(until.total_steps - ls.step) as usize;
-        let mut rows: Vec<Collected> = Vec::with_capacity(steps_this);
-        let mut next_obs: Vec<f32> = Vec::with_capacity(steps_this * OBS);
-        for _ in 0..steps_this {
-            let obs = *env.obs();
-            let (a, logp) = agent.sample(&obs)?;
-            let out = env.step(&a)?;
-            rows.push((obs, a, logp, out.reward, out.done));
-            next_obs.extend_from_slice(&out.obs);
-            ls.episodes.step(out.reward);
-            ls.step += 1;
-            if out.done {
-                let at = (until.frame(ls.step), ls.step);
-                ls.episodes.end(&mut logs.train, at, until.repeat, clock.elapsed(), rows.len())?;
-                env.reset()?;
-            }
-        }
-        let obs_all: Vec<f32> = rows.iter().flat_map(|r| r.0).collect();
+        let segments = collect(&mut agent, &mut env, steps_this, &mut ls, &mut logs, (&until, &clock))?;
+        // The buffer holds each env's stream in turn; GAE's recursion stops at
+        // each stream's end, which bootstraps from V of its next observation.
+        let obs_all: Vec<f32> = segments.iter().flat_map(|s| s.rows.iter().flat_map(|r| r.0)).collect();
+        let next_obs: Vec<f32> = segments.iter().flat_map(|s| s.next_obs.iter().copied()).collect();
         let values = agent.values(&obs_all)?;
         let next_values = agent.values(&next_obs)?;
-        for (k, (o, a, logp, rew, done)) in rows.iter().enumerate() {
+        let rows =
+            segments.iter().flat_map(|s| s.rows.iter().enumerate().map(move |(t, r)| (r, t + 1 == s.rows.len())));
+        for (k, ((o, a, logp, rew, done), stream_end)) in rows.enumerate() {
             roll.push(RolloutStep {
                 obs: o,
                 act: a,
@@ -602,7 +653,7 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
                 value: values[k],
                 next_value: next_values[k],
                 terminal: *done && !cfg.ppo.bootstrap_time_limit,
-                episode_end: *done,
+                episode_end: *done || stream_end,
             })?;
         }
         ls.collect_time += t0.elapsed().as_secs_f64();
@@ -648,6 +699,54 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
 
 /// One collected step: observation, action, log-prob, reward, episode end.
 type Collected = ([f32; OBS], [f32; ACT], f32, f32, bool);
+
+/// One env's part of a rollout: its steps and the observation each led to
+/// (before any reset).
+struct Segment {
+    rows: Vec<Collected>,
+    next_obs: Vec<f32>,
+}
+
+/// Collect `steps` agent steps over the envs in lockstep (env k takes
+/// `steps / num_envs` of them, one more for the first `steps % num_envs`),
+/// counting steps and writing `train.csv` rows in (time, env) order.
+fn collect(
+    agent: &mut Agent,
+    env: &mut VecEnv<TapedEnv>,
+    steps: usize,
+    ls: &mut LoopState,
+    logs: &mut HammerLogs,
+    (until, clock): (&Until, &Clock),
+) -> Result<Vec<Segment>> {
+    let n = env.len();
+    let (per, extra) = (steps / n, steps % n);
+    let mut segments: Vec<Segment> = (0..n)
+        .map(|k| {
+            let len = per + usize::from(k < extra);
+            Segment { rows: Vec::with_capacity(len), next_obs: Vec::with_capacity(len * OBS) }
+        })
+        .collect();
+    let mut collected = 0;
+    for t in 0..per + usize::from(extra > 0) {
+        let active = if t < per { n } else { extra };
+        let obs: Vec<[f32; OBS]> = env.envs()[..active].iter().map(|e| *e.obs()).collect();
+        let (acts, logps) = agent.sample_batch(obs.as_flattened())?;
+        let outs = env.step(&acts)?;
+        for (k, out) in outs.into_iter().enumerate() {
+            let seg = &mut segments[k];
+            seg.rows.push((obs[k], acts[k], logps[k], out.reward, out.done));
+            seg.next_obs.extend_from_slice(&out.obs);
+            collected += 1;
+            ls.episodes.step_env(k, out.reward);
+            ls.step += 1;
+            if out.done {
+                let at = (until.frame(ls.step), ls.step);
+                ls.episodes.end_env(k, &mut logs.train, at, until.repeat, clock.elapsed(), collected)?;
+            }
+        }
+    }
+    Ok(segments)
+}
 
 /// Per action dimension, the median and the minimum of σ(s) over observations
 /// `obs` (row-major `[n, 39]`): how far BC shrank each dimension's σ.
@@ -706,7 +805,7 @@ pub fn eval_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path) -> Result<EvalResul
         Err(e) => eprintln!("hammerlab: σ per dimension skipped: {}", crate::error::one_line(&e)),
     }
     let evaluator =
-        Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)
+        Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)?
             .with(cfg.eval_fresh_starts, cfg.save_video);
     let r = evaluator.reevaluate(run_dir, &mean_action(&agent.actor, None));
     r

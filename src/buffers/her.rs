@@ -211,7 +211,15 @@ impl HerBuffer {
     }
 
     /// Restores what [`HerBuffer::parts`] gave (same dims and capacity).
-    pub fn set_parts(&mut self, obs: Vec<f32>, ag: Vec<f32>, g: Vec<f32>, u: Vec<f32>, len: usize, next: usize) -> anyhow::Result<()> {
+    pub fn set_parts(
+        &mut self,
+        obs: Vec<f32>,
+        ag: Vec<f32>,
+        g: Vec<f32>,
+        u: Vec<f32>,
+        len: usize,
+        next: usize,
+    ) -> anyhow::Result<()> {
         let t = self.horizon;
         let ok = len <= self.capacity
             && next < self.capacity

@@ -462,7 +462,8 @@ pub fn trace(cfg: &FetchConfig, seed: u64, actions: &[(usize, Vec<f64>)]) -> Res
     for (line, a) in actions {
         let mut act = [0f32; ACT_DIM];
         if a.len() != 3 && a.len() != ACT_DIM {
-            let msg = format!("actions line {line}: {} values, a Fetch action is 3 or 4 numbers (dx dy dz [grip])", a.len());
+            let msg =
+                format!("actions line {line}: {} values, a Fetch action is 3 or 4 numbers (dx dy dz [grip])", a.len());
             return Err(ConfigError::new(msg).into());
         }
         for (i, v) in a.iter().enumerate() {

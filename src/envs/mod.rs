@@ -5,3 +5,4 @@ pub mod gridworld;
 pub mod gridworlds;
 pub mod hammer;
 pub mod tape;
+pub mod vec;

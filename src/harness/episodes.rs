@@ -31,6 +31,10 @@ pub struct Episodes {
     reward: f64,
     /// Agent steps of the current episode.
     len: u64,
+    /// Envs 1.. of a vectorised run (`num_envs` > 1): the reward and agent
+    /// steps of each one's current episode (env 0's are the two above).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    others: Vec<(f64, u64)>,
     /// Since when, and from which frame, the fps column counts.
     #[serde(skip)]
     clock: Option<(Instant, u64)>,
@@ -44,8 +48,25 @@ impl Episodes {
 
     /// One agent step of the current episode.
     pub fn step(&mut self, reward: f32) {
-        self.reward += f64::from(reward);
-        self.len += 1;
+        self.step_env(0, reward);
+    }
+
+    /// One agent step of env `env`'s current episode (`num_envs` > 1).
+    pub fn step_env(&mut self, env: usize, reward: f32) {
+        let (r, len) = self.current(env);
+        *r += f64::from(reward);
+        *len += 1;
+    }
+
+    fn current(&mut self, env: usize) -> (&mut f64, &mut u64) {
+        if env == 0 {
+            return (&mut self.reward, &mut self.len);
+        }
+        if self.others.len() < env {
+            self.others.resize(env, (0.0, 0));
+        }
+        let (r, len) = &mut self.others[env - 1];
+        (r, len)
     }
 
     /// The current episode ended at `frame` / `step` (counted after its last
@@ -53,11 +74,29 @@ impl Episodes {
     pub fn end(
         &mut self,
         log: &mut CsvLog,
+        at: (u64, u64),
+        repeat: u64,
+        total_time: f64,
+        buffer_size: usize,
+    ) -> Result<()> {
+        self.end_env(0, log, at, repeat, total_time, buffer_size)
+    }
+
+    /// [`Episodes::end`] for env `env`'s episode; `episode` counts the
+    /// episodes of all envs, in the order they end.
+    pub fn end_env(
+        &mut self,
+        env: usize,
+        log: &mut CsvLog,
         (frame, step): (u64, u64),
         repeat: u64,
         total_time: f64,
         buffer_size: usize,
     ) -> Result<()> {
+        let (reward, len) = {
+            let (r, l) = self.current(env);
+            (std::mem::take(r), std::mem::take(l))
+        };
         self.count += 1;
         let (t, f0) = self.clock.unwrap_or((Instant::now(), frame));
         let fps = (frame - f0) as f64 / t.elapsed().as_secs_f64().max(1e-9);
@@ -66,13 +105,12 @@ impl Episodes {
             frame,
             step,
             episode: self.count,
-            episode_reward: self.reward,
-            episode_length: self.len * repeat,
+            episode_reward: reward,
+            episode_length: len * repeat,
             fps,
             total_time,
             buffer_size,
         })?;
-        (self.reward, self.len) = (0.0, 0);
         Ok(())
     }
 }

@@ -10,6 +10,7 @@
 use super::logs::{EvalRow, HammerLogs};
 use super::{save_snapshot, Clock};
 use crate::envs::hammer::HammerConfig;
+use crate::envs::vec::Workers;
 use crate::evaluate::{evaluate, record_episode, EvalResult};
 use crate::logging::RunDir;
 use crate::seeding::derive;
@@ -33,8 +34,11 @@ pub struct Evaluator {
     pub env: HammerConfig,
     pub seed: u64,
     pub episodes: usize,
-    /// Threads (0 = every core).
+    /// Episodes evaluated at once (`eval_workers`; 0 = every core).
     pub workers: usize,
+    /// The threads they run on: the evaluator's own pool, or one shared with
+    /// the run's env workers ([`Evaluator::on`]).
+    pub pool: Arc<Workers>,
     pub fresh_starts: bool,
     pub save_video: bool,
 }
@@ -53,8 +57,16 @@ pub struct At {
 impl Evaluator {
     /// A hammer job's evaluator, from its config's `seed`, `num_eval_episodes`,
     /// `eval_workers`, `eval_fresh_starts` and `save_video`.
-    pub fn new(model: Arc<Model>, env: &HammerConfig, seed: u64, episodes: usize, workers: usize) -> Self {
-        Evaluator { model, env: env.clone(), seed, episodes, workers, fresh_starts: false, save_video: false }
+    pub fn new(model: Arc<Model>, env: &HammerConfig, seed: u64, episodes: usize, workers: usize) -> Result<Self> {
+        let workers = crate::evaluate::workers(workers);
+        let pool = Arc::new(Workers::new(workers)?);
+        Ok(Evaluator { model, env: env.clone(), seed, episodes, workers, pool, fresh_starts: false, save_video: false })
+    }
+
+    /// Evaluate on `pool` (shared with the run's env workers) instead of an own
+    /// one; as many episodes at once as before, up to the pool's threads.
+    pub fn on(self, pool: Arc<Workers>) -> Self {
+        Evaluator { pool, ..self }
     }
 
     /// With `fresh_starts` and `save_video` set.
@@ -81,7 +93,7 @@ impl Evaluator {
     {
         let t0 = Instant::now();
         let seeds = eval_seeds(self.seed, self.episodes, at.frame, self.fresh_starts);
-        let r = evaluate(&self.model, &self.env, &seeds, crate::evaluate::workers(self.workers), policy)?;
+        let r = evaluate(&self.model, &self.env, &seeds, &self.pool, self.workers, policy)?;
         logs.eval.write(&EvalRow {
             frame: at.frame,
             step: at.step,
@@ -118,7 +130,7 @@ impl Evaluator {
         P: Fn(&[f32; 39]) -> Result<[f32; 4]> + Sync,
     {
         let seeds = eval_seeds(self.seed, self.episodes, 0, self.fresh_starts);
-        let r = evaluate(&self.model, &self.env, &seeds, crate::evaluate::workers(self.workers), policy)?;
+        let r = evaluate(&self.model, &self.env, &seeds, &self.pool, self.workers, policy)?;
         if self.save_video {
             for (k, s) in seeds.iter().enumerate().take(3) {
                 let path = run_dir.join(format!("videos/reeval_{k}.mp4"));

@@ -213,11 +213,8 @@ impl CsvLog {
         use super::tensorboard::LABELS;
         let stem = self.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let by = if super::tensorboard::STEP_BY_STEP.contains(&stem.as_str()) { "step" } else { "frame" };
-        let step_col = self
-            .columns
-            .iter()
-            .position(|c| *c == by)
-            .or_else(|| cells.iter().position(|c| matches!(c, Cell::Int(_))));
+        let step_col =
+            self.columns.iter().position(|c| *c == by).or_else(|| cells.iter().position(|c| matches!(c, Cell::Int(_))));
         let step = match step_col.map(|i| &cells[i]) {
             Some(Cell::Int(v)) => *v,
             Some(Cell::Float(v)) if v.is_finite() => *v as i64,

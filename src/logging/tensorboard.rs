@@ -447,7 +447,10 @@ fn runs() -> &'static Mutex<HashMap<PathBuf, Slot>> {
 
 /// Enable event files for the run in `dir`; its resolved config goes in as text.
 pub fn attach(dir: &Path, config_yaml: &str) {
-    runs().lock().expect("tensorboard registry").insert(dir.to_path_buf(), Slot { config_yaml: config_yaml.into(), file: None });
+    runs()
+        .lock()
+        .expect("tensorboard registry")
+        .insert(dir.to_path_buf(), Slot { config_yaml: config_yaml.into(), file: None });
 }
 
 /// The run in `dir` is over: its event file is flushed, fsynced and closed.

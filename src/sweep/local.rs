@@ -97,7 +97,13 @@ pub fn run(sweep: &mut Sweep, dir: &Path) -> Result<()> {
     let failed: Vec<String> =
         sweep.jobs.iter().filter(|j| j.status != Status::Done).map(|j| j.index.to_string()).collect();
     if !failed.is_empty() {
-        bail!("{} of {} failed ({}); see {}", failed.len(), crate::logging::count(sweep.jobs.len(), "job"), failed.join(","), dir.display());
+        bail!(
+            "{} of {} failed ({}); see {}",
+            failed.len(),
+            crate::logging::count(sweep.jobs.len(), "job"),
+            failed.join(","),
+            dir.display()
+        );
     }
     println!("sweep: all {} done; results in {}", crate::logging::count(sweep.jobs.len(), "job"), dir.display());
     Ok(())
@@ -192,12 +198,9 @@ enum Mode {
 /// The overrides every job has, and each job's label without them.
 fn labels(sweep: &Sweep) -> (Vec<String>, Vec<String>) {
     let shared: Vec<String> = match sweep.jobs.first() {
-        Some(first) if sweep.jobs.len() > 1 => first
-            .overrides
-            .iter()
-            .filter(|o| sweep.jobs.iter().all(|j| j.overrides.contains(o)))
-            .cloned()
-            .collect(),
+        Some(first) if sweep.jobs.len() > 1 => {
+            first.overrides.iter().filter(|o| sweep.jobs.iter().all(|j| j.overrides.contains(o))).cloned().collect()
+        }
         _ => Vec::new(),
     };
     let labels = sweep
@@ -205,7 +208,11 @@ fn labels(sweep: &Sweep) -> (Vec<String>, Vec<String>) {
         .iter()
         .map(|j| {
             let own: Vec<&str> = j.overrides.iter().filter(|o| !shared.contains(o)).map(String::as_str).collect();
-            if own.is_empty() { format!("[{}]", j.index) } else { format!("[{}] {}", j.index, own.join(" ")) }
+            if own.is_empty() {
+                format!("[{}]", j.index)
+            } else {
+                format!("[{}] {}", j.index, own.join(" "))
+            }
         })
         .collect();
     (shared, labels)
@@ -244,7 +251,8 @@ impl View {
 
     fn started(&mut self, sweep: &Sweep, dir: &Path, index: usize) {
         // A re-run appends to stdout.txt: its earlier lines are not news.
-        self.seen[index] = Some(std::fs::metadata(sweep.jobs[index].dir(dir).join("stdout.txt")).map_or(0, |m| m.len()));
+        self.seen[index] =
+            Some(std::fs::metadata(sweep.jobs[index].dir(dir).join("stdout.txt")).map_or(0, |m| m.len()));
         let label = self.labels[index].clone();
         match &mut self.mode {
             Mode::Bars { multi, bars, .. } => {
@@ -300,7 +308,9 @@ impl View {
 
     fn tick(&mut self, sweep: &Sweep, dir: &Path, running: &[Running]) {
         // The latest progress line (not an evaluation line, which is printed above).
-        let latest = |r: &Running| super::last_line_where(&sweep.jobs[r.index].dir(dir).join("stdout.txt"), |l| !l.starts_with("eval "));
+        let latest = |r: &Running| {
+            super::last_line_where(&sweep.jobs[r.index].dir(dir).join("stdout.txt"), |l| !l.starts_with("eval "))
+        };
         let due = match &mut self.mode {
             Mode::Bars { last, .. } if last.elapsed() >= Duration::from_millis(500) => {
                 *last = Instant::now();

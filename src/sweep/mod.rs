@@ -241,10 +241,12 @@ impl Sweep {
 fn validate_jobs(cfgs: &Path, name: &str, jobs: &[Vec<String>]) -> Result<String, ConfigError> {
     let mut config_name = String::new();
     for (i, overrides) in jobs.iter().enumerate() {
-        let checked = crate::launch::RunOptions::split(overrides).and_then(|(o, _)| config::compose(cfgs, name, &o)).and_then(|c| {
-            crate::jobs::validate(&c)?;
-            Ok(c.name)
-        });
+        let checked = crate::launch::RunOptions::split(overrides)
+            .and_then(|(o, _)| config::compose(cfgs, name, &o))
+            .and_then(|c| {
+                crate::jobs::validate(&c)?;
+                Ok(c.name)
+            });
         match checked {
             Ok(n) => config_name = n,
             Err(e) => {

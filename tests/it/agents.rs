@@ -337,8 +337,10 @@ fn learned_std_bounds_course_clamp_and_soft_sigmoid() {
     }
 
     // The PPO actor built with a floor never reports σ below it.
-    let cfg =
-        ActorConfig { std: StdMode::Learned(StdBounds { min: 0.1, max: 1.0, soft: false, straight_through: false }), ..ActorConfig::ppo(39, 4) };
+    let cfg = ActorConfig {
+        std: StdMode::Learned(StdBounds { min: 0.1, max: 1.0, soft: false, straight_through: false }),
+        ..ActorConfig::ppo(39, 4)
+    };
     let actor = Actor::new(&cfg, &dev, &mut rng(21)).unwrap();
     match actor.dist(&(randn((64, 39), 22) * 30.0).unwrap(), None).unwrap().std() {
         hammerlab::nets::Std::Tensor(t) => assert!(values(t).iter().all(|&v| (0.1 - 1e-6..=1.0).contains(&v))),

@@ -381,7 +381,10 @@ fn ppo_evaluates_where_its_start_note_says() {
     let got: Vec<u64> = eval.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
     assert_eq!(got, want);
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("not a multiple of a rollout (140 frames)") && stdout.contains("frames 0, 280, 560, 840, …"), "{stdout}");
+    assert!(
+        stdout.contains("not a multiple of a rollout (140 frames)") && stdout.contains("frames 0, 280, 560, 840, …"),
+        "{stdout}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -124,7 +124,8 @@ fn gridworld_run_writes_config_and_csvs() {
 
     // The same run_dir again: refused (exit 2, one line naming run_dir), nothing touched.
     std::fs::write(dir.join("stray.txt"), "from the old run").unwrap();
-    let again = bin().args(["--config", "gridworld", "scenario=1", &format!("run_dir={}", dir.display())]).output().unwrap();
+    let again =
+        bin().args(["--config", "gridworld", "scenario=1", &format!("run_dir={}", dir.display())]).output().unwrap();
     let err = String::from_utf8_lossy(&again.stderr);
     assert_eq!(again.status.code(), Some(2), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");

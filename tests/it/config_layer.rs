@@ -156,14 +156,30 @@ fn composed_keys_keep_the_files_order() {
         }
         let raw: Value = serde_yaml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
         // A config that extends another (`- her` in its defaults) keeps that one's order for the keys it overrides.
-        let extends = raw["defaults"].as_sequence().is_some_and(|d| d.iter().any(|i| i.as_str().is_some_and(|s| s != "_self_")));
+        let extends =
+            raw["defaults"].as_sequence().is_some_and(|d| d.iter().any(|i| i.as_str().is_some_and(|s| s != "_self_")));
         if extends {
             continue;
         }
-        let own: Vec<String> = raw.as_mapping().unwrap().keys().filter_map(|k| k.as_str()).filter(|k| *k != "defaults").map(String::from).collect();
+        let own: Vec<String> = raw
+            .as_mapping()
+            .unwrap()
+            .keys()
+            .filter_map(|k| k.as_str())
+            .filter(|k| *k != "defaults")
+            .map(String::from)
+            .collect();
         let name = path.file_stem().unwrap().to_string_lossy().into_owned();
         let composed = compose(&cfgs, &name, &[]).unwrap();
-        let keys: Vec<String> = composed.tree.as_mapping().unwrap().keys().filter_map(|k| k.as_str()).map(String::from).filter(|k| own.contains(k)).collect();
+        let keys: Vec<String> = composed
+            .tree
+            .as_mapping()
+            .unwrap()
+            .keys()
+            .filter_map(|k| k.as_str())
+            .map(String::from)
+            .filter(|k| own.contains(k))
+            .collect();
         assert_eq!(keys, own, "{name}");
     }
 }

@@ -64,7 +64,8 @@ fn a_value_outside_each_range_exits_2_and_writes_nothing() {
         for (key, interval) in hammerlab::jobs::ranges(&composed).unwrap() {
             for value in outside(&interval).into_iter().chain([".nan".to_string()]) {
                 let ov = format!("{key}={value}");
-                let out = bin().args(["--config", &name, &ov]).arg(format!("run_dir={}", dir.display())).output().unwrap();
+                let out =
+                    bin().args(["--config", &name, &ov]).arg(format!("run_dir={}", dir.display())).output().unwrap();
                 let err = String::from_utf8_lossy(&out.stderr);
                 assert_eq!(out.status.code(), Some(2), "{name} {ov} ({interval}): {err}");
                 assert_eq!(err.trim().lines().count(), 1, "{name} {ov}: {err}");

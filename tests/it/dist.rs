@@ -101,12 +101,8 @@ fn kl_normal_matches_its_closed_form_and_a_monte_carlo_estimate() {
     let big_p = TruncatedNormal::new(mp.broadcast_as((n, 2)).unwrap().contiguous().unwrap(), Std::Tensor(sp.clone()));
     let big_q = TruncatedNormal::new(mq.broadcast_as((n, 2)).unwrap().contiguous().unwrap(), Std::Fixed(0.2));
     let x = big_p.sample(None, &mut rng).unwrap();
-    let est: Vec<f32> = (big_p.log_prob(&x).unwrap() - big_q.log_prob(&x).unwrap())
-        .unwrap()
-        .mean(0)
-        .unwrap()
-        .to_vec1()
-        .unwrap();
+    let est: Vec<f32> =
+        (big_p.log_prob(&x).unwrap() - big_q.log_prob(&x).unwrap()).unwrap().mean(0).unwrap().to_vec1().unwrap();
     for i in 0..2 {
         assert!((est[i] - kl[i]).abs() < 0.02 * kl[i].max(0.1), "dim {i}: MC {} vs {}", est[i], kl[i]);
     }

@@ -47,7 +47,10 @@ fn goals_and_blocks_are_drawn_in_their_boxes() {
                 FetchTask::FetchPush => {
                     let obj = env.object_pos().unwrap();
                     let d = ((obj[0] - g0[0]).powi(2) + (obj[1] - g0[1]).powi(2)).sqrt();
-                    assert!(d >= 0.1 && (obj[0] - g0[0]).abs() <= 0.15 && (obj[1] - g0[1]).abs() <= 0.15, "block {obj:?}");
+                    assert!(
+                        d >= 0.1 && (obj[0] - g0[0]).abs() <= 0.15 && (obj[1] - g0[1]).abs() <= 0.15,
+                        "block {obj:?}"
+                    );
                     // On the table: the goal at the block's resting height, the block there too.
                     assert!((goal[2] - obj[2]).abs() < 1e-3, "push goal z {} vs block z {}", goal[2], obj[2]);
                     assert!((obj[2] - 0.425).abs() < 0.01, "block z {}", obj[2]);
@@ -149,7 +152,8 @@ fn pushing_into_the_block_moves_it_and_seeds_repeat() {
             } else {
                 [start[0] + 0.1 * dir[0], start[1] + 0.1 * dir[1], start[2]]
             };
-            let a: Vec<f32> = (0..3).map(|i| ((target[i] - grip[i]) / 0.05).clamp(-1.0, 1.0) as f32).chain([0.0]).collect();
+            let a: Vec<f32> =
+                (0..3).map(|i| ((target[i] - grip[i]) / 0.05).clamp(-1.0, 1.0) as f32).chain([0.0]).collect();
             o = env.step(&a).unwrap().obs;
             trail.push(o.observation.clone());
         }
@@ -184,7 +188,8 @@ fn trace_prints_grip_and_goal_per_step() {
     let x = |l: &str| l.split(',').nth(1).unwrap().parse::<f64>().unwrap();
     assert!((x(lines[1]) - 1.34185502).abs() < 1e-6);
     assert!(x(lines[3]) - x(lines[1]) > 0.05, "two steps of +x moved the grip {} m", x(lines[3]) - x(lines[1]));
-    let bad = bin().args(["trace", "--config", "her", "env=fetch_reach", "--actions", "-"]).stdin(Stdio::piped()).spawn();
+    let bad =
+        bin().args(["trace", "--config", "her", "env=fetch_reach", "--actions", "-"]).stdin(Stdio::piped()).spawn();
     let mut bad = bad.unwrap();
     bad.stdin.take().unwrap().write_all(b"1 0\n").unwrap();
     assert!(!bad.wait().unwrap().success());

@@ -86,7 +86,9 @@ fn render_options_work_as_documented_and_bad_ones_are_one_line() {
     // A misspelt camera lists the scene's cameras; episodes=0 is refused; both exit 2 before writing.
     let out_path = std::env::temp_dir().join(format!("hl-render-{}.mp4", std::process::id()));
     let out_arg = format!("out={}", out_path.display());
-    for (arg, want) in [("render.camera=topvew", "cameras: free, topview, corner"), ("episodes=0", "episodes: must be ≥ 1")] {
+    for (arg, want) in
+        [("render.camera=topvew", "cameras: free, topview, corner"), ("episodes=0", "episodes: must be ≥ 1")]
+    {
         let out = bin().args(["render", arg, &out_arg]).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{arg}: {err}");

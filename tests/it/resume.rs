@@ -117,16 +117,28 @@ fn tear_last_row(path: &Path) {
 }
 
 fn check_resume(config: &str, overrides: &[&str], stall_frame: u64, snapshot_frame: u64, files: &[&str]) {
+    check_resume_as(config, config, overrides, stall_frame, snapshot_frame, files)
+}
+
+/// [`check_resume`] with its temporary folders named `name` (two tests of one job).
+fn check_resume_as(
+    name: &str,
+    config: &str,
+    overrides: &[&str],
+    stall_frame: u64,
+    snapshot_frame: u64,
+    files: &[&str],
+) {
     let args = |dir: &Path| {
         let mut v: Vec<String> = vec!["--config".into(), config.into()];
         v.extend(overrides.iter().map(|s| s.to_string()));
         v.push(format!("run_dir={}", dir.display()));
         v
     };
-    let whole = tmp(&format!("{config}-whole"));
+    let whole = tmp(&format!("{name}-whole"));
     run_ok(&args(&whole));
 
-    let cut = tmp(&format!("{config}-cut"));
+    let cut = tmp(&format!("{name}-cut"));
     run_and_kill(&args(&cut), stall_frame);
     assert!(cut.join("resume.safetensors").is_file(), "no snapshot before the kill");
     assert!(!cut.join("done").exists());
@@ -207,6 +219,74 @@ fn on_policy_killed_and_resumed_matches_uninterrupted() {
         560,
         &["train.csv", "eval.csv", "ppo.csv", "pretrain.csv"],
     );
+}
+
+/// A short PPO run over 5 envs in lockstep: rollouts of 70 steps are 14 per
+/// env, so every env's stream is cut mid-episode (episodes are 50 steps).
+const SMALL_VEC_PPO: &[&str] = &[
+    "seed=4",
+    "num_train_frames=1200",
+    "rollout_length=70",
+    "num_envs=5",
+    "batch_size=32",
+    "pretrain_steps=20",
+    "eval_every_frames=200",
+    "num_eval_episodes=2",
+    "agent.hidden_dim=16",
+    "agent.ppo_epochs=2",
+    "eval_workers=1",
+];
+
+#[test]
+fn vectorised_on_policy_killed_and_resumed_matches_uninterrupted() {
+    // As the one-env test, with 5 taped envs (each replayed from its own tape)
+    // and two threads stepping them.
+    let mut args = SMALL_VEC_PPO.to_vec();
+    args.push("env_threads=2");
+    let files = ["train.csv", "eval.csv", "ppo.csv", "pretrain.csv"];
+    check_resume_as("on_policy-vec", "on_policy", &args, 700, 560, &files);
+}
+
+/// `env_threads` is speed only: 1, 2 or 3 threads stepping 5 envs give the
+/// same CSVs. 1200 frames = 600 steps: the last rollout is 40 steps, 8 per env.
+/// With 7 envs it is 5 per env and 5 envs one more, which the run counts too.
+#[test]
+fn env_threads_do_not_change_results_and_num_envs_does() {
+    let run = |name: &str, extra: &[&str]| {
+        let dir = tmp(name);
+        let mut args: Vec<String> = vec!["--config".into(), "on_policy".into()];
+        args.extend(SMALL_VEC_PPO.iter().map(|s| s.to_string()));
+        args.extend(extra.iter().map(|s| s.to_string()));
+        args.push(format!("run_dir={}", dir.display()));
+        let out = run_ok(&args);
+        (dir, out)
+    };
+    let (one, out) = run("threads-1", &["env_threads=1"]);
+    assert!(out.contains("rollout 70 steps (5 envs × 14 steps, env_threads=1)"), "{out}");
+    let (two, _) = run("threads-2", &["env_threads=2"]);
+    let (three, _) = run("threads-3", &["env_threads=3", "eval_workers=2"]);
+    let files = ["train.csv", "eval.csv", "ppo.csv", "pretrain.csv"];
+    assert_same_csvs(&one, &two, &files);
+    assert_same_csvs(&one, &three, &files);
+    // 600 agent steps over 5 envs of 50-step episodes: 10 episodes end, 2 per env,
+    // all at once (the envs run in lockstep), at steps 250 and 500.
+    let (h, r) = rows(&one.join("train.csv"));
+    let step = h.split(',').position(|c| c == "step").unwrap();
+    let steps: Vec<&str> = r.iter().map(|row| row[step].as_str()).collect();
+    assert_eq!(steps, ["246", "247", "248", "249", "250", "496", "497", "498", "499", "500"]);
+    let (_, p) = rows(&one.join("ppo.csv"));
+    assert_eq!(p.last().unwrap()[1], "600", "the last, shorter rollout ends the run at step 600");
+    // 7 envs: rollouts of 10 steps each, the last (40 steps) 6 for envs 0-4, 5 for envs 5-6.
+    let (seven, _) = run("envs-7", &["num_envs=7", "env_threads=2"]);
+    let (_, p7) = rows(&seven.join("ppo.csv"));
+    assert_eq!(p7.last().unwrap()[1], "600");
+    let (_, t7) = rows(&seven.join("train.csv"));
+    assert_eq!(t7.len(), 7, "each of 7 envs ends one 50-step episode within its 85 or 86 steps");
+    let (_, p1) = rows(&one.join("ppo.csv"));
+    assert_ne!(p1, p7, "num_envs changes the data");
+    for d in [one, two, three, seven] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
 
 #[test]
@@ -415,7 +495,11 @@ impl SmallDisk {
     fn mount(name: &str, size: &str) -> SmallDisk {
         let dir = tmp(name);
         std::fs::create_dir_all(&dir).unwrap();
-        let st = Command::new("mount").args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"]).arg(&dir).status().unwrap();
+        let st = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(&dir)
+            .status()
+            .unwrap();
         assert!(st.success(), "cannot mount a {size} tmpfs on {} (the disk-full test needs root)", dir.display());
         SmallDisk(dir)
     }

@@ -232,7 +232,10 @@ fn job_lines_name_only_their_own_overrides_and_each_evaluation_is_printed() {
     let out = run(&[&["--config", "off_policy", "-m", "seed=1,2", &rd][..], &args[..]].concat());
     let stdout = text(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}");
-    assert!(stdout.contains("every job: num_train_frames=0 pretrain_steps=0 num_eval_episodes=1 eval_workers=1"), "{stdout}");
+    assert!(
+        stdout.contains("every job: num_train_frames=0 pretrain_steps=0 num_eval_episodes=1 eval_workers=1"),
+        "{stdout}"
+    );
     for seed in [1, 2] {
         let i = seed - 1;
         assert!(stdout.contains(&format!("[{i}] seed={seed}: started")), "{stdout}");

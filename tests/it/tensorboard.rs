@@ -182,7 +182,10 @@ fn logging_tensorboard_false_writes_no_event_file() {
     let out = bin().args(["--config", "gridworld", "logging.tensorboard=maybe"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("logging.tensorboard=maybe: expected true or false"));
-    let out = bin().args(["--config", "gridworld", "-m", "seed=1,2", "logging.tensorboard=false", "--print-config"]).output().unwrap();
+    let out = bin()
+        .args(["--config", "gridworld", "-m", "seed=1,2", "logging.tensorboard=false", "--print-config"])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(String::from_utf8_lossy(&out.stdout).matches("logging.tensorboard=false").count(), 2);
 }

@@ -1,0 +1,318 @@
+//! Several copies of an env stepped together by a pool of worker threads.
+//!
+//! [`Env`] is what the workers need of an env: reset, step, and whether a step
+//! ended the episode. [`VecEnv`] holds `num_envs` of them, each with its own
+//! seed, and steps them in lockstep: one action per env in, one outcome per env
+//! out, in env order, with an env whose episode ended reset at once (the
+//! outcome still carries the episode's last observation, for bootstrapping).
+//! Every env owns its simulator and RNG, so the outcomes do not depend on how
+//! many threads step them: `env_threads` is speed only.
+//!
+//! [`Workers`] is the pool itself, shared with the evaluation of the same run
+//! (evaluation episodes are independent jobs on the same threads).
+
+use crate::snapshot::{Resumable, State};
+use anyhow::{bail, Result};
+use std::sync::Arc;
+
+/// An env as the vectorised workers step it.
+pub trait Env: Send {
+    type Action: Sync;
+    /// One step's outcome (observation after the step, reward, flags).
+    type Out: Send;
+    /// Start a new episode; the start state comes from the env's own RNG.
+    fn reset_episode(&mut self) -> Result<()>;
+    fn step_with(&mut self, action: &Self::Action) -> Result<Self::Out>;
+    /// The step ended the episode (terminal or time limit).
+    fn ends_episode(out: &Self::Out) -> bool;
+}
+
+/// Worker threads: `threads` = 1 runs everything on the calling thread.
+pub struct Workers {
+    pool: Option<rayon::ThreadPool>,
+    threads: usize,
+}
+
+impl Workers {
+    pub fn new(threads: usize) -> Result<Self> {
+        if threads == 0 {
+            bail!("a worker pool needs at least one thread");
+        }
+        let pool = if threads == 1 {
+            None
+        } else {
+            let built = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|i| format!("hammerlab-env-{i}"))
+                .build();
+            Some(built.map_err(|e| anyhow::anyhow!("cannot start {threads} env worker threads: {e}"))?)
+        };
+        Ok(Workers { pool, threads })
+    }
+
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// `f(i, &mut items[i])` for every item, the items split into at most
+    /// `parallel` contiguous chunks that run at once (capped at the pool's
+    /// threads); results in item order, whatever the split.
+    pub fn map_mut<T, R, F>(&self, items: &mut [T], parallel: usize, f: F) -> Vec<R>
+    where
+        T: Send,
+        R: Send,
+        F: Fn(usize, &mut T) -> R + Sync,
+    {
+        let n = items.len();
+        let chunks = parallel.clamp(1, self.threads).min(n.max(1));
+        match &self.pool {
+            Some(pool) if chunks > 1 => {
+                let mut slots: Vec<Option<R>> = (0..n).map(|_| None).collect();
+                let per = n.div_ceil(chunks);
+                let f = &f;
+                pool.scope(|s| {
+                    for (c, (items, slots)) in items.chunks_mut(per).zip(slots.chunks_mut(per)).enumerate() {
+                        s.spawn(move |_| {
+                            for (j, (item, slot)) in items.iter_mut().zip(slots.iter_mut()).enumerate() {
+                                *slot = Some(f(c * per + j, item));
+                            }
+                        });
+                    }
+                });
+                slots.into_iter().map(|s| s.expect("every slot filled")).collect()
+            }
+            _ => items.iter_mut().enumerate().map(|(i, item)| f(i, item)).collect(),
+        }
+    }
+}
+
+/// `num_envs` envs stepped in lockstep on `env_threads` of a [`Workers`] pool.
+pub struct VecEnv<E> {
+    envs: Vec<E>,
+    workers: Arc<Workers>,
+    env_threads: usize,
+}
+
+impl<E: Env> VecEnv<E> {
+    /// `envs` (each already reset, with its own seed) stepped by up to
+    /// `env_threads` threads of `workers`.
+    pub fn new(envs: Vec<E>, workers: Arc<Workers>, env_threads: usize) -> Result<Self> {
+        if envs.is_empty() {
+            bail!("a vectorised env needs at least one env");
+        }
+        if env_threads == 0 {
+            bail!("env_threads must be at least 1");
+        }
+        Ok(VecEnv { envs, workers, env_threads })
+    }
+
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    pub fn envs(&self) -> &[E] {
+        &self.envs
+    }
+
+    pub fn envs_mut(&mut self) -> &mut [E] {
+        &mut self.envs
+    }
+
+    /// Step envs `0..actions.len()` (a prefix: the last rollout of a run may
+    /// need fewer) with their actions; an env whose episode ended is reset.
+    pub fn step(&mut self, actions: &[E::Action]) -> Result<Vec<E::Out>> {
+        if actions.len() > self.envs.len() {
+            bail!("{} actions for {} envs", actions.len(), self.envs.len());
+        }
+        let active = &mut self.envs[..actions.len()];
+        let outs = self.workers.map_mut(active, self.env_threads, |i, env| -> Result<E::Out> {
+            let out = env.step_with(&actions[i])?;
+            if E::ends_episode(&out) {
+                env.reset_episode()?;
+            }
+            Ok(out)
+        });
+        outs.into_iter().collect()
+    }
+}
+
+/// Each env's state under its own key: env 0 under `key` itself (so a run of
+/// one env keeps the snapshot layout of a plain env), env k under `key/k`.
+impl<E: Env + Resumable> Resumable for VecEnv<E> {
+    fn save_state(&self, st: &mut State, key: &str) -> Result<()> {
+        for (k, env) in self.envs.iter().enumerate() {
+            env.save_state(st, &env_key(key, k))?;
+        }
+        Ok(())
+    }
+
+    fn load_state(&mut self, st: &State, key: &str) -> Result<()> {
+        for (k, env) in self.envs.iter_mut().enumerate() {
+            env.load_state(st, &env_key(key, k))?;
+        }
+        Ok(())
+    }
+}
+
+fn env_key(key: &str, k: usize) -> String {
+    if k == 0 {
+        key.to_string()
+    } else {
+        format!("{key}/{k}")
+    }
+}
+
+impl Env for crate::envs::tape::TapedEnv {
+    type Action = [f32; 4];
+    type Out = crate::envs::hammer::StepOut;
+    fn reset_episode(&mut self) -> Result<()> {
+        self.reset().map(|_| ())
+    }
+    fn step_with(&mut self, action: &[f32; 4]) -> Result<Self::Out> {
+        self.step(action)
+    }
+    fn ends_episode(out: &Self::Out) -> bool {
+        out.done
+    }
+}
+
+impl Env for crate::envs::hammer::HammerEnv {
+    type Action = [f32; 4];
+    type Out = crate::envs::hammer::StepOut;
+    fn reset_episode(&mut self) -> Result<()> {
+        self.reset().map(|_| ())
+    }
+    fn step_with(&mut self, action: &[f32; 4]) -> Result<Self::Out> {
+        self.step(action)
+    }
+    fn ends_episode(out: &Self::Out) -> bool {
+        out.done
+    }
+}
+
+impl Env for crate::envs::cartpole::CartPole {
+    type Action = usize;
+    type Out = crate::envs::cartpole::Step;
+    fn reset_episode(&mut self) -> Result<()> {
+        self.reset();
+        Ok(())
+    }
+    fn step_with(&mut self, action: &usize) -> Result<Self::Out> {
+        self.step(*action)
+    }
+    fn ends_episode(out: &Self::Out) -> bool {
+        out.terminated || out.truncated
+    }
+}
+
+impl Env for crate::envs::fetch::FetchEnv {
+    type Action = [f32; crate::envs::fetch::ACT_DIM];
+    type Out = crate::envs::fetch::FetchStep;
+    fn reset_episode(&mut self) -> Result<()> {
+        self.reset().map(|_| ())
+    }
+    fn step_with(&mut self, action: &Self::Action) -> Result<Self::Out> {
+        self.step(action)
+    }
+    fn ends_episode(out: &Self::Out) -> bool {
+        out.truncated
+    }
+}
+
+impl Env for crate::envs::gridworlds::GridEnv {
+    type Action = usize;
+    type Out = crate::envs::gridworlds::GridStep;
+    fn reset_episode(&mut self) -> Result<()> {
+        self.reset();
+        Ok(())
+    }
+    fn step_with(&mut self, action: &usize) -> Result<Self::Out> {
+        self.step(*action)
+    }
+    fn ends_episode(out: &Self::Out) -> bool {
+        out.terminated || out.truncated
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A counter env: the observation is a hash of (seed, steps), episodes of 3.
+    struct Counter {
+        seed: u64,
+        t: u64,
+        thread: Option<std::thread::ThreadId>,
+    }
+
+    impl Env for Counter {
+        type Action = u64;
+        type Out = (u64, bool);
+        fn reset_episode(&mut self) -> Result<()> {
+            self.t = 0;
+            Ok(())
+        }
+        fn step_with(&mut self, a: &u64) -> Result<(u64, bool)> {
+            self.t += 1;
+            self.thread = Some(std::thread::current().id());
+            Ok((self.seed * 1000 + self.t * 10 + a, self.t == 3))
+        }
+        fn ends_episode(out: &(u64, bool)) -> bool {
+            out.1
+        }
+    }
+
+    fn counters(n: u64) -> Vec<Counter> {
+        (0..n).map(|seed| Counter { seed, t: 0, thread: None }).collect()
+    }
+
+    #[test]
+    fn outcomes_in_env_order_whatever_the_threads() {
+        let mut runs = Vec::new();
+        for threads in [1, 2, 3] {
+            let workers = Arc::new(Workers::new(threads).unwrap());
+            let mut v = VecEnv::new(counters(5), workers, threads).unwrap();
+            let mut outs = Vec::new();
+            for step in 0..7u64 {
+                let acts: Vec<u64> = (0..5).map(|k| (step + k) % 10).collect();
+                outs.push(v.step(&acts).unwrap());
+            }
+            // The 4th step of env 2: its episode ended at the 3rd, so t restarted.
+            assert_eq!(outs[3][2], (2000 + 10 + 5, false));
+            assert_eq!(outs[2][2], (2000 + 30 + 4, true));
+            runs.push(outs);
+        }
+        assert_eq!(runs[0], runs[1]);
+        assert_eq!(runs[0], runs[2]);
+    }
+
+    #[test]
+    fn two_threads_step_envs_on_two_threads_and_a_prefix_only() {
+        let workers = Arc::new(Workers::new(2).unwrap());
+        let mut v = VecEnv::new(counters(4), workers, 2).unwrap();
+        v.step(&[0, 0, 0, 0]).unwrap();
+        let ids: Vec<_> = v.envs().iter().map(|e| e.thread.unwrap()).collect();
+        assert_eq!(ids[0], ids[1]);
+        assert_eq!(ids[2], ids[3]);
+        assert_ne!(ids[0], ids[2], "env_threads=2 stepped everything on one thread");
+        let outs = v.step(&[1, 1]).unwrap();
+        assert_eq!(outs.len(), 2);
+        assert_eq!(v.envs()[1].t, 2);
+        assert_eq!(v.envs()[2].t, 1, "env 2 was not in the prefix");
+        assert!(v.step(&[0; 5]).is_err());
+    }
+
+    #[test]
+    fn one_thread_runs_on_the_caller() {
+        let workers = Arc::new(Workers::new(1).unwrap());
+        let mut v = VecEnv::new(counters(3), workers, 4).unwrap();
+        v.step(&[0, 0, 0]).unwrap();
+        let me = std::thread::current().id();
+        assert!(v.envs().iter().all(|e| e.thread == Some(me)));
+        assert!(Workers::new(0).is_err());
+    }
+}
