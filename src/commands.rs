@@ -72,7 +72,7 @@ pub fn bench(dir: &Path, what: &str, amount: Option<f64>) -> Result<()> {
         }
         "rollout" => {
             let cfg: crate::algos::ppo::OnPolicyConfig = config::compose(dir, "on_policy", &[])?.typed()?;
-            crate::bench_rollout::bench_rollout(&cfg.env, &cfg.agent, amount.map(|a| a as usize).unwrap_or(4000))?
+            crate::bench_rollout::bench_rollout(&cfg, amount.map(|a| a as usize).unwrap_or(8000))?
         }
         "mpc" => crate::mpc::bench::bench_mpc(dir, amount.map(|a| a as usize).unwrap_or(100))?,
         _ => crate::bench_learner::bench_learner(amount.map(|a| a as usize).unwrap_or(20))?,

@@ -69,6 +69,14 @@ impl HammerConfig {
         }
     }
 
+    /// `mj_step` calls of one episode, its reset included: the hand settle
+    /// (`RESET_HAND_STEPS` × frame_skip), the zero-action steps after it, and
+    /// episode_length × action_repeat env steps, each `frame_skip` of them.
+    pub fn mj_steps_per_episode(&self) -> usize {
+        let env_steps = RESET_HAND_STEPS + self.zero_steps_after_reset + self.episode_length * self.action_repeat;
+        env_steps * self.frame_skip
+    }
+
     /// Ranges of the keys (named `env.KEY`, as every job config nests them).
     pub fn validate(&self) -> std::result::Result<(), crate::error::ConfigError> {
         use crate::error::{at_least, within};
