@@ -29,3 +29,4 @@ mod sweep_grid;
 mod sweep_local;
 mod sweep_slurm;
 mod tensorboard;
+mod vec_env;

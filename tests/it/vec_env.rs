@@ -1,0 +1,106 @@
+//! `envs::vec`: every env of the crate behind the `Env` trait, stepped by a
+//! `VecEnv` on two threads, gives what stepping each env alone gives.
+
+use hammerlab::config::{cfgs_dir, compose};
+use hammerlab::envs::cartpole::{CartPole, CartPoleConfig};
+use hammerlab::envs::fetch::{FetchConfig, FetchEnv, FetchTask};
+use hammerlab::envs::gridworlds::GridEnv;
+use hammerlab::envs::hammer::{HammerConfig, HammerEnv};
+use hammerlab::envs::vec::{Env, VecEnv, Workers};
+use std::fmt::Debug;
+use std::sync::Arc;
+
+/// `n` envs made by `make(k)` (reset), stepped `steps` times with action
+/// `act(k, t)`: once alone, one after the other, and once as a `VecEnv` on two
+/// threads; the outcomes (Debug text: every field) must agree, and some
+/// episode must have ended (so that the reset inside `VecEnv::step` ran).
+fn same_as_alone<E, M, A>(make: M, act: A, n: usize, steps: usize)
+where
+    E: Env,
+    E::Out: Debug,
+    M: Fn(u64) -> E,
+    A: Fn(usize, usize) -> E::Action,
+{
+    let mut alone: Vec<Vec<String>> = vec![Vec::new(); n];
+    let mut ended = 0;
+    for (k, outs) in alone.iter_mut().enumerate() {
+        let mut env = make(k as u64);
+        for t in 0..steps {
+            let out = env.step_with(&act(k, t)).unwrap();
+            if E::ends_episode(&out) {
+                env.reset_episode().unwrap();
+                ended += 1;
+            }
+            outs.push(format!("{out:?}"));
+        }
+    }
+    assert!(ended > 0, "no episode ended in {steps} steps: the reset path is not covered");
+    let envs: Vec<E> = (0..n as u64).map(&make).collect();
+    let mut v = VecEnv::new(envs, Arc::new(Workers::new(2).unwrap()), 2).unwrap();
+    for t in 0..steps {
+        let acts: Vec<E::Action> = (0..n).map(|k| act(k, t)).collect();
+        for (k, out) in v.step(&acts).unwrap().iter().enumerate() {
+            assert_eq!(format!("{out:?}"), alone[k][t], "env {k}, step {t}");
+        }
+    }
+}
+
+fn wave(k: usize, t: usize) -> [f32; 4] {
+    let s = ((t + 3 * k) as f32 * 0.37).sin();
+    [s, -s * 0.5, (s * 1.7).cos() - 0.5, if t % 7 < 3 { 1.0 } else { -1.0 }]
+}
+
+#[test]
+fn hammer_envs_on_two_threads() {
+    let cfg = HammerConfig::default();
+    let model = HammerEnv::load_model(&cfg).unwrap();
+    let make = |seed| {
+        let mut e = HammerEnv::with_model(model.clone(), &cfg, 10 + seed).unwrap();
+        e.reset().unwrap();
+        e
+    };
+    same_as_alone(make, wave, 3, cfg.episode_length + 5);
+}
+
+#[test]
+fn cartpole_envs_on_two_threads() {
+    let cfg = CartPoleConfig { max_steps: 200, init_state: None };
+    let make = |seed| {
+        let mut e = CartPole::new(&cfg, seed);
+        e.reset();
+        e
+    };
+    same_as_alone(make, |k, t| (t * 7 + k) % 3 % 2, 4, 120);
+}
+
+#[test]
+fn gridworld_envs_on_two_threads() {
+    for env in ["gridworld_apple", "gridworld_mines"] {
+        let c: hammerlab::algos::dqn::DqnConfig =
+            compose(&cfgs_dir(), "dqn", &[format!("env={env}")]).unwrap().typed().unwrap();
+        let make = |seed| {
+            let mut e = GridEnv::new(&c.env, c.reward, c.gamma, seed);
+            e.reset();
+            e
+        };
+        same_as_alone(make, |k, t| (t * 5 + k * 3 + t / 4) % 4, 3, 400);
+    }
+}
+
+#[test]
+fn fetch_envs_on_two_threads() {
+    let cfg = FetchConfig {
+        name: FetchTask::FetchPush,
+        max_episode_steps: 20,
+        distance_threshold: 0.05,
+        target_range: 0.15,
+        obj_range: 0.15,
+    };
+    let model = hammerlab::envs::fetch::load_model(cfg.name).unwrap();
+    let make = |seed| {
+        let mut e = FetchEnv::with_model(model.clone(), &cfg, seed).unwrap();
+        e.reset().unwrap();
+        e
+    };
+    same_as_alone(make, wave, 2, 45);
+}
