@@ -397,7 +397,7 @@ fn ppo_with_the_analytic_kl_logs_the_closed_form() {
     let out = crate::common::bin()
         .args(["--config", "on_policy", "seed=2", "num_train_frames=560", "rollout_length=70", "batch_size=70"])
         .args(["pretrain_steps=50", "eval_every_frames=560", "num_eval_episodes=1", "agent.hidden_dim=16"])
-        .args(["agent.ppo_epochs=1", "eval_workers=1", "agent.min_std=0.00001", "+agent.kl_estimator=analytic"])
+        .args(["agent.ppo_epochs=1", "eval_workers=1", "agent.min_std=0.00001", "agent.kl_estimator=analytic"])
         .arg(format!("run_dir={}", dir.display()))
         .output()
         .unwrap();
