@@ -148,8 +148,10 @@ pub fn agent_step_flops(n: usize, utd: usize, hidden: usize) -> f64 {
 }
 
 /// Seconds for the agent step's matmuls alone, each shape timed as candle
-/// runs it on this thread (median of `rounds`): the step's GEMM floor.
-pub fn gemm_floor(n: usize, utd: usize, hidden: usize, rounds: usize) -> Result<f64> {
+/// runs it (median of `rounds`): the step's GEMM floor, on this thread
+/// (`threads` 1) or with the products shared by the two threads of the
+/// learner's pool (`threads` 2, `nets::join`: half of them on each).
+pub fn gemm_floor(n: usize, utd: usize, hidden: usize, rounds: usize, threads: usize) -> Result<f64> {
     let dev = Device::Cpu;
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let mut rand = |r: usize, c: usize| -> Result<candle_core::Tensor> {
@@ -160,11 +162,21 @@ pub fn gemm_floor(n: usize, utd: usize, hidden: usize, rounds: usize) -> Result<
     for (i, o, k) in agent_step_matmuls(n, utd, hidden) {
         let (x, w) = (rand(BATCH, i)?, rand(i, o)?);
         let reps = 50;
+        let products = |count: usize| -> candle_core::Result<()> {
+            for _ in 0..count {
+                std::hint::black_box(x.matmul(&w)?);
+            }
+            Ok(())
+        };
         let mut times = Vec::with_capacity(rounds);
         for _ in 0..rounds {
             let t0 = Instant::now();
-            for _ in 0..reps {
-                std::hint::black_box(x.matmul(&w)?);
+            if threads >= 2 {
+                let (a, b) = crate::nets::join(|| products(reps / 2), || products(reps - reps / 2));
+                a?;
+                b?;
+            } else {
+                products(reps)?;
             }
             times.push(t0.elapsed().as_secs_f64() / reps as f64);
         }
@@ -185,13 +197,11 @@ pub fn bench_learner(rounds: usize) -> Result<String> {
         env("CANDLE_NUM_THREADS")
     );
     for (n, utd, steps) in [(2usize, 1usize, 20usize), (10, 5, 4)] {
-        let mut one_thread = f64::NAN;
+        let mut step_time = [f64::NAN; 2];
         for split in [false, true] {
             let mut l = learner(n, 256, 1, split)?;
             let t = time_agent_step(&mut l, utd, rounds, steps)?;
-            if !split {
-                one_thread = t;
-            }
+            step_time[usize::from(split)] = t;
             out += &format!(
                 "agent step N={n:<2} UTD={utd} {:<13} {:8.2} ms  {:6.1} GFLOP/s\n",
                 if split { "(2 threads)" } else { "(1 thread)" },
@@ -199,17 +209,21 @@ pub fn bench_learner(rounds: usize) -> Result<String> {
                 agent_step_flops(n, utd, 256) / t / 1e9
             );
         }
-        // The same matmuls alone, on one thread, in this run: how close the step is to its limit.
+        // The same matmuls alone, on the same threads, in this run: how close the step is to its limit.
         // (Forward-shaped products stand for the backward ones of the same size.)
-        let floor = gemm_floor(n, utd, 256, rounds)?;
         let flops = agent_step_flops(n, utd, 256);
-        out += &format!(
-            "  its matmuls: {:.2} GFLOP; the same-shape sgemms alone {:.2} ms ({:.1} GFLOP/s, 1 thread): step ÷ floor {:.2} (1 thread)\n",
-            flops / 1e9,
-            floor * 1e3,
-            flops / floor / 1e9,
-            one_thread / floor
-        );
+        out += &format!("  its matmuls: {:.2} GFLOP\n", flops / 1e9);
+        for (threads, t) in [(1usize, step_time[0]), (2, step_time[1])] {
+            let floor = gemm_floor(n, utd, 256, rounds, threads)?;
+            out += &format!(
+                "  the same-shape sgemms alone on {threads} thread{}: {:.2} ms ({:.1} GFLOP/s): step ({threads} thread{}) ÷ floor {:.2}\n",
+                if threads == 1 { "" } else { "s" },
+                floor * 1e3,
+                flops / floor / 1e9,
+                if threads == 1 { "" } else { "s" },
+                t / floor
+            );
+        }
     }
     let l = learner(2, 256, 1, false)?;
     out += &format!("actor act batch 1              {:8.2} us\n", time_act(&l, rounds)? * 1e6);
