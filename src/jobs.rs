@@ -34,6 +34,15 @@ pub struct Job {
     pub eval: fn(&Composed, &Path) -> Result<EvalResult>,
     /// Step the job's env with given actions (`hammerlab trace`): numbered lines of numbers.
     pub trace: fn(&Composed, &[(usize, Vec<f64>)]) -> Result<()>,
+    /// A config tree as the job reads it: through its typed struct and back,
+    /// so that a key added since a run started (absent from the run's
+    /// config.yaml, filled with its default) reads as that default. `None`
+    /// when the tree does not read as the job's config.
+    pub filled: fn(&serde_yaml::Value) -> Option<serde_yaml::Value>,
+}
+
+fn filled<C: serde::de::DeserializeOwned + serde::Serialize>(tree: &serde_yaml::Value) -> Option<serde_yaml::Value> {
+    config::typed::<C>(tree).ok().and_then(|c| serde_yaml::to_value(c).ok())
 }
 
 /// Read `composed` into `C` and run its own checks.
@@ -65,6 +74,7 @@ pub const JOBS: &[Job] = &[
     Job {
         name: "gridworld",
         validate: check::<QLearningConfig>,
+        filled: filled::<QLearningConfig>,
         // Runs take under a second: `resume=true` starts them over.
         run: |c, run| q_learning::run(&c.typed()?, run).map(drop),
         eval: no_checkpoint,
@@ -73,6 +83,7 @@ pub const JOBS: &[Job] = &[
     Job {
         name: "policy_iteration",
         validate: check::<PolicyIterationConfig>,
+        filled: filled::<PolicyIterationConfig>,
         run: |c, run| policy_iteration::run(&c.typed()?, run),
         eval: no_checkpoint,
         trace: no_env,
@@ -80,6 +91,7 @@ pub const JOBS: &[Job] = &[
     Job {
         name: "off_policy",
         validate: check::<OffPolicyConfig>,
+        filled: filled::<OffPolicyConfig>,
         run: |c, run| ac::run(&c.typed()?, run),
         eval: |c, dir| ac::eval_checkpoint(&c.typed()?, dir),
         trace: trace_hammer,
@@ -87,6 +99,7 @@ pub const JOBS: &[Job] = &[
     Job {
         name: "on_policy",
         validate: check::<OnPolicyConfig>,
+        filled: filled::<OnPolicyConfig>,
         run: |c, run| ppo::run(&c.typed()?, run),
         eval: |c, dir| ppo::eval_checkpoint(&c.typed()?, dir),
         trace: trace_hammer,
@@ -94,6 +107,7 @@ pub const JOBS: &[Job] = &[
     Job {
         name: "dqn",
         validate: check::<DqnConfig>,
+        filled: filled::<DqnConfig>,
         run: |c, run| dqn::run(&c.typed()?, run),
         eval: no_checkpoint,
         trace: |c, actions| dqn::trace(&c.typed()?, actions),
@@ -101,6 +115,7 @@ pub const JOBS: &[Job] = &[
     Job {
         name: "tabular",
         validate: check::<TabularConfig>,
+        filled: filled::<TabularConfig>,
         run: |c, run| tabular::run(&c.typed()?, run),
         eval: no_checkpoint,
         trace: no_env,
@@ -108,6 +123,7 @@ pub const JOBS: &[Job] = &[
     Job {
         name: "a2c",
         validate: check::<A2cConfig>,
+        filled: filled::<A2cConfig>,
         run: |c, run| a2c::run(&c.typed()?, run),
         eval: no_checkpoint,
         trace: |c, actions| {
@@ -118,6 +134,7 @@ pub const JOBS: &[Job] = &[
     Job {
         name: "her",
         validate: check::<HerJobConfig>,
+        filled: filled::<HerJobConfig>,
         run: |c, run| ddpg_her::run(&c.typed()?, run),
         eval: |c, dir| ddpg_her::eval_checkpoint(&c.typed()?, dir),
         trace: |c, actions| ddpg_her::trace(&c.typed()?, actions),
@@ -125,6 +142,7 @@ pub const JOBS: &[Job] = &[
     Job {
         name: "mpc",
         validate: check::<MpcConfig>,
+        filled: filled::<MpcConfig>,
         // Runs are seconds to minutes and deterministic: `resume=true` starts them over.
         run: |c, run| mpc::job::run(&c.typed()?, run),
         eval: no_checkpoint,

@@ -129,7 +129,7 @@ enum ResumeCheck {
 
 /// A run directory with a snapshot (or a finished run) continues only with
 /// its own config; one with neither starts over, whatever it held.
-fn check_resume(composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigError> {
+fn check_resume(job: &Job, composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigError> {
     let cfg_path = dir.join("config.yaml");
     let done = dir.join("done").is_file();
     let snapshot = dir.join(crate::snapshot::FILE).is_file();
@@ -141,6 +141,8 @@ fn check_resume(composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigEr
             .map_err(|e| ConfigError::new(format!("{}: not YAML ({e})", cfg_path.display())))?;
         let new: serde_yaml::Value = serde_yaml::from_str(&composed.to_yaml())
             .map_err(|e| ConfigError::new(format!("resolved config is not YAML ({e})")))?;
+        // Keys added since the run started read as their defaults on both sides.
+        let (old, new) = ((job.filled)(&old).unwrap_or(old), (job.filled)(&new).unwrap_or(new));
         if let Some(key) = first_difference(&old, &new) {
             let what = if done { "a finished run" } else { "a snapshot" };
             let val =
@@ -165,7 +167,7 @@ fn check_resume(composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigEr
 pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
     opts.check()?;
     if let (true, Some(d)) = (opts.resume, &opts.run_dir) {
-        if let ResumeCheck::Done = check_resume(composed, d)? {
+        if let ResumeCheck::Done = check_resume(job, composed, d)? {
             println!("{}: finished before ('done' is there); nothing to resume", d.display());
             return Ok(());
         }

@@ -401,6 +401,43 @@ fn resume_refuses_what_it_cannot_continue() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A run started before keys with defaults were added (its config.yaml lacks
+/// them) is still the same run to `resume=true` with today's config; a key that
+/// really differs is still refused.
+#[test]
+fn keys_added_since_a_run_started_read_as_their_defaults() {
+    let dir = tmp("added-keys");
+    let args = |extra: &[&str]| {
+        let mut v: Vec<String> = ["--config", "on_policy", "num_train_frames=0", "pretrain_steps=0"]
+            .iter()
+            .chain(&["num_eval_episodes=1", "eval_workers=1"])
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect();
+        v.push(format!("run_dir={}", dir.display()));
+        v
+    };
+    run_ok(&args(&[]));
+    let path = dir.join("config.yaml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let older: Vec<&str> = text
+        .lines()
+        .filter(|l| {
+            !["num_envs:", "env_threads:", "kl_estimator:", "std_straight_through:"]
+                .contains(&l.trim_start().split(' ').next().unwrap())
+        })
+        .collect();
+    assert_eq!(older.len() + 4, text.lines().count(), "{text}");
+    std::fs::write(&path, older.join("\n") + "\n").unwrap();
+    let out = run_ok(&args(&["resume=true"]));
+    assert!(out.contains("nothing to resume"), "{out}");
+    let out = bin().args(args(&["resume=true", "num_envs=2"])).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("the run has num_envs=1, this command num_envs=2"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn rerunning_a_sweep_resumes_its_stopped_job() {
     // A one-job off-policy sweep stopped (SIGTERM to the sweep, forwarded to
