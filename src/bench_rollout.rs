@@ -2,7 +2,7 @@
 //! physics floor. Measured in one process, interleaved (3 rounds, median):
 //!
 //! - the floor: bare `mj_step` on the hammer model, one `Data` per thread, on
-//!   1 thread and on every core; in agent steps/s it is that rate ÷
+//!   1 and 2 threads; in agent steps/s it is that rate ÷
 //!   (frame_skip × action_repeat), the `mj_step`s of one agent step, and
 //!   (the floor of the env as it is) ÷ the `mj_step`s per agent step with the
 //!   episode's reset counted too (the hand settle and the zero-action steps:
@@ -77,12 +77,20 @@ fn collection(venv: &mut VecEnv<TapedEnv>, agent: &mut ppo::Agent, steps: usize)
     let (values, next_values) = (agent.values(&all)?, agent.values(&next)?);
     let rate = (steps / n * n) as f64 / t0.elapsed().as_secs_f64();
     let mut roll = RolloutBuffer::new(OBS, ACT, steps);
-    for (i, (o, a, lp, r, d)) in rows.iter().flatten().enumerate() {
-        let value = values[i];
-        let next_value = next_values[i];
-        let step =
-            RolloutStep { obs: o, act: a, log_prob: *lp, rew: *r, value, next_value, terminal: false, episode_end: *d };
-        roll.push(step)?;
+    let steps = rows.iter().flat_map(|env| env.iter().enumerate().map(move |(t, r)| (r, t + 1 == env.len())));
+    for (i, ((o, a, lp, r, d), stream_end)) in steps.enumerate() {
+        let (value, next_value) = (values[i], next_values[i]);
+        let episode_end = *d || stream_end;
+        roll.push(RolloutStep {
+            obs: o,
+            act: a,
+            log_prob: *lp,
+            rew: *r,
+            value,
+            next_value,
+            terminal: false,
+            episode_end,
+        })?;
     }
     Ok((roll, rate))
 }
@@ -126,7 +134,7 @@ pub fn bench_rollout(cfg: &OnPolicyConfig, steps: usize) -> Result<String> {
     let mut last_roll = None;
     for _ in 0..3 {
         floor1.push(physics(&model, 1, mj_steps)?);
-        floor_all.push(physics(&model, cores, mj_steps)?);
+        floor_all.push(physics(&model, 2, mj_steps)?);
         bare.push(env_only(&mut lone, steps)?);
         for (k, venv) in venvs.iter_mut().enumerate() {
             let (roll, rate) = collection(venv, &mut agent, steps)?;
@@ -153,7 +161,7 @@ pub fn bench_rollout(cfg: &OnPolicyConfig, steps: usize) -> Result<String> {
     )?;
     writeln!(
         out,
-        "  physics floor, {cores} threads:  {floor_all:>9.0} mj_step/s = {:>7.0} agent steps/s ({:.0} with resets)",
+        "  physics floor, 2 threads:  {floor_all:>9.0} mj_step/s = {:>7.0} agent steps/s ({:.0} with resets)",
         floor(floor_all),
         whole(floor_all)
     )?;

@@ -517,8 +517,8 @@ crate::csv_row! {
         pub raw_advantage_std: f64,
         pub returns_mean: f64,
         pub returns_std: f64,
-        /// σ of the policy on the rollout's first 256 observations: the mean,
-        /// and the smallest per-dimension mean.
+        /// σ of the policy on the rollout's first 256 observations (env 0's
+        /// when `num_envs` > 1): the mean, and the smallest per-dimension mean.
         pub actor_std: f64,
         pub actor_std_min: f64,
         pub grad_norm: f64,
@@ -543,7 +543,8 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     let until = Until::frames(cfg.num_train_frames, cfg.env.action_repeat);
     let eval_every = Every::new(cfg.eval_every_frames);
     // One pool for the env workers and the evaluation episodes.
-    let pool = Arc::new(Workers::new(cfg.env_threads.max(crate::evaluate::workers(cfg.eval_workers)))?);
+    let eval_threads = Evaluator::threads(cfg.eval_workers, cfg.num_eval_episodes);
+    let pool = Arc::new(Workers::new(cfg.env_threads.min(cfg.num_envs).max(eval_threads))?);
     let envs = (0..cfg.num_envs)
         .map(|k| TapedEnv::new(model.clone(), &cfg.env, derive(cfg.seed, "train_env", k as u64)))
         .collect::<Result<Vec<_>>>()?;
@@ -602,9 +603,9 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     }
 
     // 2. PPO.
-    let evaluator = Evaluator::new(model.clone(), &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)?
-        .with(cfg.eval_fresh_starts, cfg.save_video)
-        .on(pool);
+    let (episodes, workers) = (cfg.num_eval_episodes, cfg.eval_workers);
+    let evaluator = Evaluator::on_pool(model.clone(), &cfg.env, cfg.seed, episodes, workers, pool)
+        .with(cfg.eval_fresh_starts, cfg.save_video);
     let mut last_success = f64::NAN;
     let mut roll = RolloutBuffer::new(OBS, ACT, cfg.rollout_length);
     let mut bar = Progress::new("on_policy", cfg.num_train_frames, "frames");
@@ -636,26 +637,11 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         roll.clear();
         let steps_this = (cfg.rollout_length as u64).min(until.total_steps - ls.step) as usize;
         let segments = collect(&mut agent, &mut env, steps_this, &mut ls, &mut logs, (&until, &clock))?;
-        // The buffer holds each env's stream in turn; GAE's recursion stops at
-        // each stream's end, which bootstraps from V of its next observation.
         let obs_all: Vec<f32> = segments.iter().flat_map(|s| s.rows.iter().flat_map(|r| r.0)).collect();
         let next_obs: Vec<f32> = segments.iter().flat_map(|s| s.next_obs.iter().copied()).collect();
         let values = agent.values(&obs_all)?;
         let next_values = agent.values(&next_obs)?;
-        let rows =
-            segments.iter().flat_map(|s| s.rows.iter().enumerate().map(move |(t, r)| (r, t + 1 == s.rows.len())));
-        for (k, ((o, a, logp, rew, done), stream_end)) in rows.enumerate() {
-            roll.push(RolloutStep {
-                obs: o,
-                act: a,
-                log_prob: *logp,
-                rew: *rew,
-                value: values[k],
-                next_value: next_values[k],
-                terminal: *done && !cfg.ppo.bootstrap_time_limit,
-                episode_end: *done || stream_end,
-            })?;
-        }
+        fill(&mut roll, &segments, &values, &next_values, cfg.ppo.bootstrap_time_limit)?;
         ls.collect_time += t0.elapsed().as_secs_f64();
         ls.collected += steps_this as u64;
 
@@ -707,6 +693,33 @@ struct Segment {
     next_obs: Vec<f32>,
 }
 
+/// Put the envs' segments into `roll`, one env's stream after the other, with
+/// V(s) and V(s′) of each step (`values`, `next_values`: the same order). GAE's
+/// recursion stops at each stream's end, whose step bootstraps from V of its
+/// next observation (unless the episode ended there and time limits mask it).
+fn fill(
+    roll: &mut RolloutBuffer,
+    segments: &[Segment],
+    values: &[f32],
+    next_values: &[f32],
+    bootstrap_time_limit: bool,
+) -> Result<()> {
+    let rows = segments.iter().flat_map(|s| s.rows.iter().enumerate().map(move |(t, r)| (r, t + 1 == s.rows.len())));
+    for (k, ((o, a, logp, rew, done), stream_end)) in rows.enumerate() {
+        roll.push(RolloutStep {
+            obs: o,
+            act: a,
+            log_prob: *logp,
+            rew: *rew,
+            value: values[k],
+            next_value: next_values[k],
+            terminal: *done && !bootstrap_time_limit,
+            episode_end: *done || stream_end,
+        })?;
+    }
+    Ok(())
+}
+
 /// Collect `steps` agent steps over the envs in lockstep (env k takes
 /// `steps / num_envs` of them, one more for the first `steps % num_envs`),
 /// counting steps and writing `train.csv` rows in (time, env) order.
@@ -729,6 +742,7 @@ fn collect(
     let mut collected = 0;
     for t in 0..per + usize::from(extra > 0) {
         let active = if t < per { n } else { extra };
+        ls.episodes.new_tick();
         let obs: Vec<[f32; OBS]> = env.envs()[..active].iter().map(|e| *e.obs()).collect();
         let (acts, logps) = agent.sample_batch(obs.as_flattened())?;
         let outs = env.step(&acts)?;
@@ -809,4 +823,37 @@ pub fn eval_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path) -> Result<EvalResul
             .with(cfg.eval_fresh_starts, cfg.save_video);
     let r = evaluator.reevaluate(run_dir, &mean_action(&agent.actor, None));
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{fill, Segment, ACT, OBS};
+    use crate::buffers::rollout::RolloutBuffer;
+
+    fn segment(rewards: &[f32], done_at: Option<usize>) -> Segment {
+        let rows =
+            rewards.iter().enumerate().map(|(t, &r)| ([0.0; OBS], [0.0; ACT], 0.0, r, done_at == Some(t))).collect();
+        Segment { rows, next_obs: vec![0.0; rewards.len() * OBS] }
+    }
+
+    /// Two env streams of two steps, V ≡ 0 except V(s′) = 10 at the first
+    /// stream's last step, γ = λ = 1: each stream's advantages are its own
+    /// rewards-to-go plus its own bootstrap; the second stream's rewards never
+    /// reach the first one.
+    #[test]
+    fn gae_runs_per_env_stream() {
+        let segs = [segment(&[0.0, 0.0], None), segment(&[1.0, 1.0], None)];
+        let mut roll = RolloutBuffer::new(OBS, ACT, 4);
+        fill(&mut roll, &segs, &[0.0; 4], &[0.0, 10.0, 0.0, 0.0], false).unwrap();
+        let adv = roll.finish(1.0, 1.0).to_vec();
+        assert_eq!(adv, [10.0, 10.0, 2.0, 1.0]);
+        // An episode end inside a stream masks its bootstrap (course: time limits too) and cuts the recursion.
+        let segs = [segment(&[0.0, 3.0, 0.0], Some(1))];
+        let mut roll = RolloutBuffer::new(OBS, ACT, 3);
+        fill(&mut roll, &segs, &[0.0; 3], &[0.0, 5.0, 7.0], false).unwrap();
+        assert_eq!(roll.finish(1.0, 1.0).to_vec(), [3.0, 3.0, 7.0]);
+        let mut roll = RolloutBuffer::new(OBS, ACT, 3);
+        fill(&mut roll, &segs, &[0.0; 3], &[0.0, 5.0, 7.0], true).unwrap();
+        assert_eq!(roll.finish(1.0, 1.0).to_vec(), [8.0, 8.0, 7.0], "bootstrap_time_limit bootstraps at the end");
+    }
 }

@@ -243,10 +243,15 @@ mod tests {
     use super::*;
 
     /// A counter env: the observation is a hash of (seed, steps), episodes of 3.
+    /// With `meet`, each step waits (up to 5 s) until as many steps as the
+    /// counter's target have started: two envs that are stepped on one thread
+    /// one after the other never meet.
     struct Counter {
         seed: u64,
         t: u64,
         thread: Option<std::thread::ThreadId>,
+        meet: Option<(Arc<std::sync::atomic::AtomicUsize>, usize)>,
+        met: bool,
     }
 
     impl Env for Counter {
@@ -259,6 +264,15 @@ mod tests {
         fn step_with(&mut self, a: &u64) -> Result<(u64, bool)> {
             self.t += 1;
             self.thread = Some(std::thread::current().id());
+            if let Some((count, target)) = &self.meet {
+                use std::sync::atomic::Ordering::SeqCst;
+                count.fetch_add(1, SeqCst);
+                let until = std::time::Instant::now() + std::time::Duration::from_secs(5);
+                while count.load(SeqCst) < *target && std::time::Instant::now() < until {
+                    std::thread::yield_now();
+                }
+                self.met = count.load(SeqCst) >= *target;
+            }
             Ok((self.seed * 1000 + self.t * 10 + a, self.t == 3))
         }
         fn ends_episode(out: &(u64, bool)) -> bool {
@@ -267,7 +281,7 @@ mod tests {
     }
 
     fn counters(n: u64) -> Vec<Counter> {
-        (0..n).map(|seed| Counter { seed, t: 0, thread: None }).collect()
+        (0..n).map(|seed| Counter { seed, t: 0, thread: None, meet: None, met: false }).collect()
     }
 
     #[test]
@@ -293,12 +307,22 @@ mod tests {
     #[test]
     fn two_threads_step_envs_on_two_threads_and_a_prefix_only() {
         let workers = Arc::new(Workers::new(2).unwrap());
-        let mut v = VecEnv::new(counters(4), workers, 2).unwrap();
+        let mut envs = counters(4);
+        // The first env of each half waits for the other: both halves run at once.
+        let count = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        for k in [0, 2] {
+            envs[k].meet = Some((count.clone(), 2));
+        }
+        let mut v = VecEnv::new(envs, workers, 2).unwrap();
         v.step(&[0, 0, 0, 0]).unwrap();
+        assert!(v.envs()[0].met && v.envs()[2].met, "env_threads=2 did not step the two halves at once");
         let ids: Vec<_> = v.envs().iter().map(|e| e.thread.unwrap()).collect();
         assert_eq!(ids[0], ids[1]);
         assert_eq!(ids[2], ids[3]);
-        assert_ne!(ids[0], ids[2], "env_threads=2 stepped everything on one thread");
+        assert_ne!(ids[0], ids[2]);
+        for e in v.envs_mut() {
+            e.meet = None;
+        }
         let outs = v.step(&[1, 1]).unwrap();
         assert_eq!(outs.len(), 2);
         assert_eq!(v.envs()[1].t, 2);

@@ -38,6 +38,11 @@ pub struct Episodes {
     /// Since when, and from which frame, the fps column counts.
     #[serde(skip)]
     clock: Option<(Instant, u64)>,
+    /// Inside a lockstep tick of several envs ([`Episodes::new_tick`]): the fps
+    /// of the tick's first finished episode, which its other rows share (they
+    /// end at the same moment). `None` outside ticks.
+    #[serde(skip)]
+    tick_fps: Option<Option<f64>>,
 }
 
 impl Episodes {
@@ -49,6 +54,13 @@ impl Episodes {
     /// One agent step of the current episode.
     pub fn step(&mut self, reward: f32) {
         self.step_env(0, reward);
+    }
+
+    /// A lockstep tick of several envs begins: episodes that end in it share
+    /// one fps value (without, the second of two envs ending together would
+    /// divide its frame by the microseconds since the first).
+    pub fn new_tick(&mut self) {
+        self.tick_fps = Some(None);
     }
 
     /// One agent step of env `env`'s current episode (`num_envs` > 1).
@@ -98,9 +110,18 @@ impl Episodes {
             (std::mem::take(r), std::mem::take(l))
         };
         self.count += 1;
-        let (t, f0) = self.clock.unwrap_or((Instant::now(), frame));
-        let fps = (frame - f0) as f64 / t.elapsed().as_secs_f64().max(1e-9);
-        self.clock = Some((Instant::now(), frame));
+        let fps = match self.tick_fps {
+            Some(Some(fps)) => fps,
+            _ => {
+                let (t, f0) = self.clock.unwrap_or((Instant::now(), frame));
+                let fps = (frame - f0) as f64 / t.elapsed().as_secs_f64().max(1e-9);
+                self.clock = Some((Instant::now(), frame));
+                if self.tick_fps.is_some() {
+                    self.tick_fps = Some(Some(fps));
+                }
+                fps
+            }
+        };
         log.write(&TrainRow {
             frame,
             step,

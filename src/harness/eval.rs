@@ -37,7 +37,7 @@ pub struct Evaluator {
     /// Episodes evaluated at once (`eval_workers`; 0 = every core).
     pub workers: usize,
     /// The threads they run on: the evaluator's own pool, or one shared with
-    /// the run's env workers ([`Evaluator::on`]).
+    /// the run's env workers ([`Evaluator::on_pool`]).
     pub pool: Arc<Workers>,
     pub fresh_starts: bool,
     pub save_video: bool,
@@ -58,15 +58,28 @@ impl Evaluator {
     /// A hammer job's evaluator, from its config's `seed`, `num_eval_episodes`,
     /// `eval_workers`, `eval_fresh_starts` and `save_video`.
     pub fn new(model: Arc<Model>, env: &HammerConfig, seed: u64, episodes: usize, workers: usize) -> Result<Self> {
-        let workers = crate::evaluate::workers(workers);
-        let pool = Arc::new(Workers::new(workers)?);
-        Ok(Evaluator { model, env: env.clone(), seed, episodes, workers, pool, fresh_starts: false, save_video: false })
+        let pool = Arc::new(Workers::new(Self::threads(workers, episodes))?);
+        Ok(Self::on_pool(model, env, seed, episodes, workers, pool))
     }
 
-    /// Evaluate on `pool` (shared with the run's env workers) instead of an own
-    /// one; as many episodes at once as before, up to the pool's threads.
-    pub fn on(self, pool: Arc<Workers>) -> Self {
-        Evaluator { pool, ..self }
+    /// Episodes evaluated at once for `eval_workers` = `workers` (0: every
+    /// core), never more than there are episodes.
+    pub fn threads(workers: usize, episodes: usize) -> usize {
+        crate::evaluate::workers(workers).min(episodes.max(1))
+    }
+
+    /// As [`Evaluator::new`], on `pool` (shared with the run's env workers):
+    /// as many episodes at once as [`Evaluator::threads`], up to the pool's threads.
+    pub fn on_pool(
+        model: Arc<Model>,
+        env: &HammerConfig,
+        seed: u64,
+        episodes: usize,
+        workers: usize,
+        pool: Arc<Workers>,
+    ) -> Self {
+        let workers = Self::threads(workers, episodes);
+        Evaluator { model, env: env.clone(), seed, episodes, workers, pool, fresh_starts: false, save_video: false }
     }
 
     /// With `fresh_starts` and `save_video` set.

@@ -274,6 +274,15 @@ fn env_threads_do_not_change_results_and_num_envs_does() {
     let step = h.split(',').position(|c| c == "step").unwrap();
     let steps: Vec<&str> = r.iter().map(|row| row[step].as_str()).collect();
     assert_eq!(steps, ["246", "247", "248", "249", "250", "496", "497", "498", "499", "500"]);
+    // Episodes that end in one tick share its fps (not frames ÷ the microseconds between rows).
+    // (rows() blanks the wall-clock columns: read fps from the file itself.)
+    let fps = h.split(',').position(|c| c == "fps").unwrap();
+    let text = std::fs::read_to_string(one.join("train.csv")).unwrap();
+    let values: Vec<f64> = text.lines().skip(1).map(|l| l.split(',').nth(fps).unwrap().parse().unwrap()).collect();
+    for tick in [&values[..5], &values[5..]] {
+        assert!(tick.iter().all(|v| v == &tick[0]), "{tick:?}");
+    }
+    assert!(values[5] > 0.0 && values[5] < 1e5, "fps {values:?}");
     let (_, p) = rows(&one.join("ppo.csv"));
     assert_eq!(p.last().unwrap()[1], "600", "the last, shorter rollout ends the run at step 600");
     // 7 envs: rollouts of 10 steps each, the last (40 steps) 6 for envs 0-4, 5 for envs 5-6.
