@@ -166,77 +166,53 @@ fn env_key(key: &str, k: usize) -> String {
     }
 }
 
-impl Env for crate::envs::tape::TapedEnv {
-    type Action = [f32; 4];
-    type Out = crate::envs::hammer::StepOut;
-    fn reset_episode(&mut self) -> Result<()> {
-        self.reset().map(|_| ())
-    }
-    fn step_with(&mut self, action: &[f32; 4]) -> Result<Self::Out> {
-        self.step(action)
-    }
-    fn ends_episode(out: &Self::Out) -> bool {
-        out.done
-    }
+/// `Env` for an env whose `reset()` returns a `Result` and whose `step` takes
+/// the action by reference; `$ends` tells an episode end from the outcome.
+macro_rules! env_by_ref {
+    ($env:ty, $act:ty, $out:ty, $ends:expr) => {
+        impl Env for $env {
+            type Action = $act;
+            type Out = $out;
+            fn reset_episode(&mut self) -> Result<()> {
+                self.reset().map(|_| ())
+            }
+            fn step_with(&mut self, action: &$act) -> Result<$out> {
+                self.step(action)
+            }
+            fn ends_episode(out: &$out) -> bool {
+                let ends: fn(&$out) -> bool = $ends;
+                ends(out)
+            }
+        }
+    };
 }
 
-impl Env for crate::envs::hammer::HammerEnv {
-    type Action = [f32; 4];
-    type Out = crate::envs::hammer::StepOut;
-    fn reset_episode(&mut self) -> Result<()> {
-        self.reset().map(|_| ())
-    }
-    fn step_with(&mut self, action: &[f32; 4]) -> Result<Self::Out> {
-        self.step(action)
-    }
-    fn ends_episode(out: &Self::Out) -> bool {
-        out.done
-    }
+/// `Env` for a discrete env: `reset()` cannot fail, `step` takes an action index.
+macro_rules! env_discrete {
+    ($env:ty, $out:ty) => {
+        impl Env for $env {
+            type Action = usize;
+            type Out = $out;
+            fn reset_episode(&mut self) -> Result<()> {
+                self.reset();
+                Ok(())
+            }
+            fn step_with(&mut self, action: &usize) -> Result<$out> {
+                self.step(*action)
+            }
+            fn ends_episode(out: &$out) -> bool {
+                out.terminated || out.truncated
+            }
+        }
+    };
 }
 
-impl Env for crate::envs::cartpole::CartPole {
-    type Action = usize;
-    type Out = crate::envs::cartpole::Step;
-    fn reset_episode(&mut self) -> Result<()> {
-        self.reset();
-        Ok(())
-    }
-    fn step_with(&mut self, action: &usize) -> Result<Self::Out> {
-        self.step(*action)
-    }
-    fn ends_episode(out: &Self::Out) -> bool {
-        out.terminated || out.truncated
-    }
-}
-
-impl Env for crate::envs::fetch::FetchEnv {
-    type Action = [f32; crate::envs::fetch::ACT_DIM];
-    type Out = crate::envs::fetch::FetchStep;
-    fn reset_episode(&mut self) -> Result<()> {
-        self.reset().map(|_| ())
-    }
-    fn step_with(&mut self, action: &Self::Action) -> Result<Self::Out> {
-        self.step(action)
-    }
-    fn ends_episode(out: &Self::Out) -> bool {
-        out.truncated
-    }
-}
-
-impl Env for crate::envs::gridworlds::GridEnv {
-    type Action = usize;
-    type Out = crate::envs::gridworlds::GridStep;
-    fn reset_episode(&mut self) -> Result<()> {
-        self.reset();
-        Ok(())
-    }
-    fn step_with(&mut self, action: &usize) -> Result<Self::Out> {
-        self.step(*action)
-    }
-    fn ends_episode(out: &Self::Out) -> bool {
-        out.terminated || out.truncated
-    }
-}
+use crate::envs::{cartpole, fetch, gridworlds, hammer, tape};
+env_by_ref!(tape::TapedEnv, [f32; 4], hammer::StepOut, |o| o.done);
+env_by_ref!(hammer::HammerEnv, [f32; 4], hammer::StepOut, |o| o.done);
+env_by_ref!(fetch::FetchEnv, [f32; fetch::ACT_DIM], fetch::FetchStep, |o| o.truncated);
+env_discrete!(cartpole::CartPole, cartpole::Step);
+env_discrete!(gridworlds::GridEnv, gridworlds::GridStep);
 
 #[cfg(test)]
 mod tests {
