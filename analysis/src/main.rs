@@ -15,8 +15,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Table per setting: seeds, final metric mean ± std and IQM over seeds,
-    /// frames to first reach the threshold, wall time.
+    /// Table per setting: seeds, final metric mean ± std, IQM and a 95 %
+    /// bootstrap interval over seeds, frames to first reach the threshold, wall time.
     Summary {
         /// Folder searched recursively for runs (directories with config.yaml and eval.csv).
         dir: PathBuf,
@@ -37,6 +37,10 @@ enum Command {
         /// whose values all lie in [0, 1]; the column is left out for others].
         #[arg(long)]
         threshold: Option<f64>,
+        /// Also count the seeds whose final value is at or above LEVEL (a
+        /// course's bar, e.g. `--bar 0.25`).
+        #[arg(long, value_name = "LEVEL")]
+        bar: Option<f64>,
         /// Config keys not to group by, besides seeds (repeatable), e.g. `--ignore save_video`.
         #[arg(long, value_name = "KEY")]
         ignore: Vec<String>,
@@ -175,7 +179,7 @@ fn is_rate(settings: &[runs::Setting]) -> bool {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Summary { dir, csv, file, x, metric, threshold, ignore, group_by, only } => {
+        Command::Summary { dir, csv, file, x, metric, threshold, bar, ignore, group_by, only } => {
             let source = runs::Source { file, x };
             let (keys, settings) = settings(&dir, metric.as_deref(), &source, &ignore, &group_by, &only)?;
             // Run directories (a CSV with label columns gives several series per run).
@@ -189,7 +193,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             for (metric, settings) in &groups {
                 let shown = threshold.or_else(|| is_rate(settings).then_some(0.9));
-                let rows = summary::summarize(settings, shown.unwrap_or(f64::NAN));
+                let rows = summary::summarize_with(settings, shown.unwrap_or(f64::NAN), bar);
                 if groups.len() > 1 {
                     out(&format!("\n{metric}:\n"));
                 }

@@ -1,7 +1,7 @@
 //! The summary table: one row per setting, statistics over its seeds.
 
 use crate::runs::Setting;
-use crate::stats::iqm;
+use crate::stats::{bootstrap_curve, iqm};
 use anyhow::{Context, Result};
 use polars::prelude::{ChunkAgg, ChunkVar, Column, CsvWriter, DataFrame, Float64Chunked, PolarsResult, SerWriter};
 use std::path::Path;
@@ -20,6 +20,11 @@ pub struct SummaryRow {
     pub final_std: Option<f64>,
     /// Interquartile mean over seeds ([`iqm`]: scipy's `trim_mean(x, 0.25)`, as rliable).
     pub final_iqm: f64,
+    /// 95 % percentile-bootstrap interval of the mean over seeds (10,000
+    /// resamples of the seeds, fixed seed); `None` for one seed.
+    pub final_ci: Option<(f64, f64)>,
+    /// With a bar (`--bar LEVEL`): the level and how many seeds end at or above it.
+    pub at_bar: Option<(f64, usize)>,
     /// Mean over the seeds that reached the threshold of the first eval frame
     /// with metric ≥ threshold; `None` when no seed reached it.
     pub frames_to_threshold: Option<f64>,
@@ -33,6 +38,15 @@ pub struct SummaryRow {
 
 /// Summarise each setting; `threshold` is the "reached" level (0.9 for success).
 pub fn summarize(settings: &[Setting], threshold: f64) -> Vec<SummaryRow> {
+    summarize_with(settings, threshold, None)
+}
+
+/// Resamples of the final values' bootstrap interval, and its seed.
+const CI_RESAMPLES: usize = 10_000;
+const CI_SEED: u64 = 0;
+
+/// [`summarize`], also counting the seeds whose final value is ≥ `bar`.
+pub fn summarize_with(settings: &[Setting], threshold: f64, bar: Option<f64>) -> Vec<SummaryRow> {
     settings
         .iter()
         .map(|s| {
@@ -45,6 +59,12 @@ pub fn summarize(settings: &[Setting], threshold: f64) -> Vec<SummaryRow> {
                 .collect();
             let walls: Vec<f64> = s.runs.iter().filter_map(|r| r.wall_time_s).collect();
             let final_values = Float64Chunked::from_vec("final".into(), finals.clone());
+            // Each run one point: the curve bootstrap's band at it is the interval of the mean.
+            let points: Vec<[f64; 1]> = finals.iter().map(|v| [*v]).collect();
+            let runs: Vec<(&[f64], &[f64])> = points.iter().map(|v| (&[0.0][..], &v[..])).collect();
+            let final_ci = (finals.len() > 1)
+                .then(|| bootstrap_curve(&runs, CI_RESAMPLES, CI_SEED).first().map(|p| (p.lo, p.hi)))
+                .flatten();
             SummaryRow {
                 setting: s.name.clone(),
                 seeds: s.runs.len(),
@@ -52,6 +72,8 @@ pub fn summarize(settings: &[Setting], threshold: f64) -> Vec<SummaryRow> {
                 final_mean: final_values.mean().unwrap_or(f64::NAN),
                 final_std: final_values.std(1),
                 final_iqm: iqm(&finals),
+                final_ci,
+                at_bar: bar.map(|b| (b, finals.iter().filter(|v| **v >= b).count())),
                 frames_to_threshold: mean(&first_hits),
                 reached: first_hits.len(),
                 wall_time_s: mean(&walls),
@@ -76,6 +98,9 @@ pub fn to_frame(rows: &[SummaryRow], metric: &str) -> PolarsResult<DataFrame> {
         Column::new(format!("final_{metric}_mean").into(), col(&|r| Some(r.final_mean))),
         Column::new(format!("final_{metric}_std").into(), col(&|r| r.final_std)),
         Column::new(format!("final_{metric}_iqm").into(), col(&|r| Some(r.final_iqm))),
+        Column::new(format!("final_{metric}_ci_lo").into(), col(&|r| r.final_ci.map(|c| c.0))),
+        Column::new(format!("final_{metric}_ci_hi").into(), col(&|r| r.final_ci.map(|c| c.1))),
+        Column::new("at_or_above_bar".into(), rows.iter().map(|r| r.at_bar.map(|b| b.1 as u32)).collect::<Vec<_>>()),
         Column::new("frames_to_threshold".into(), col(&|r| r.frames_to_threshold)),
         Column::new("reached_threshold".into(), int(&|r| r.reached)),
         Column::new("wall_time_s".into(), col(&|r| r.wall_time_s)),
@@ -108,6 +133,11 @@ pub fn format_table_by(rows: &[SummaryRow], metric: &str, threshold: f64, x: &st
 pub fn format_table_with(rows: &[SummaryRow], metric: &str, threshold: Option<f64>, x: &str) -> String {
     let xs = if x == "frame" { "frames".to_string() } else { format!("{x}s") };
     let mut header = vec!["setting".to_string(), "seeds".into(), format!("final {x}"), format!("final {metric}"), "IQM".into()];
+    header.push("95 % CI".into());
+    let bar = rows.iter().find_map(|r| r.at_bar.map(|b| b.0));
+    if let Some(b) = bar {
+        header.push(format!("final ≥{b}"));
+    }
     if let Some(t) = threshold {
         header.push(format!("{xs} to ≥{t}"));
     }
@@ -130,6 +160,13 @@ pub fn format_table_with(rows: &[SummaryRow], metric: &str, threshold: Option<f6
             format!("{}{std}", value_text(r.final_mean)),
             value_text(r.final_iqm),
         ];
+        row.push(match r.final_ci {
+            Some((lo, hi)) => format!("[{}, {}]", value_text(lo), value_text(hi)),
+            None => "-".into(),
+        });
+        if bar.is_some() {
+            row.push(r.at_bar.map(|(_, n)| format!("{n}/{}", r.seeds)).unwrap_or_default());
+        }
         if threshold.is_some() {
             row.push(hit);
         }

@@ -144,6 +144,17 @@ fn summary_values() {
     // A threshold nobody reaches.
     let none = summary::summarize(&settings, 1.5);
     assert_eq!((none[0].frames_to_threshold, none[0].reached), (None, 0));
+
+    // The 95 % bootstrap interval of the mean lies within the finals and around
+    // the mean, is the same on every call (fixed seed), and a bar counts seeds.
+    let (lo, hi) = a.final_ci.unwrap();
+    assert!(0.8 <= lo && lo < 0.9 && 0.9 < hi && hi <= 1.0, "{lo} {hi}");
+    assert_eq!(summary::summarize(&settings, 0.9)[0].final_ci, a.final_ci);
+    let with_bar = summary::summarize_with(&settings, 0.9, Some(0.85));
+    assert_eq!(with_bar[0].at_bar, Some((0.85, 2)));
+    let table = summary::format_table(&with_bar, "episode_success", 0.9);
+    assert!(table.contains("95 % CI") && table.contains("final ≥0.85") && table.contains("2/3"), "{table}");
+    assert!(a.at_bar.is_none());
 }
 
 #[test]
@@ -173,6 +184,9 @@ fn summary_cli_writes_csv() {
             "final_episode_success_mean",
             "final_episode_success_std",
             "final_episode_success_iqm",
+            "final_episode_success_ci_lo",
+            "final_episode_success_ci_hi",
+            "at_or_above_bar",
             "frames_to_threshold",
             "reached_threshold",
             "wall_time_s",
