@@ -87,8 +87,38 @@ impl StdBounds {
             let floored = head.clamp(self.min.ln(), f64::INFINITY)?;
             crate::nets::dist::straight_through_clamp(&floored, self.min.ln(), self.max.ln())?.exp()
         } else {
-            head.exp()?.clamp(self.min, self.max)
+            // exp(head) overflows f32 above ~88.7: the clamp then gives 1 but its
+            // backward 0 · ∞ = NaN. Capping the head first changes no σ (exp(80)
+            // is far above any max) and no gradient below the cap.
+            head.minimum(EXP_CAP)?.exp()?.clamp(self.min, self.max)
         }
+    }
+}
+
+/// Heads above this are capped before exp (see [`StdBounds::apply`]).
+const EXP_CAP: f64 = 80.0;
+
+#[cfg(test)]
+mod tests {
+    use super::StdBounds;
+    use candle_core::{Device, Var};
+
+    /// A head far above the clamp (the NaN that stopped a PPO run at 886k
+    /// frames): σ is the max and every gradient is finite (0 above the clamp).
+    #[test]
+    fn a_huge_head_gives_the_max_and_a_finite_gradient() {
+        let b = StdBounds { min: 0.1, max: 1.0, soft: false, straight_through: false };
+        let head = Var::new(&[100f32, 0.5, -200.0, -1.0], &Device::Cpu).unwrap();
+        let sigma = b.apply(head.as_tensor()).unwrap();
+        let got = sigma.to_vec1::<f32>().unwrap();
+        assert_eq!(got[0], 1.0);
+        assert_eq!(got[2], 0.1);
+        assert_eq!(got[3], (-1f32).exp());
+        let grads = sigma.sum_all().unwrap().backward().unwrap();
+        let g = grads.get(head.as_tensor()).unwrap().to_vec1::<f32>().unwrap();
+        assert!(g.iter().all(|v| v.is_finite()), "{g:?}");
+        assert_eq!((g[0], g[2]), (0.0, 0.0));
+        assert_eq!(g[3], (-1f32).exp());
     }
 }
 
