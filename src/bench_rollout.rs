@@ -13,8 +13,8 @@
 //! - one PPO update of a full rollout and one evaluation, so that the time of
 //!   a whole run can be put together from its parts.
 
-use crate::algos::ppo::{self, OnPolicyConfig};
-use crate::buffers::rollout::{RolloutBuffer, RolloutStep};
+use crate::algos::ppo::{self, OnPolicyConfig, Segment};
+use crate::buffers::rollout::RolloutBuffer;
 use crate::envs::hammer::{HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
 use crate::envs::vec::{VecEnv, Workers};
@@ -62,36 +62,22 @@ fn physics(model: &Arc<Model>, threads: usize, per_thread: usize) -> Result<f64>
 fn collection(venv: &mut VecEnv<TapedEnv>, agent: &mut ppo::Agent, steps: usize) -> Result<(RolloutBuffer, f64)> {
     let n = venv.len();
     let t0 = Instant::now();
-    let mut rows: Vec<Vec<([f32; OBS], [f32; ACT], f32, f32, bool)>> = vec![Vec::new(); n];
-    let mut next: Vec<Vec<f32>> = vec![Vec::new(); n];
+    let mut segments: Vec<Segment> = (0..n).map(|_| Segment { rows: Vec::new(), next_obs: Vec::new() }).collect();
     for _ in 0..steps / n {
         let obs: Vec<[f32; OBS]> = venv.envs().iter().map(|e| *e.obs()).collect();
         let (acts, logps) = agent.sample_batch(obs.as_flattened())?;
         for (k, out) in venv.step(&acts)?.into_iter().enumerate() {
-            rows[k].push((obs[k], acts[k], logps[k], out.reward, out.done));
-            next[k].extend_from_slice(&out.obs);
+            segments[k].rows.push((obs[k], acts[k], logps[k], out.reward, out.done));
+            segments[k].next_obs.extend_from_slice(&out.obs);
         }
     }
-    let all: Vec<f32> = rows.iter().flatten().flat_map(|r| r.0).collect();
-    let next: Vec<f32> = next.concat();
+    let all: Vec<f32> = segments.iter().flat_map(|s| s.rows.iter().flat_map(|r| r.0)).collect();
+    let next: Vec<f32> = segments.iter().flat_map(|s| s.next_obs.iter().copied()).collect();
     let (values, next_values) = (agent.values(&all)?, agent.values(&next)?);
     let rate = (steps / n * n) as f64 / t0.elapsed().as_secs_f64();
     let mut roll = RolloutBuffer::new(OBS, ACT, steps);
-    let steps = rows.iter().flat_map(|env| env.iter().enumerate().map(move |(t, r)| (r, t + 1 == env.len())));
-    for (i, ((o, a, lp, r, d), stream_end)) in steps.enumerate() {
-        let (value, next_value) = (values[i], next_values[i]);
-        let episode_end = *d || stream_end;
-        roll.push(RolloutStep {
-            obs: o,
-            act: a,
-            log_prob: *lp,
-            rew: *r,
-            value,
-            next_value,
-            terminal: false,
-            episode_end,
-        })?;
-    }
+    // As PPO fills its buffer (bootstrap at time limits masked, the course's rule).
+    ppo::fill(&mut roll, &segments, &values, &next_values, false)?;
     Ok((roll, rate))
 }
 

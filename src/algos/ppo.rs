@@ -684,20 +684,20 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
 }
 
 /// One collected step: observation, action, log-prob, reward, episode end.
-type Collected = ([f32; OBS], [f32; ACT], f32, f32, bool);
+pub type Collected = ([f32; OBS], [f32; ACT], f32, f32, bool);
 
 /// One env's part of a rollout: its steps and the observation each led to
 /// (before any reset).
-struct Segment {
-    rows: Vec<Collected>,
-    next_obs: Vec<f32>,
+pub struct Segment {
+    pub rows: Vec<Collected>,
+    pub next_obs: Vec<f32>,
 }
 
 /// Put the envs' segments into `roll`, one env's stream after the other, with
 /// V(s) and V(s′) of each step (`values`, `next_values`: the same order). GAE's
 /// recursion stops at each stream's end, whose step bootstraps from V of its
 /// next observation (unless the episode ended there and time limits mask it).
-fn fill(
+pub fn fill(
     roll: &mut RolloutBuffer,
     segments: &[Segment],
     values: &[f32],
