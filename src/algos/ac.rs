@@ -27,7 +27,8 @@ use crate::harness::{
 };
 use crate::logging::{check_interrupt, Mean, Progress, RunDir};
 use crate::nets::{
-    join, soft_update, Actor, ActorConfig, Adam, AdamConfig, Checkpoint, CriticConfig, CriticEnsemble, Grad, Params,
+    join, mlp::Tape, soft_update, Actor, ActorConfig, Adam, AdamConfig, Checkpoint, CriticConfig, CriticEnsemble, Grad,
+    Params,
 };
 use crate::{seeding::derive, seeding::RngState, snapshot::PlainState, snapshot::Resumable, snapshot::State};
 use anyhow::{bail, Result};
@@ -142,6 +143,8 @@ pub struct Agent {
     /// One Adam per critic (Adam is elementwise: the same as one over all),
     /// so that halves of the ensemble can update on two threads.
     critic_opts: Vec<Adam>,
+    /// Scratch of the critic update's hand-differentiated passes, one per thread.
+    tapes: Vec<Tape>,
     cfg: AgentConfig,
     rng: ChaCha8Rng,
     device: Device,
@@ -182,7 +185,8 @@ impl Agent {
         let critic_opts =
             (0..cfg.num_critics).map(|i| Adam::new(critics.member_vars(i), AdamConfig::new(cfg.lr))).collect();
         let rng = ChaCha8Rng::seed_from_u64(derive(seed, "agent", 0));
-        Ok(Agent { actor, critics, targets, actor_opt, critic_opts, cfg: cfg.clone(), rng, device })
+        let tapes = vec![Tape::default(), Tape::default()];
+        Ok(Agent { actor, critics, targets, actor_opt, critic_opts, tapes, cfg: cfg.clone(), rng, device })
     }
 
     /// An action for one observation: the mean (eval) or a sample (no clip).
@@ -215,43 +219,52 @@ impl Agent {
         Ok(TdTarget { y, min_q: target_q, next_act, pair })
     }
 
-    /// One critic update on `batch`, then the EMA of the targets.
+    /// One critic update on `batch`, then the EMA of the targets. Each member's
+    /// gradient comes from a hand-differentiated pass (`Mlp::forward_taped`,
+    /// `backward_taped`) into reused buffers: bitwise the result of
+    /// [`Agent::update_critic_autograd`] (tested), without candle's graph.
     pub fn update_critic(&mut self, batch: &Batch) -> Result<CriticMetrics> {
+        self.critic_update(batch, true)
+    }
+
+    /// The same update through candle's autograd: Σ_i MSE(Q_i, y) as one graph,
+    /// one `backward()`. The reference [`Agent::update_critic`] is tested against.
+    pub fn update_critic_autograd(&mut self, batch: &Batch) -> Result<CriticMetrics> {
+        self.critic_update(batch, false)
+    }
+
+    fn critic_update(&mut self, batch: &Batch, taped: bool) -> Result<CriticMetrics> {
         let (n, tau) = (self.critics.len(), self.cfg.critic_target_tau);
         let split = self.cfg.learner_threads > 1;
         let TdTarget { y, min_q: target_q, pair: [i, j], .. } = self.td_target(batch)?;
-        let targets = &self.targets;
         let x = CriticEnsemble::input(&batch.obs, &batch.act)?;
-        let (critics, y_ref, x_ref) = (&self.critics, &y, &x);
-        // Members lo..lo+k: Σ_i MSE(Q_i, y), one backward, each member's Adam
-        // step and EMA. Members are independent given y, so halves can run on
-        // two threads.
-        let update = move |lo: usize, opts: &mut [Adam]| -> candle_core::Result<(f64, f64)> {
-            let (mut total, mut qsum): (Option<Tensor>, f64) = (None, 0.0);
-            for m in lo..lo + opts.len() {
-                let q = critics.forward_member(m, x_ref, Grad::Track)?;
-                qsum += q.mean_all()?.to_scalar::<f32>()? as f64;
-                let l = (q - y_ref)?.sqr()?.mean_all()?;
-                total = Some(match total {
-                    None => l,
-                    Some(t) => (t + l)?,
-                });
+        let data = Members {
+            critics: &self.critics,
+            targets: &self.targets,
+            x: &x,
+            y: &y,
+            tau,
+            xs: x.flatten_all()?.to_vec1::<f32>()?,
+            ys: y.flatten_all()?.to_vec1::<f32>()?,
+        };
+        // Members lo..lo+k: MSE(Q_i, y), each member's Adam step and EMA.
+        // Members are independent given y, so halves can run on two threads.
+        let data = &data;
+        let update = move |lo: usize, opts: &mut [Adam], tape: &mut Tape| {
+            if taped {
+                data.update_taped(lo, opts, tape)
+            } else {
+                data.update_graph(lo, opts)
             }
-            let Some(total) = total else { return Ok((0.0, 0.0)) };
-            let grads = total.backward()?;
-            for (k, opt) in opts.iter_mut().enumerate() {
-                opt.step(&grads)?;
-                soft_update(&critics.member_vars(lo + k), &targets.member_vars(lo + k), tau)?;
-            }
-            Ok((total.to_scalar::<f32>()? as f64, qsum))
         };
         let (loss, qsum) = if split && n > 1 {
             let (first, second) = self.critic_opts.split_at_mut(n / 2);
-            let (a, b) = join(|| update(0, first), || update(n / 2, second));
+            let (t1, t2) = self.tapes.split_at_mut(1);
+            let (a, b) = join(|| update(0, first, &mut t1[0]), || update(n / 2, second, &mut t2[0]));
             let (a, b) = (a?, b?);
             (a.0 + b.0, a.1 + b.1)
         } else {
-            update(0, &mut self.critic_opts)?
+            update(0, &mut self.critic_opts, &mut self.tapes[0])?
         };
         if !loss.is_finite() {
             bail!("critic_loss is {loss}: training diverged (NaN/inf in a loss)");
@@ -311,6 +324,71 @@ impl Agent {
 
     pub fn device(&self) -> &Device {
         &self.device
+    }
+}
+
+/// What a critic update's members share: the networks, the input
+/// `x = concat(obs, act)` and the target `y` (tensors, and as slices).
+struct Members<'a> {
+    critics: &'a CriticEnsemble,
+    targets: &'a CriticEnsemble,
+    x: &'a Tensor,
+    y: &'a Tensor,
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    tau: f64,
+}
+
+impl Members<'_> {
+    /// Members lo..lo+opts.len(), each through its tape: (Σ losses, Σ mean Q).
+    fn update_taped(&self, lo: usize, opts: &mut [Adam], tape: &mut Tape) -> candle_core::Result<(f64, f64)> {
+        let bsz = self.ys.len();
+        // ∂/∂q of mean (q − y)² as candle's backward forms it: the mean's
+        // gradient 1·(1/B) + 0, times (q − y), times 2, plus 0.
+        let r = 1.0f32 * (1.0 / bsz as f64) as f32 + 0.0;
+        let mut dq = vec![0f32; bsz];
+        let (mut total, mut qsum): (Option<Tensor>, f64) = (None, 0.0);
+        for (k, opt) in opts.iter_mut().enumerate() {
+            let member = self.critics.member(lo + k);
+            let q = member.forward_taped(&self.xs, bsz, tape)?;
+            for ((d, &q), &y) in dq.iter_mut().zip(q).zip(&self.ys) {
+                *d = ((q - y) * r) * 2.0 + 0.0;
+            }
+            // The loss and mean Q from the same candle ops as the graph path.
+            let q = Tensor::from_slice(q, (bsz, 1), self.x.device())?;
+            qsum += q.mean_all()?.to_scalar::<f32>()? as f64;
+            let l = (q - self.y)?.sqr()?.mean_all()?;
+            total = Some(match total {
+                None => l,
+                Some(t) => (t + l)?,
+            });
+            member.backward_taped(&self.xs, &dq, tape)?;
+            opt.step_slices(&tape.grads)?;
+            soft_update(&self.critics.member_vars(lo + k), &self.targets.member_vars(lo + k), self.tau)?;
+        }
+        let Some(total) = total else { return Ok((0.0, 0.0)) };
+        Ok((total.to_scalar::<f32>()? as f64, qsum))
+    }
+
+    /// The same through one candle graph and `backward()`.
+    fn update_graph(&self, lo: usize, opts: &mut [Adam]) -> candle_core::Result<(f64, f64)> {
+        let (mut total, mut qsum): (Option<Tensor>, f64) = (None, 0.0);
+        for m in lo..lo + opts.len() {
+            let q = self.critics.forward_member(m, self.x, Grad::Track)?;
+            qsum += q.mean_all()?.to_scalar::<f32>()? as f64;
+            let l = (q - self.y)?.sqr()?.mean_all()?;
+            total = Some(match total {
+                None => l,
+                Some(t) => (t + l)?,
+            });
+        }
+        let Some(total) = total else { return Ok((0.0, 0.0)) };
+        let grads = total.backward()?;
+        for (k, opt) in opts.iter_mut().enumerate() {
+            opt.step(&grads)?;
+            soft_update(&self.critics.member_vars(lo + k), &self.targets.member_vars(lo + k), self.tau)?;
+        }
+        Ok((total.to_scalar::<f32>()? as f64, qsum))
     }
 }
 

@@ -103,6 +103,11 @@ impl CriticEnsemble {
         Ok((qi?.minimum(&qj?)?, [i, j]))
     }
 
+    /// Member i's network.
+    pub fn member(&self, i: usize) -> &Mlp {
+        &self.members[i]
+    }
+
     /// Member i's parameters (for per-member optimisers or thread splits).
     pub fn member_vars(&self, i: usize) -> Vec<Var> {
         self.members[i].vars()

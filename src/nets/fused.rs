@@ -81,6 +81,77 @@ fn col_sum_into(out: &mut [f32], m: &[f32], cols: usize) {
     }
 }
 
+/// `y = x·w + b` (then ReLU with `relu`) for `x [B, in]`, `w [in, out]`, `b [out]`;
+/// `y` is cleared and refilled with `[B, out]`. The one implementation of the
+/// forward, shared by the `linear` node and [`crate::nets::mlp::Tape`].
+pub(super) fn linear_fwd(
+    x: &[f32],
+    w: &[f32],
+    b: &[f32],
+    (bsz, din, dout): (usize, usize, usize),
+    relu: bool,
+    y: &mut Vec<f32>,
+) {
+    y.clear();
+    for _ in 0..bsz {
+        y.extend_from_slice(b);
+    }
+    matmul(y, true, (bsz, dout, din), x, (din, 1), w, (dout, 1));
+    if relu {
+        for v in y.iter_mut() {
+            *v = v.max(0.0);
+        }
+    }
+}
+
+/// `out = g ⊙ 1[y > 0]`: the gradient through a ReLU whose output is `y`.
+pub(super) fn relu_bwd(g: &[f32], y: &[f32], out: &mut [f32]) {
+    for ((o, &g), &y) in out.iter_mut().zip(g).zip(y) {
+        *o = if y > 0.0 { g } else { 0.0 };
+    }
+}
+
+/// `dx [B, in] = g · wᵀ` for a Linear's output gradient `g [B, out]` (overwritten).
+pub(super) fn linear_bwd_input(g: &[f32], w: &[f32], (bsz, din, dout): (usize, usize, usize), dx: &mut [f32]) {
+    matmul(dx, false, (bsz, din, dout), g, (dout, 1), w, (1, dout));
+}
+
+/// `dw [in, out] = xᵀ · g` and `db [out] = Σ_rows g` (both overwritten).
+pub(super) fn linear_bwd_params(
+    x: &[f32],
+    g: &[f32],
+    (bsz, din, dout): (usize, usize, usize),
+    (dw, db): (&mut [f32], &mut [f32]),
+) {
+    matmul(dw, false, (din, dout, bsz), x, (1, din), g, (dout, 1));
+    db.fill(0.0);
+    col_sum_into(db, g, dout);
+}
+
+/// `y = relu(LayerNorm(x)·gamma + beta)` row by row, `x, y [B, h]`.
+pub(super) fn ln_relu_fwd(x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], h: usize, eps: f32) {
+    kernels::ln_relu_fwd(x, gamma, beta, y, h, eps);
+}
+
+/// The LayerNorm+ReLU backward: `dx` from the output gradient `g`, the input `x`
+/// and output `y`; `dgamma`, `dbeta` overwritten; `xhat`, `gxhat` are `[h]` scratch.
+#[allow(clippy::too_many_arguments)] // the kernel's operands, private to nets
+pub(super) fn ln_relu_bwd(
+    (x, g, y, gamma): (&[f32], &[f32], &[f32], &[f32]),
+    dx: &mut [f32],
+    dgamma: &mut [f32],
+    dbeta: &mut [f32],
+    xhat: &mut [f32],
+    gxhat: &mut [f32],
+    h: usize,
+    eps: f32,
+) {
+    dgamma.fill(0.0);
+    dbeta.fill(0.0);
+    let mut bufs = LnBwd { dx, dgamma, dbeta, xhat, gxhat };
+    kernels::ln_relu_bwd(x, g, y, gamma, &mut bufs, h, eps);
+}
+
 struct LinearOp {
     relu: bool,
     param_grads: bool,
@@ -111,15 +182,7 @@ impl CustomOp3 for LinearOp {
             bail!("linear: x {:?}, w {:?}, b {:?}", l1.dims(), l2.dims(), l3.dims());
         }
         let mut y = Vec::with_capacity(bsz * dout);
-        for _ in 0..bsz {
-            y.extend_from_slice(b);
-        }
-        matmul(&mut y, true, (bsz, dout, din), x, (din, 1), w, (dout, 1));
-        if self.relu {
-            for v in &mut y {
-                *v = v.max(0.0);
-            }
-        }
+        linear_fwd(x, w, b, (bsz, din, dout), self.relu, &mut y);
         Ok((CpuStorage::F32(y), Shape::from((bsz, dout))))
     }
 
@@ -137,7 +200,11 @@ impl CustomOp3 for LinearOp {
         // g = grad ⊙ 1[y > 0] for the fused ReLU.
         let g: Vec<f32> = with_f32(&grad, |g| {
             if self.relu {
-                with_f32(res, |y| g.iter().zip(y).map(|(&g, &y)| if y > 0.0 { g } else { 0.0 }).collect())
+                with_f32(res, |y| {
+                    let mut out = vec![0f32; g.len()];
+                    relu_bwd(g, y, &mut out);
+                    out
+                })
             } else {
                 Ok(g.to_vec())
             }
@@ -145,7 +212,7 @@ impl CustomOp3 for LinearOp {
         // dx only where the input is itself in the graph (not for data batches).
         let dx = if x.track_op() {
             let mut dx = vec![0f32; bsz * din];
-            with_f32(w, |w| matmul(&mut dx, false, (bsz, din, dout), &g, (dout, 1), w, (1, dout)))?;
+            with_f32(w, |w| linear_bwd_input(&g, w, (bsz, din, dout), &mut dx))?;
             Some(Tensor::from_vec(dx, (bsz, din), x.device())?)
         } else {
             None
@@ -154,10 +221,8 @@ impl CustomOp3 for LinearOp {
             return Ok((dx, None, None));
         }
         let x = x.contiguous()?;
-        let mut dw = vec![0f32; din * dout];
-        with_f32(&x, |x| matmul(&mut dw, false, (din, dout, bsz), x, (1, din), &g, (dout, 1)))?;
-        let mut db = vec![0f32; dout];
-        col_sum_into(&mut db, &g, dout);
+        let (mut dw, mut db) = (vec![0f32; din * dout], vec![0f32; dout]);
+        with_f32(&x, |x| linear_bwd_params(x, &g, (bsz, din, dout), (&mut dw, &mut db)))?;
         Ok((dx, Some(Tensor::from_vec(dw, (din, dout), x.device())?), Some(Tensor::from_vec(db, dout, x.device())?)))
     }
 }
@@ -194,7 +259,7 @@ impl CustomOp3 for LayerNormRelu {
             bail!("layer_norm: x {:?}, gamma {:?}, beta {:?}", l1.dims(), l2.dims(), l3.dims());
         }
         let mut y = vec![0f32; bsz * h];
-        kernels::ln_relu_fwd(x, gamma, beta, &mut y, h, self.eps);
+        ln_relu_fwd(x, gamma, beta, &mut y, h, self.eps);
         Ok((CpuStorage::F32(y), Shape::from((bsz, h))))
     }
 
@@ -217,14 +282,7 @@ impl CustomOp3 for LayerNormRelu {
             with_f32(&grad, |g| {
                 with_f32(res, |y| {
                     with_f32(gamma, |gm| {
-                        let mut bufs = LnBwd {
-                            dx: &mut dx,
-                            dgamma: &mut dgamma,
-                            dbeta: &mut dbeta,
-                            xhat: &mut xhat,
-                            gxhat: &mut gxhat,
-                        };
-                        kernels::ln_relu_bwd(x, g, y, gm, &mut bufs, h, self.eps)
+                        ln_relu_bwd((x, g, y, gm), &mut dx, &mut dgamma, &mut dbeta, &mut xhat, &mut gxhat, h, self.eps)
                     })
                 })
             })
@@ -344,20 +402,26 @@ mod kernels {
 
     #[inline(always)]
     fn ln_relu_bwd_imp(x: &[f32], g: &[f32], y: &[f32], gamma: &[f32], o: &mut LnBwd<'_>, h: usize, eps: f32) {
+        // Every operand cut to length h first: the loops below then carry no
+        // bounds checks and vectorise.
+        let (xhat, gxhat) = (&mut o.xhat[..h], &mut o.gxhat[..h]);
+        let (dgamma, dbeta, gamma) = (&mut o.dgamma[..h], &mut o.dbeta[..h], &gamma[..h]);
         let rows = x.chunks_exact(h).zip(g.chunks_exact(h)).zip(y.chunks_exact(h));
         for (((xr, gr), yr), dxr) in rows.zip(o.dx.chunks_exact_mut(h)) {
             let (mean, rstd) = moments(xr, eps);
-            for i in 0..h {
-                let xh = (xr[i] - mean) * rstd;
-                let gy = if yr[i] > 0.0 { gr[i] } else { 0.0 };
-                o.xhat[i] = xh;
-                o.dbeta[i] += gy;
-                o.dgamma[i] += gy * xh;
-                o.gxhat[i] = gy * gamma[i];
+            let outs = xhat.iter_mut().zip(gxhat.iter_mut()).zip(dbeta.iter_mut()).zip(dgamma.iter_mut());
+            let ins = xr.iter().zip(gr).zip(yr).zip(gamma);
+            for ((((xh, gx), db), dg), (((&x, &g), &y), &gm)) in outs.zip(ins) {
+                let v = (x - mean) * rstd;
+                let gy = if y > 0.0 { g } else { 0.0 };
+                *xh = v;
+                *db += gy;
+                *dg += gy * v;
+                *gx = gy * gm;
             }
-            let m1 = sum(o.gxhat) / h as f32;
-            let m2 = dot(o.gxhat, o.xhat) / h as f32;
-            for ((dx, &gx), &xh) in dxr.iter_mut().zip(o.gxhat.iter()).zip(o.xhat.iter()) {
+            let m1 = sum(gxhat) / h as f32;
+            let m2 = dot(gxhat, xhat) / h as f32;
+            for ((dx, &gx), &xh) in dxr.iter_mut().zip(gxhat.iter()).zip(xhat.iter()) {
                 *dx = rstd * (gx - m1 - xh * m2);
             }
         }

@@ -141,37 +141,52 @@ impl Adam {
     /// stores of an ensemble split over threads) and multiplied by `grad_scale`
     /// (a clip factor from [`clip_grad_norm`]).
     pub fn step_scaled(&mut self, grads: &[&GradStore], grad_scale: f64) -> Result<()> {
-        let c = self.cfg;
-        for (i, var) in self.vars.iter().enumerate() {
-            let Some(g) = grads.iter().find_map(|s| s.get(var.as_tensor())) else {
+        for i in 0..self.vars.len() {
+            let Some(g) = grads.iter().find_map(|s| s.get(self.vars[i].as_tensor())) else {
                 continue;
             };
-            self.t[i] += 1;
-            let t = self.t[i] as i32;
-            let bc1 = 1.0 - c.beta1.powi(t);
-            let bc2 = 1.0 - c.beta2.powi(t);
-            let (m, v) = (&mut self.m[i], &mut self.v[i]);
             let g = g.contiguous()?;
-            with_f32(&g, |grad| {
-                let op = AdamStep {
-                    grad,
-                    state: RefCell::new((m.as_mut_slice(), v.as_mut_slice())),
-                    h: AdamHyper {
-                        beta1: c.beta1 as f32,
-                        beta2: c.beta2 as f32,
-                        one_minus_beta1: (1.0 - c.beta1) as f32,
-                        one_minus_beta2: (1.0 - c.beta2) as f32,
-                        step_size: (c.lr / bc1) as f32,
-                        bc2_sqrt: bc2.sqrt() as f32,
-                        eps: c.eps as f32,
-                        weight_decay: c.weight_decay as f32,
-                        grad_scale: grad_scale as f32,
-                    },
-                };
-                var.as_tensor().inplace_op1(&op)
-            })??;
+            with_f32(&g, |grad| self.step_param(i, grad, grad_scale))??;
         }
         Ok(())
+    }
+
+    /// One step with every parameter's gradient given as a slice, in
+    /// [`Adam::vars`] order (a hand-differentiated pass, `nets::mlp::Tape`).
+    pub fn step_slices(&mut self, grads: &[Vec<f32>]) -> Result<()> {
+        if grads.len() != self.vars.len() {
+            bail!("adam: {} gradients for {} parameters", grads.len(), self.vars.len());
+        }
+        for (i, g) in grads.iter().enumerate() {
+            self.step_param(i, g, 1.0)?;
+        }
+        Ok(())
+    }
+
+    /// The update of parameter i with gradient `grad` (scaled by `grad_scale`).
+    fn step_param(&mut self, i: usize, grad: &[f32], grad_scale: f64) -> Result<()> {
+        let c = self.cfg;
+        self.t[i] += 1;
+        let t = self.t[i] as i32;
+        let bc1 = 1.0 - c.beta1.powi(t);
+        let bc2 = 1.0 - c.beta2.powi(t);
+        let (m, v) = (&mut self.m[i], &mut self.v[i]);
+        let op = AdamStep {
+            grad,
+            state: RefCell::new((m.as_mut_slice(), v.as_mut_slice())),
+            h: AdamHyper {
+                beta1: c.beta1 as f32,
+                beta2: c.beta2 as f32,
+                one_minus_beta1: (1.0 - c.beta1) as f32,
+                one_minus_beta2: (1.0 - c.beta2) as f32,
+                step_size: (c.lr / bc1) as f32,
+                bc2_sqrt: bc2.sqrt() as f32,
+                eps: c.eps as f32,
+                weight_decay: c.weight_decay as f32,
+                grad_scale: grad_scale as f32,
+            },
+        };
+        self.vars[i].as_tensor().inplace_op1(&op)
     }
 }
 

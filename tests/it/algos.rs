@@ -296,6 +296,34 @@ fn missing_demos_is_a_clear_error() {
 }
 
 #[test]
+fn taped_critic_update_is_bitwise_the_autograd_one() {
+    // Batch 40 (1/40 is inexact in f32, so the loss gradient's rounding is
+    // exercised), hidden 64, 3 critics (uneven halves on two threads).
+    for threads in [1, 2] {
+        let cfg = ac::AgentConfig { hidden_dim: 64, learner_threads: threads, ..ac_cfg(3) };
+        let mut taped = ac::Agent::new(&cfg, 21).unwrap();
+        let mut graph = ac::Agent::new(&cfg, 21).unwrap();
+        for k in 0..6 {
+            let b = batch(40, 200 + k);
+            let (m1, m2) = (taped.update_critic(&b).unwrap(), graph.update_critic_autograd(&b).unwrap());
+            assert_eq!(m1.pair, m2.pair);
+            assert_eq!(m1.critic_loss.to_bits(), m2.critic_loss.to_bits(), "loss at update {k}");
+            assert_eq!(m1.critic_q_mean.to_bits(), m2.critic_q_mean.to_bits());
+            assert_eq!(taped.update_actor(&b.obs).unwrap().to_bits(), graph.update_actor(&b.obs).unwrap().to_bits());
+        }
+        for (what, a, b) in [
+            ("critics", flat(&taped.critics), flat(&graph.critics)),
+            ("targets", flat(&taped.targets), flat(&graph.targets)),
+            ("actor", flat(&taped.actor), flat(&graph.actor)),
+        ] {
+            let differ = a.iter().zip(&b).filter(|(x, y)| x.to_bits() != y.to_bits()).count();
+            assert_eq!(differ, 0, "{what}: {differ} of {} parameters differ ({threads} threads)", a.len());
+        }
+        assert_ne!(flat(&taped.critics), flat(&ac::Agent::new(&cfg, 21).unwrap().critics), "the updates moved them");
+    }
+}
+
+#[test]
 fn two_learner_threads_match_one() {
     let mut one = ac::Agent::new(&ac_cfg(4), 11).unwrap();
     let mut two = ac::Agent::new(&ac::AgentConfig { learner_threads: 2, ..ac_cfg(4) }, 11).unwrap();
