@@ -27,8 +27,9 @@ use crate::harness::{
 };
 use crate::logging::{check_interrupt, Mean, Progress, RunDir};
 use crate::nets::{
-    join, mlp::Tape, soft_update, Actor, ActorConfig, Adam, AdamConfig, Checkpoint, CriticConfig, CriticEnsemble, Grad,
-    Params,
+    join,
+    mlp::{Tape, Want},
+    soft_update, Actor, ActorConfig, Adam, AdamConfig, Checkpoint, CriticConfig, CriticEnsemble, Grad, Params,
 };
 use crate::{seeding::derive, seeding::RngState, snapshot::PlainState, snapshot::Resumable, snapshot::State};
 use anyhow::{bail, Result};
@@ -277,14 +278,37 @@ impl Agent {
         })
     }
 
-    /// One actor update: maximise the ensemble's mean Q of a ~ π(s) (policy step only).
+    /// One actor update: maximise the ensemble's mean Q of a ~ π(s) (policy
+    /// step only). ∂loss/∂a through the frozen critics comes from their
+    /// hand-differentiated passes (`Want::Input`), then the actor's backward
+    /// from Σ a ⊙ sg(∂loss/∂a): bitwise [`Agent::update_actor_autograd`] (tested).
     pub fn update_actor(&mut self, obs: &Tensor) -> Result<f64> {
+        self.actor_update(obs, true)
+    }
+
+    /// The same update with the critics inside candle's graph (the reference).
+    pub fn update_actor_autograd(&mut self, obs: &Tensor) -> Result<f64> {
+        self.actor_update(obs, false)
+    }
+
+    fn actor_update(&mut self, obs: &Tensor, taped: bool) -> Result<f64> {
         let a = self.actor.dist(obs, Some(self.cfg.stddev))?.sample(Some(self.cfg.stddev_clip), &mut self.rng)?;
         let n = self.critics.len();
+        let bsz = obs.dim(0)?;
         if self.cfg.learner_threads < 2 || n < 2 {
-            let all: Vec<usize> = (0..n).collect();
-            let q = self.critics.forward_members(obs, &a, &all, Grad::Frozen)?;
-            let loss = q.mean_all()?.neg()?;
+            let loss = if taped {
+                // loss = −mean over [N, B] of Q: each Q's gradient is (0 − 1)·(1/NB) + 0.
+                let dq = (0.0f32 - 1.0) * (1.0 / (n * bsz) as f64) as f32 + 0.0;
+                let xs = CriticEnsemble::input(obs, &a.detach())?.flatten_all()?.to_vec1::<f32>()?;
+                let (g, qs) = action_grad(&self.critics, &xs, bsz, 0..n, dq, &mut self.tapes[0])?;
+                let loss = Tensor::stack(&qs, 0)?.mean_all()?.neg()?;
+                let value = finite(&loss, "actor_loss")?;
+                self.actor_opt.step(&(&a * g)?.sum_all()?.backward()?)?;
+                return Ok(value);
+            } else {
+                let all: Vec<usize> = (0..n).collect();
+                self.critics.forward_members(obs, &a, &all, Grad::Frozen)?.mean_all()?.neg()?
+            };
             let value = finite(&loss, "actor_loss")?;
             self.actor_opt.step(&loss.backward()?)?;
             return Ok(value);
@@ -294,24 +318,38 @@ impl Agent {
         // the actor's gradient from the surrogate Σ a ⊙ sg(G).
         let a_leaf = Var::from_tensor(&a.detach())?;
         let x = CriticEnsemble::input(obs, a_leaf.as_tensor())?;
-        let (critics, x, a_leaf) = (&self.critics, &x, &a_leaf);
-        let half = move |lo: usize, hi: usize| -> candle_core::Result<(f32, Tensor)> {
+        let xs = x.flatten_all()?.to_vec1::<f32>()?;
+        let (critics, x, a_leaf, xs) = (&self.critics, &x, &a_leaf, &xs);
+        // Σ_{m in half} Σ_b Q_m and its gradient with respect to a.
+        let half = move |lo: usize, hi: usize, tape: &mut Tape| -> candle_core::Result<(f32, Tensor)> {
             let mut total: Option<Tensor> = None;
-            for m in lo..hi {
-                let q = critics.forward_member(m, x, Grad::Frozen)?.sum_all()?;
-                total = Some(match total {
-                    None => q,
-                    Some(t) => (t + q)?,
-                });
-            }
-            let total = total.expect("non-empty half");
-            let g = total.backward()?;
-            let g = g.get(a_leaf.as_tensor()).expect("the gradient reaches the action").clone();
-            Ok((total.to_scalar::<f32>()?, g))
+            let g = if taped {
+                let (g, qs) = action_grad(critics, xs, bsz, lo..hi, 1.0, tape)?;
+                for q in qs {
+                    let q = q.sum_all()?;
+                    total = Some(match total {
+                        None => q,
+                        Some(t) => (t + q)?,
+                    });
+                }
+                g
+            } else {
+                for m in lo..hi {
+                    let q = critics.forward_member(m, x, Grad::Frozen)?.sum_all()?;
+                    total = Some(match total {
+                        None => q,
+                        Some(t) => (t + q)?,
+                    });
+                }
+                let g = total.as_ref().expect("non-empty half").backward()?;
+                g.get(a_leaf.as_tensor()).expect("the gradient reaches the action").clone()
+            };
+            Ok((total.expect("non-empty half").to_scalar::<f32>()?, g))
         };
-        let (r1, r2) = join(|| half(0, n / 2), || half(n / 2, n));
+        let (t1, t2) = self.tapes.split_at_mut(1);
+        let (r1, r2) = join(|| half(0, n / 2, &mut t1[0]), || half(n / 2, n, &mut t2[0]));
         let ((s1, g1), (s2, g2)) = (r1?, r2?);
-        let scale = -1.0 / (n * obs.dim(0)?) as f64;
+        let scale = -1.0 / (n * bsz) as f64;
         let g = ((g1 + g2)? * scale)?;
         let surrogate = (&a * g)?.sum_all()?;
         self.actor_opt.step(&surrogate.backward()?)?;
@@ -362,7 +400,7 @@ impl Members<'_> {
                 None => l,
                 Some(t) => (t + l)?,
             });
-            member.backward_taped(&self.xs, &dq, tape)?;
+            member.backward_taped(&self.xs, &dq, tape, Want::Params)?;
             opt.step_slices(&tape.grads)?;
             soft_update(&self.critics.member_vars(lo + k), &self.targets.member_vars(lo + k), self.tau)?;
         }
@@ -460,6 +498,40 @@ struct LoopState {
 }
 
 impl PlainState for LoopState {}
+
+/// Σ over `members` of ∂(Σ_b dq·Q_m)/∂a at `xs = concat(obs, a)` (`[bsz, act]`;
+/// the members' input gradients summed last member first, the order in which
+/// candle's backward accumulates them), and each member's Q (`[bsz, 1]`, in
+/// member order).
+fn action_grad(
+    critics: &CriticEnsemble,
+    xs: &[f32],
+    bsz: usize,
+    members: std::ops::Range<usize>,
+    dq: f32,
+    tape: &mut Tape,
+) -> candle_core::Result<(Tensor, Vec<Tensor>)> {
+    let dq = vec![dq; bsz];
+    let (mut acc, mut qs): (Vec<f32>, Vec<Tensor>) = (Vec::new(), Vec::new());
+    for m in members.rev() {
+        let member = critics.member(m);
+        let q = member.forward_taped(xs, bsz, tape)?;
+        qs.push(Tensor::from_slice(q, (bsz, 1), &Device::Cpu)?);
+        let dx = member.backward_taped(xs, &dq, tape, Want::Input)?;
+        if acc.is_empty() {
+            acc = dx.iter().map(|&v| 0.0 + v).collect();
+        } else {
+            for (s, &v) in acc.iter_mut().zip(dx) {
+                *s += v;
+            }
+        }
+    }
+    qs.reverse();
+    let cols = xs.len() / bsz;
+    let obs_dim = critics.config().obs_dim;
+    let g: Vec<f32> = acc.chunks_exact(cols).flat_map(|row| row[obs_dim..].iter().copied()).collect();
+    Ok((Tensor::from_vec(g, (bsz, cols - obs_dim), &Device::Cpu)?, qs))
+}
 
 fn finite(t: &Tensor, name: &str) -> Result<f64> {
     let v = t.to_scalar::<f32>()? as f64;

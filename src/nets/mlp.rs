@@ -118,11 +118,13 @@ impl Mlp {
         Ok(&tape.post[last])
     }
 
-    /// The gradients of every parameter (into `tape.grads`, in [`Mlp::vars`]
-    /// order) from `dout`, the gradient of the output of the last
-    /// [`Mlp::forward_taped`] on the same `x` (no gradient for `x` itself).
-    /// Bitwise the gradients candle's backward gives through [`Mlp::forward`].
-    pub fn backward_taped(&self, x: &[f32], dout: &[f32], tape: &mut Tape) -> Result<()> {
+    /// The backward pass from `dout`, the gradient of the output of the last
+    /// [`Mlp::forward_taped`] on the same `x`: with [`Want::Params`] every
+    /// parameter's gradient (into `tape.grads`, in [`Mlp::vars`] order; none
+    /// for `x`), with [`Want::Input`] only the gradient of `x` (`[bsz, in_dim]`,
+    /// returned; `tape.grads` is then scratch). Bitwise what candle's backward
+    /// gives through [`Mlp::forward`] (`Grad::Track` or `Grad::Frozen`).
+    pub fn backward_taped<'t>(&self, x: &[f32], dout: &[f32], tape: &'t mut Tape, want: Want) -> Result<&'t [f32]> {
         let vars = self.param_refs();
         let guards: Vec<_> = vars.iter().map(|v| v.as_tensor().storage_and_layout()).collect();
         let p = guards.iter().map(|(s, l)| f32_of(s, l)).collect::<Result<Vec<_>>>()?;
@@ -155,10 +157,12 @@ impl Mlp {
                 fused::relu_bwd(&up[..n], &tape.post[i], &mut lin);
                 &lin
             };
-            let input = if i == 0 { x } else { &tape.post[i - 1][..] };
-            let (dw, db) = tape.grads[k..].split_at_mut(1);
-            fused::linear_bwd_params(input, g, (bsz, din, dout_i), (&mut dw[0], &mut db[0]));
-            if i > 0 {
+            if want == Want::Params {
+                let input = if i == 0 { x } else { &tape.post[i - 1][..] };
+                let (dw, db) = tape.grads[k..].split_at_mut(1);
+                fused::linear_bwd_params(input, g, (bsz, din, dout_i), (&mut dw[0], &mut db[0]));
+            }
+            if i > 0 || want == Want::Input {
                 // `g` may be `lin`; the input gradient goes to `up`, no longer read.
                 let mut next = std::mem::take(&mut up);
                 next.resize(bsz * din, 0.0);
@@ -167,7 +171,7 @@ impl Mlp {
             }
         }
         (tape.up, tape.lin) = (up, lin);
-        Ok(())
+        Ok(if want == Want::Input { &tape.up[..bsz * self.dims(0).0] } else { &[] })
     }
 
     /// [`Mlp::vars`] without the names or clones.
@@ -226,6 +230,15 @@ impl Mlp {
     pub fn layers(&self) -> &[Linear] {
         &self.layers
     }
+}
+
+/// What [`Mlp::backward_taped`] computes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Want {
+    /// The parameters' gradients (a trained network).
+    Params,
+    /// The input's gradient only (a frozen network inside another's loss).
+    Input,
 }
 
 fn f32_of<'a>(s: &'a Storage, l: &Layout) -> Result<&'a [f32]> {

@@ -296,7 +296,7 @@ fn missing_demos_is_a_clear_error() {
 }
 
 #[test]
-fn taped_critic_update_is_bitwise_the_autograd_one() {
+fn taped_critic_and_actor_updates_are_bitwise_the_autograd_ones() {
     // Batch 40 (1/40 is inexact in f32, so the loss gradient's rounding is
     // exercised), hidden 64, 3 critics (uneven halves on two threads).
     for threads in [1, 2] {
@@ -309,7 +309,8 @@ fn taped_critic_update_is_bitwise_the_autograd_one() {
             assert_eq!(m1.pair, m2.pair);
             assert_eq!(m1.critic_loss.to_bits(), m2.critic_loss.to_bits(), "loss at update {k}");
             assert_eq!(m1.critic_q_mean.to_bits(), m2.critic_q_mean.to_bits());
-            assert_eq!(taped.update_actor(&b.obs).unwrap().to_bits(), graph.update_actor(&b.obs).unwrap().to_bits());
+            let (l1, l2) = (taped.update_actor(&b.obs).unwrap(), graph.update_actor_autograd(&b.obs).unwrap());
+            assert_eq!(l1.to_bits(), l2.to_bits(), "actor loss at update {k}: {l1} vs {l2}");
         }
         for (what, a, b) in [
             ("critics", flat(&taped.critics), flat(&graph.critics)),
