@@ -401,8 +401,7 @@ impl Members<'_> {
                 Some(t) => (t + l)?,
             });
             member.backward_taped(&self.xs, &dq, tape, Want::Params)?;
-            opt.step_slices(&tape.grads)?;
-            soft_update(&self.critics.member_vars(lo + k), &self.targets.member_vars(lo + k), self.tau)?;
+            opt.step_slices_ema(&tape.grads, &self.targets.member_vars(lo + k), self.tau)?;
         }
         let Some(total) = total else { return Ok((0.0, 0.0)) };
         Ok((total.to_scalar::<f32>()? as f64, qsum))

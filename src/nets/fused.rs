@@ -128,16 +128,26 @@ pub(super) fn linear_bwd_params(
     col_sum_into(db, g, dout);
 }
 
-/// `y = relu(LayerNorm(x)·gamma + beta)` row by row, `x, y [B, h]`.
-pub(super) fn ln_relu_fwd(x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], h: usize, eps: f32) {
-    kernels::ln_relu_fwd(x, gamma, beta, y, h, eps);
+/// `y = relu(LayerNorm(x)·gamma + beta)` row by row, `x, y [B, h]`; each
+/// row's (mean, 1/√(var + eps)) go to `stats [B, 2]` unless it is empty.
+pub(super) fn ln_relu_fwd(
+    x: &[f32],
+    (gamma, beta): (&[f32], &[f32]),
+    y: &mut [f32],
+    stats: &mut [f32],
+    h: usize,
+    eps: f32,
+) {
+    kernels::ln_relu_fwd(x, gamma, beta, y, stats, h, eps);
 }
 
 /// The LayerNorm+ReLU backward: `dx` from the output gradient `g`, the input `x`
 /// and output `y`; `dgamma`, `dbeta` overwritten; `xhat`, `gxhat` are `[h]` scratch.
+/// `stats`: the forward's row moments ([`ln_relu_fwd`]), or empty to recompute them
+/// (the same values either way).
 #[allow(clippy::too_many_arguments)] // the kernel's operands, private to nets
 pub(super) fn ln_relu_bwd(
-    (x, g, y, gamma): (&[f32], &[f32], &[f32], &[f32]),
+    (x, g, y, gamma, stats): (&[f32], &[f32], &[f32], &[f32], &[f32]),
     dx: &mut [f32],
     dgamma: &mut [f32],
     dbeta: &mut [f32],
@@ -149,7 +159,7 @@ pub(super) fn ln_relu_bwd(
     dgamma.fill(0.0);
     dbeta.fill(0.0);
     let mut bufs = LnBwd { dx, dgamma, dbeta, xhat, gxhat };
-    kernels::ln_relu_bwd(x, g, y, gamma, &mut bufs, h, eps);
+    kernels::ln_relu_bwd(x, (g, y, gamma, stats), &mut bufs, h, eps);
 }
 
 struct LinearOp {
@@ -259,7 +269,7 @@ impl CustomOp3 for LayerNormRelu {
             bail!("layer_norm: x {:?}, gamma {:?}, beta {:?}", l1.dims(), l2.dims(), l3.dims());
         }
         let mut y = vec![0f32; bsz * h];
-        ln_relu_fwd(x, gamma, beta, &mut y, h, self.eps);
+        ln_relu_fwd(x, (gamma, beta), &mut y, &mut [], h, self.eps);
         Ok((CpuStorage::F32(y), Shape::from((bsz, h))))
     }
 
@@ -282,7 +292,16 @@ impl CustomOp3 for LayerNormRelu {
             with_f32(&grad, |g| {
                 with_f32(res, |y| {
                     with_f32(gamma, |gm| {
-                        ln_relu_bwd((x, g, y, gm), &mut dx, &mut dgamma, &mut dbeta, &mut xhat, &mut gxhat, h, self.eps)
+                        ln_relu_bwd(
+                            (x, g, y, gm, &[]),
+                            &mut dx,
+                            &mut dgamma,
+                            &mut dbeta,
+                            &mut xhat,
+                            &mut gxhat,
+                            h,
+                            self.eps,
+                        )
                     })
                 })
             })
@@ -386,14 +405,18 @@ mod kernels {
     }
 
     super::multiversion!(pub(super) ln_relu_fwd => ln_relu_fwd_imp(
-        x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], h: usize, eps: f32));
+        x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], stats: &mut [f32], h: usize, eps: f32));
     super::multiversion!(pub(super) ln_relu_bwd => ln_relu_bwd_imp(
-        x: &[f32], g: &[f32], y: &[f32], gamma: &[f32], o: &mut LnBwd<'_>, h: usize, eps: f32));
+        x: &[f32], gys: (&[f32], &[f32], &[f32], &[f32]), o: &mut LnBwd<'_>, h: usize, eps: f32));
 
     #[inline(always)]
-    fn ln_relu_fwd_imp(x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], h: usize, eps: f32) {
-        for (xr, yr) in x.chunks_exact(h).zip(y.chunks_exact_mut(h)) {
+    fn ln_relu_fwd_imp(x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], stats: &mut [f32], h: usize, eps: f32) {
+        let keep = !stats.is_empty();
+        for (r, (xr, yr)) in x.chunks_exact(h).zip(y.chunks_exact_mut(h)).enumerate() {
             let (mean, rstd) = moments(xr, eps);
+            if keep {
+                (stats[2 * r], stats[2 * r + 1]) = (mean, rstd);
+            }
             for (((y, &x), &g), &b) in yr.iter_mut().zip(xr).zip(gamma).zip(beta) {
                 *y = ((x - mean) * rstd * g + b).max(0.0);
             }
@@ -401,14 +424,20 @@ mod kernels {
     }
 
     #[inline(always)]
-    fn ln_relu_bwd_imp(x: &[f32], g: &[f32], y: &[f32], gamma: &[f32], o: &mut LnBwd<'_>, h: usize, eps: f32) {
+    fn ln_relu_bwd_imp(
+        x: &[f32],
+        (g, y, gamma, stats): (&[f32], &[f32], &[f32], &[f32]),
+        o: &mut LnBwd<'_>,
+        h: usize,
+        eps: f32,
+    ) {
         // Every operand cut to length h first: the loops below then carry no
         // bounds checks and vectorise.
         let (xhat, gxhat) = (&mut o.xhat[..h], &mut o.gxhat[..h]);
         let (dgamma, dbeta, gamma) = (&mut o.dgamma[..h], &mut o.dbeta[..h], &gamma[..h]);
         let rows = x.chunks_exact(h).zip(g.chunks_exact(h)).zip(y.chunks_exact(h));
-        for (((xr, gr), yr), dxr) in rows.zip(o.dx.chunks_exact_mut(h)) {
-            let (mean, rstd) = moments(xr, eps);
+        for (r, (((xr, gr), yr), dxr)) in rows.zip(o.dx.chunks_exact_mut(h)).enumerate() {
+            let (mean, rstd) = if stats.is_empty() { moments(xr, eps) } else { (stats[2 * r], stats[2 * r + 1]) };
             let outs = xhat.iter_mut().zip(gxhat.iter_mut()).zip(dbeta.iter_mut()).zip(dgamma.iter_mut());
             let ins = xr.iter().zip(gr).zip(yr).zip(gamma);
             for ((((xh, gx), db), dg), (((&x, &g), &y), &gm)) in outs.zip(ins) {

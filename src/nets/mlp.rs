@@ -106,7 +106,9 @@ impl Mlp {
                     fused::linear_fwd(input, w, b, (bsz, din, dout), false, &mut tape.pre[i]);
                     let out = &mut here[0];
                     out.resize(bsz * dout, 0.0);
-                    fused::ln_relu_fwd(&tape.pre[i], p[k + 2], p[k + 3], out, dout, norm.eps as f32);
+                    tape.stats[i].resize(2 * bsz, 0.0);
+                    let (x, stats) = (&tape.pre[i], &mut tape.stats[i]);
+                    fused::ln_relu_fwd(x, (p[k + 2], p[k + 3]), out, stats, dout, norm.eps as f32);
                     k += 4;
                 }
                 _ => {
@@ -146,7 +148,7 @@ impl Mlp {
             } else if let Some(norm) = norm {
                 lin.resize(n, 0.0);
                 let (dg, rest) = tape.grads[k + 2..].split_at_mut(1);
-                let y = (&tape.pre[i][..], &up[..n], &tape.post[i][..], p[k + 2]);
+                let y = (&tape.pre[i][..], &up[..n], &tape.post[i][..], p[k + 2], &tape.stats[i][..]);
                 let (xhat, gxhat) = (&mut tape.xhat, &mut tape.gxhat);
                 xhat.resize(dout_i, 0.0);
                 gxhat.resize(dout_i, 0.0);
@@ -257,6 +259,8 @@ pub struct Tape {
     bsz: usize,
     /// Linear i's output before its LayerNorm (layers with one).
     pre: Vec<Vec<f32>>,
+    /// That LayerNorm's row moments (mean, 1/√(var + eps)), for the backward.
+    stats: Vec<Vec<f32>>,
     /// Layer i's output (after LayerNorm+ReLU, ReLU, or the last Linear).
     post: Vec<Vec<f32>>,
     up: Vec<f32>,
@@ -273,6 +277,7 @@ impl Tape {
         let layers = mlp.layers.len();
         self.bsz = bsz;
         self.pre.resize_with(layers, Vec::new);
+        self.stats.resize_with(layers, Vec::new);
         self.post.resize_with(layers, Vec::new);
         let sizes: Vec<usize> = mlp.param_refs().iter().map(|v| v.elem_count()).collect();
         self.grads.resize_with(sizes.len(), Vec::new);

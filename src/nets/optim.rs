@@ -59,6 +59,36 @@ struct AdamStep<'a> {
     grad: &'a [f32],
     state: RefCell<(&'a mut [f32], &'a mut [f32])>,
     h: AdamHyper,
+    /// A target network's copy of the parameter and τ: θ̄ ← (1 − τ)·θ̄ + τ·θ
+    /// right after the step, in the same loop (as `nets::soft_update` after it).
+    ema: Option<(&'a Var, f32)>,
+}
+
+/// The fused step's inner half: run on the target's storage, with the parameter's.
+struct AdamEmaStep<'a, 's, 'p> {
+    step: &'s AdamStep<'a>,
+    p: RefCell<&'p mut [f32]>,
+    tau: f32,
+}
+
+impl InplaceOp1 for AdamEmaStep<'_, '_, '_> {
+    fn name(&self) -> &'static str {
+        "adam-ema-step"
+    }
+
+    fn cpu_fwd(&self, storage: &mut CpuStorage, layout: &Layout) -> Result<()> {
+        let Some((start, end)) = layout.contiguous_offsets() else { bail!("target not contiguous") };
+        let CpuStorage::F32(t) = storage else { bail!("target not f32") };
+        let t = &mut t[start..end];
+        let mut p = self.p.borrow_mut();
+        let mut state = self.step.state.borrow_mut();
+        let (m, v) = &mut *state;
+        if t.len() != p.len() {
+            bail!("ema: {} target vs {} online elements", t.len(), p.len());
+        }
+        adam_ema_kernel(&mut p, self.step.grad, (m, v), t, &self.step.h, self.tau);
+        Ok(())
+    }
 }
 
 impl InplaceOp1 for AdamStep<'_> {
@@ -70,11 +100,14 @@ impl InplaceOp1 for AdamStep<'_> {
         let Some((start, end)) = layout.contiguous_offsets() else { bail!("param not contiguous") };
         let CpuStorage::F32(p) = storage else { bail!("param not f32") };
         let p = &mut p[start..end];
-        let mut state = self.state.borrow_mut();
-        let (m, v) = &mut *state;
-        if p.len() != self.grad.len() || m.len() != p.len() {
+        if p.len() != self.grad.len() || self.state.borrow().0.len() != p.len() {
             bail!("adam: param {} vs grad {} elements", p.len(), self.grad.len());
         }
+        if let Some((target, tau)) = self.ema {
+            return target.as_tensor().inplace_op1(&AdamEmaStep { step: self, p: RefCell::new(p), tau });
+        }
+        let mut state = self.state.borrow_mut();
+        let (m, v) = &mut *state;
         adam_kernel(p, self.grad, m, v, &self.h);
         Ok(())
     }
@@ -83,16 +116,40 @@ impl InplaceOp1 for AdamStep<'_> {
 crate::nets::fused::multiversion!(adam_kernel => adam_kernel_imp(
     p: &mut [f32], grad: &[f32], m: &mut [f32], v: &mut [f32], h: &AdamHyper));
 
+crate::nets::fused::multiversion!(adam_ema_kernel => adam_ema_kernel_imp(
+    p: &mut [f32], grad: &[f32], mv: (&mut [f32], &mut [f32]), t: &mut [f32], h: &AdamHyper, tau: f32));
+
+/// One parameter element's update (PyTorch's order of operations).
+#[inline(always)]
+fn adam_elem(p: &mut f32, g: f32, m: &mut f32, v: &mut f32, h: &AdamHyper) {
+    let g = g * h.grad_scale + h.weight_decay * *p;
+    *m = h.beta1 * *m + h.one_minus_beta1 * g;
+    *v = h.beta2 * *v + h.one_minus_beta2 * g * g;
+    *p -= h.step_size * *m / (v.sqrt() / h.bc2_sqrt + h.eps);
+}
+
 #[inline(always)]
 fn adam_kernel_imp(p: &mut [f32], grad: &[f32], m: &mut [f32], v: &mut [f32], h: &AdamHyper) {
-    let (b1, b2, c1, c2) = (h.beta1, h.beta2, h.one_minus_beta1, h.one_minus_beta2);
-    let (scale, wd, step) = (h.grad_scale, h.weight_decay, h.step_size);
-    let (bc2, eps) = (h.bc2_sqrt, h.eps);
     for (((p, &g), m), v) in p.iter_mut().zip(grad).zip(m.iter_mut()).zip(v.iter_mut()) {
-        let g = g * scale + wd * *p;
-        *m = b1 * *m + c1 * g;
-        *v = b2 * *v + c2 * g * g;
-        *p -= step * *m / (v.sqrt() / bc2 + eps);
+        adam_elem(p, g, m, v, h);
+    }
+}
+
+/// The step, then the target's EMA with the new value, elementwise in one loop.
+#[inline(always)]
+fn adam_ema_kernel_imp(
+    p: &mut [f32],
+    grad: &[f32],
+    (m, v): (&mut [f32], &mut [f32]),
+    t: &mut [f32],
+    h: &AdamHyper,
+    tau: f32,
+) {
+    let keep = 1.0 - tau;
+    let elems = p.iter_mut().zip(grad).zip(m.iter_mut()).zip(v.iter_mut()).zip(t.iter_mut());
+    for ((((p, &g), m), v), t) in elems {
+        adam_elem(p, g, m, v, h);
+        *t = keep * *t + tau * *p;
     }
 }
 
@@ -146,25 +203,30 @@ impl Adam {
                 continue;
             };
             let g = g.contiguous()?;
-            with_f32(&g, |grad| self.step_param(i, grad, grad_scale))??;
+            with_f32(&g, |grad| self.step_param(i, grad, grad_scale, None))??;
         }
         Ok(())
     }
 
     /// One step with every parameter's gradient given as a slice, in
-    /// [`Adam::vars`] order (a hand-differentiated pass, `nets::mlp::Tape`).
-    pub fn step_slices(&mut self, grads: &[Vec<f32>]) -> Result<()> {
-        if grads.len() != self.vars.len() {
-            bail!("adam: {} gradients for {} parameters", grads.len(), self.vars.len());
+    /// [`Adam::vars`] order (a hand-differentiated pass, `nets::mlp::Tape`),
+    /// then θ̄ ← (1 − τ)·θ̄ + τ·θ of `targets` (same order) in the same loop:
+    /// the values of `step` followed by `nets::soft_update`.
+    pub fn step_slices_ema(&mut self, grads: &[Vec<f32>], targets: &[Var], tau: f64) -> Result<()> {
+        if grads.len() != self.vars.len() || targets.len() != self.vars.len() {
+            bail!("adam: {} gradients, {} targets for {} parameters", grads.len(), targets.len(), self.vars.len());
         }
-        for (i, g) in grads.iter().enumerate() {
-            self.step_param(i, g, 1.0)?;
+        for (i, (g, t)) in grads.iter().zip(targets).enumerate() {
+            if t.id() == self.vars[i].id() {
+                bail!("ema: a parameter is its own target");
+            }
+            self.step_param(i, g, 1.0, Some((t, tau as f32)))?;
         }
         Ok(())
     }
 
     /// The update of parameter i with gradient `grad` (scaled by `grad_scale`).
-    fn step_param(&mut self, i: usize, grad: &[f32], grad_scale: f64) -> Result<()> {
+    fn step_param(&mut self, i: usize, grad: &[f32], grad_scale: f64, ema: Option<(&Var, f32)>) -> Result<()> {
         let c = self.cfg;
         self.t[i] += 1;
         let t = self.t[i] as i32;
@@ -185,6 +247,7 @@ impl Adam {
                 weight_decay: c.weight_decay as f32,
                 grad_scale: grad_scale as f32,
             },
+            ema,
         };
         self.vars[i].as_tensor().inplace_op1(&op)
     }
