@@ -34,8 +34,8 @@ jobs:
   - num_envs=4
   - eval_workers=1
   run_dir: 2_eval_workers=1,num_envs=4,seed=18
-  status: failed
-  exit_code: 1
+  status: done
+  exit_code: 0
 - index: 3
   overrides:
   - seed=19
