@@ -267,8 +267,33 @@ pub fn grad_norm(grads: &GradStore, vars: &[Var]) -> Result<f64> {
 
 /// `torch.nn.utils.clip_grad_norm_`: returns (total norm, scale) where
 /// scale = min(1, max_norm / (norm + 1e-6)); pass the scale to
-/// [`Adam::step_scaled`].
+/// [`Adam::step_scaled`]. A NaN or infinite norm is an error (PyTorch's
+/// `error_if_nonfinite=True`): no scale can make such a step finite, and
+/// `min(1, NaN)` would pass it on with scale 1.
 pub fn clip_grad_norm(grads: &GradStore, vars: &[Var], max_norm: f64) -> Result<(f64, f64)> {
     let norm = grad_norm(grads, vars)?;
+    if !norm.is_finite() {
+        bail!("grad_norm is {norm}: training diverged (NaN/inf in a gradient)");
+    }
     Ok((norm, (max_norm / (norm + 1e-6)).min(1.0)))
+}
+
+#[cfg(test)]
+mod tests {
+    use candle_core::{Device, Tensor, Var};
+
+    #[test]
+    fn clip_grad_norm_scales_finite_and_refuses_non_finite_gradients() {
+        let v = Var::new(&[1f32, 2.0], &Device::Cpu).unwrap();
+        let grads = |g: [f32; 2]| {
+            (v.as_tensor() * Tensor::new(&g, &Device::Cpu).unwrap()).unwrap().sum_all().unwrap().backward().unwrap()
+        };
+        let (norm, scale) = super::clip_grad_norm(&grads([3.0, 4.0]), &[v.clone()], 1.0).unwrap();
+        assert!((norm - 5.0).abs() < 1e-6 && (scale - 1.0 / (5.0 + 1e-6)).abs() < 1e-9, "{norm} {scale}");
+        assert_eq!(super::clip_grad_norm(&grads([0.3, 0.4]), &[v.clone()], 1.0).unwrap().1, 1.0);
+        for bad in [f32::NAN, f32::INFINITY] {
+            let err = super::clip_grad_norm(&grads([bad, 1.0]), &[v.clone()], 1.0).unwrap_err().to_string();
+            assert!(err.contains("grad_norm is") && err.contains("diverged"), "{err}");
+        }
+    }
 }
