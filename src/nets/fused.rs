@@ -461,3 +461,60 @@ mod kernels {
 pub fn layer_norm_relu(x: &Tensor, gamma: &Tensor, beta: &Tensor, eps: f64, param_grads: bool) -> Result<Tensor> {
     x.contiguous()?.apply_op3(gamma, beta, LayerNormRelu { eps: eps as f32, param_grads })
 }
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+
+    fn rand(n: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f32> {
+        (0..n).map(|_| rng.gen_range(-2.0f32..2.0)).collect()
+    }
+
+    /// Every row of a batch comes out as it does alone, with the forward's
+    /// moments kept or recomputed (width 37: a 16-lane tail).
+    #[test]
+    fn layer_norm_rows_in_groups_are_bitwise_rows_alone() {
+        let (rows, h, eps) = (7, 37, 1e-5);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (x, g, gamma, beta) =
+            (rand(rows * h, &mut rng), rand(rows * h, &mut rng), rand(h, &mut rng), rand(h, &mut rng));
+        let (mut y, mut stats) = (vec![0f32; rows * h], vec![0f32; 2 * rows]);
+        super::ln_relu_fwd(&x, (&gamma, &beta), &mut y, &mut stats, h, eps);
+        let scratch = || vec![0f32; h];
+        let (mut dx, mut dgamma, mut dbeta) = (vec![0f32; rows * h], vec![0f32; h], vec![0f32; h]);
+        let (mut xh, mut gx) = (scratch(), scratch());
+        super::ln_relu_bwd((&x, &g, &y, &gamma, &[]), &mut dx, &mut dgamma, &mut dbeta, &mut xh, &mut gx, h, eps);
+        let mut dx_kept = vec![0f32; rows * h];
+        let (mut dg2, mut db2) = (vec![0f32; h], vec![0f32; h]);
+        super::ln_relu_bwd((&x, &g, &y, &gamma, &stats), &mut dx_kept, &mut dg2, &mut db2, &mut xh, &mut gx, h, eps);
+        let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&dx), bits(&dx_kept), "kept moments = recomputed ones");
+        assert_eq!((bits(&dgamma), bits(&dbeta)), (bits(&dg2), bits(&db2)));
+        let (mut sum_dg, mut sum_db) = (vec![0f32; h], vec![0f32; h]);
+        for r in 0..rows {
+            let s = r * h..(r + 1) * h;
+            let (mut y1, mut st1) = (vec![0f32; h], vec![0f32; 2]);
+            super::ln_relu_fwd(&x[s.clone()], (&gamma, &beta), &mut y1, &mut st1, h, eps);
+            assert_eq!(bits(&y1), bits(&y[s.clone()]), "forward row {r}");
+            assert_eq!(bits(&st1), bits(&stats[2 * r..2 * r + 2]));
+            let (mut dx1, mut dg1, mut db1) = (vec![0f32; h], vec![0f32; h], vec![0f32; h]);
+            super::ln_relu_bwd(
+                (&x[s.clone()], &g[s.clone()], &y1, &gamma, &[]),
+                &mut dx1,
+                &mut dg1,
+                &mut db1,
+                &mut xh,
+                &mut gx,
+                h,
+                eps,
+            );
+            assert_eq!(bits(&dx1), bits(&dx[s]), "backward row {r}");
+            for i in 0..h {
+                sum_dg[i] += dg1[i];
+                sum_db[i] += db1[i];
+            }
+        }
+        assert_eq!((bits(&sum_dg), bits(&sum_db)), (bits(&dgamma), bits(&dbeta)), "row-by-row accumulation");
+        assert!(y.iter().any(|&v| v == 0.0) && y.iter().any(|&v| v > 0.0), "the ReLU cuts some values");
+    }
+}
