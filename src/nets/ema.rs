@@ -16,9 +16,7 @@ impl InplaceOp1 for Lerp<'_> {
     }
 
     fn cpu_fwd(&self, storage: &mut CpuStorage, layout: &Layout) -> Result<()> {
-        let Some((start, end)) = layout.contiguous_offsets() else { bail!("target not contiguous") };
-        let CpuStorage::F32(dst) = storage else { bail!("target not f32") };
-        let dst = &mut dst[start..end];
+        let dst = super::f32_mut(storage, layout, "target")?;
         if dst.len() != self.src.len() {
             bail!("ema: {} target vs {} online elements", dst.len(), self.src.len());
         }

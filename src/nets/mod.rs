@@ -111,6 +111,18 @@ pub fn load_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> 
     Ok(())
 }
 
+/// The contiguous f32 data of a CPU storage, mutable (in-place ops); `what`
+/// names the tensor in the error.
+pub(crate) fn f32_mut<'a>(
+    storage: &'a mut CpuStorage,
+    layout: &candle_core::Layout,
+    what: &str,
+) -> Result<&'a mut [f32]> {
+    let Some((start, end)) = layout.contiguous_offsets() else { bail!("{what} not contiguous") };
+    let CpuStorage::F32(v) = storage else { bail!("{what} not f32") };
+    Ok(&mut v[start..end])
+}
+
 /// Run `f` on the contiguous f32 data of `t` (CPU only).
 pub(crate) fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
     let (storage, layout) = t.storage_and_layout();

@@ -77,9 +77,7 @@ impl InplaceOp1 for AdamEmaStep<'_, '_, '_> {
     }
 
     fn cpu_fwd(&self, storage: &mut CpuStorage, layout: &Layout) -> Result<()> {
-        let Some((start, end)) = layout.contiguous_offsets() else { bail!("target not contiguous") };
-        let CpuStorage::F32(t) = storage else { bail!("target not f32") };
-        let t = &mut t[start..end];
+        let t = super::f32_mut(storage, layout, "target")?;
         let mut p = self.p.borrow_mut();
         let mut state = self.step.state.borrow_mut();
         let (m, v) = &mut *state;
@@ -97,9 +95,7 @@ impl InplaceOp1 for AdamStep<'_> {
     }
 
     fn cpu_fwd(&self, storage: &mut CpuStorage, layout: &Layout) -> Result<()> {
-        let Some((start, end)) = layout.contiguous_offsets() else { bail!("param not contiguous") };
-        let CpuStorage::F32(p) = storage else { bail!("param not f32") };
-        let p = &mut p[start..end];
+        let p = super::f32_mut(storage, layout, "param")?;
         if p.len() != self.grad.len() || self.state.borrow().0.len() != p.len() {
             bail!("adam: param {} vs grad {} elements", p.len(), self.grad.len());
         }
