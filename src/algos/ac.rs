@@ -27,9 +27,9 @@ use crate::harness::{
 };
 use crate::logging::{check_interrupt, Mean, Progress, RunDir};
 use crate::nets::{
-    join,
-    mlp::{Tape, Want},
-    soft_update, Actor, ActorConfig, Adam, AdamConfig, Checkpoint, CriticConfig, CriticEnsemble, Grad, Params,
+    join, soft_update,
+    tape::{Tape, Want},
+    Actor, ActorConfig, Adam, AdamConfig, Checkpoint, CriticConfig, CriticEnsemble, Grad, Params,
 };
 use crate::{seeding::derive, seeding::RngState, snapshot::PlainState, snapshot::Resumable, snapshot::State};
 use anyhow::{bail, Result};
@@ -144,7 +144,8 @@ pub struct Agent {
     /// One Adam per critic (Adam is elementwise: the same as one over all),
     /// so that halves of the ensemble can update on two threads.
     critic_opts: Vec<Adam>,
-    /// Scratch of the critic update's hand-differentiated passes, one per thread.
+    /// Scratch of the critic and actor updates' hand-differentiated passes,
+    /// one per learner thread.
     tapes: Vec<Tape>,
     cfg: AgentConfig,
     rng: ChaCha8Rng,
@@ -228,8 +229,9 @@ impl Agent {
         self.critic_update(batch, true)
     }
 
-    /// The same update through candle's autograd: Σ_i MSE(Q_i, y) as one graph,
-    /// one `backward()`. The reference [`Agent::update_critic`] is tested against.
+    /// The same update through candle's autograd: Σ_i MSE(Q_i, y) as one graph
+    /// and one `backward()` (per half of the ensemble with two threads). The
+    /// reference [`Agent::update_critic`] is tested against.
     pub fn update_critic_autograd(&mut self, batch: &Batch) -> Result<CriticMetrics> {
         self.critic_update(batch, false)
     }

@@ -27,6 +27,7 @@ pub mod linear;
 pub mod mlp;
 pub mod normalizer;
 pub mod optim;
+pub mod tape;
 
 pub use actor::{Actor, ActorConfig, StdBounds, StdMode};
 pub use critic::{CriticConfig, CriticEnsemble, ValueNet};

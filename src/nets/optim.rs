@@ -224,8 +224,8 @@ impl Adam {
     /// The update of parameter i with gradient `grad` (scaled by `grad_scale`).
     fn step_param(&mut self, i: usize, grad: &[f32], grad_scale: f64, ema: Option<(&Var, f32)>) -> Result<()> {
         let c = self.cfg;
-        self.t[i] += 1;
-        let t = self.t[i] as i32;
+        // The count moves only once the step is taken (a refused step leaves it).
+        let t = (self.t[i] + 1) as i32;
         let bc1 = 1.0 - c.beta1.powi(t);
         let bc2 = 1.0 - c.beta2.powi(t);
         let (m, v) = (&mut self.m[i], &mut self.v[i]);
@@ -245,7 +245,9 @@ impl Adam {
             },
             ema,
         };
-        self.vars[i].as_tensor().inplace_op1(&op)
+        self.vars[i].as_tensor().inplace_op1(&op)?;
+        self.t[i] += 1;
+        Ok(())
     }
 }
 

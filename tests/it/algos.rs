@@ -297,14 +297,17 @@ fn missing_demos_is_a_clear_error() {
 
 #[test]
 fn taped_critic_and_actor_updates_are_bitwise_the_autograd_ones() {
-    // Batch 40 (1/40 is inexact in f32, so the loss gradient's rounding is
-    // exercised), hidden 64, 3 critics (uneven halves on two threads).
-    for threads in [1, 2] {
-        let cfg = ac::AgentConfig { hidden_dim: 64, learner_threads: threads, ..ac_cfg(3) };
+    // 3 critics at hidden 64 (uneven halves on two threads) with batches of 40,
+    // 17 and 1 on the same tapes (1/40 and 1/17 are inexact in f32, so the loss
+    // gradients' rounding is exercised); and the default shape: 2 critics
+    // (one per thread), hidden 256, batch 256.
+    let cases = [(3, 64, 1, [40, 17, 40, 1]), (3, 64, 2, [40, 17, 40, 1]), (2, 256, 2, [256; 4])];
+    for (n, hidden, threads, batches) in cases {
+        let cfg = ac::AgentConfig { hidden_dim: hidden, learner_threads: threads, ..ac_cfg(n) };
         let mut taped = ac::Agent::new(&cfg, 21).unwrap();
         let mut graph = ac::Agent::new(&cfg, 21).unwrap();
-        for k in 0..6 {
-            let b = batch(40, 200 + k);
+        for (k, &bsz) in batches.iter().enumerate() {
+            let b = batch(bsz, 200 + k as u64);
             let (m1, m2) = (taped.update_critic(&b).unwrap(), graph.update_critic_autograd(&b).unwrap());
             assert_eq!(m1.pair, m2.pair);
             assert_eq!(m1.critic_loss.to_bits(), m2.critic_loss.to_bits(), "loss at update {k}");
@@ -312,15 +315,16 @@ fn taped_critic_and_actor_updates_are_bitwise_the_autograd_ones() {
             let (l1, l2) = (taped.update_actor(&b.obs).unwrap(), graph.update_actor_autograd(&b.obs).unwrap());
             assert_eq!(l1.to_bits(), l2.to_bits(), "actor loss at update {k}: {l1} vs {l2}");
         }
-        for (what, a, b) in [
-            ("critics", flat(&taped.critics), flat(&graph.critics)),
-            ("targets", flat(&taped.targets), flat(&graph.targets)),
-            ("actor", flat(&taped.actor), flat(&graph.actor)),
+        let fresh = ac::Agent::new(&cfg, 21).unwrap();
+        for (what, a, b, before) in [
+            ("critics", flat(&taped.critics), flat(&graph.critics), flat(&fresh.critics)),
+            ("targets", flat(&taped.targets), flat(&graph.targets), flat(&fresh.targets)),
+            ("actor", flat(&taped.actor), flat(&graph.actor), flat(&fresh.actor)),
         ] {
             let differ = a.iter().zip(&b).filter(|(x, y)| x.to_bits() != y.to_bits()).count();
-            assert_eq!(differ, 0, "{what}: {differ} of {} parameters differ ({threads} threads)", a.len());
+            assert_eq!(differ, 0, "{what}: {differ} of {} parameters differ (N={n}, {threads} threads)", a.len());
+            assert_ne!(a, before, "{what}: the updates moved them");
         }
-        assert_ne!(flat(&taped.critics), flat(&ac::Agent::new(&cfg, 21).unwrap().critics), "the updates moved them");
     }
 }
 
