@@ -4,7 +4,6 @@ env:
   distance_threshold: 0.05
   target_range: 0.15
   obj_range: 0.15
-save_video: false
 job: her
 seed: 2
 her:
@@ -38,4 +37,5 @@ clip_obs: 200.0
 norm_clip: 5.0
 norm_eps: 0.01
 num_eval_episodes: 10
-learner_threads: 2
+learner_threads: 1
+save_video: false
