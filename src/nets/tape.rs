@@ -25,6 +25,7 @@ impl Mlp {
         if bsz == 0 {
             bail!("mlp: an empty batch");
         }
+        tape.owner = None; // until this pass is whole
         tape.shape(self, bsz);
         let last = self.layers.len() - 1;
         let mut k = 0; // index of layer i's weight in `p`
