@@ -45,11 +45,6 @@ pub fn learner(n: usize, hidden: usize, seed: u64, split: bool) -> Result<Learne
     crate::algos::ac::Agent::new(&cfg, seed)
 }
 
-/// One replay batch of random data (batch `b`).
-pub fn random_batch(b: usize, seed: u64) -> Result<crate::buffers::replay::Batch> {
-    Ok(random_replay(seed, 20)?.sample(b, &Device::Cpu)?)
-}
-
 fn random_replay(seed: u64, episodes: usize) -> Result<ReplayBuffer> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut rb = ReplayBuffer::new(ReplayConfig {

@@ -15,15 +15,7 @@
 use candle_core::{bail, CpuStorage, CustomOp3, Layout, Result, Shape, Tensor};
 use gemm::{gemm, Parallelism};
 
-use super::with_f32;
-
-fn slice<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> Result<&'a [f32]> {
-    let Some((a, b)) = l.contiguous_offsets() else { bail!("{what}: not contiguous") };
-    match s {
-        CpuStorage::F32(v) => Ok(&v[a..b]),
-        _ => bail!("{what}: not f32"),
-    }
-}
+use super::{f32_ref, with_f32};
 
 fn parallelism() -> Parallelism {
     match candle_core::utils::get_num_threads() {
@@ -83,7 +75,7 @@ fn col_sum_into(out: &mut [f32], m: &[f32], cols: usize) {
 
 /// `y = x·w + b` (then ReLU with `relu`) for `x [B, in]`, `w [in, out]`, `b [out]`;
 /// `y` is cleared and refilled with `[B, out]`. The one implementation of the
-/// forward, shared by the `linear` node and [`crate::nets::mlp::Tape`].
+/// forward, shared by the `linear` node and `nets::tape`.
 pub(super) fn linear_fwd(
     x: &[f32],
     w: &[f32],
@@ -104,11 +96,11 @@ pub(super) fn linear_fwd(
     }
 }
 
-/// `out = g ⊙ 1[y > 0]`: the gradient through a ReLU whose output is `y`.
-pub(super) fn relu_bwd(g: &[f32], y: &[f32], out: &mut [f32]) {
-    for ((o, &g), &y) in out.iter_mut().zip(g).zip(y) {
-        *o = if y > 0.0 { g } else { 0.0 };
-    }
+/// `out = g ⊙ 1[y > 0]`: the gradient through a ReLU whose output is `y`
+/// (`out` cleared and refilled).
+pub(super) fn relu_bwd(g: &[f32], y: &[f32], out: &mut Vec<f32>) {
+    out.clear();
+    out.extend(g.iter().zip(y).map(|(&g, &y)| if y > 0.0 { g } else { 0.0 }));
 }
 
 /// `dx [B, in] = g · wᵀ` for a Linear's output gradient `g [B, out]` (overwritten).
@@ -185,7 +177,7 @@ impl CustomOp3 for LinearOp {
         s3: &CpuStorage,
         l3: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let (x, w, b) = (slice(s1, l1, "x")?, slice(s2, l2, "w")?, slice(s3, l3, "b")?);
+        let (x, w, b) = (f32_ref(s1, l1, "x")?, f32_ref(s2, l2, "w")?, f32_ref(s3, l3, "b")?);
         let (bsz, din) = l1.shape().dims2()?;
         let (win, dout) = l2.shape().dims2()?;
         if win != din || b.len() != dout {
@@ -211,7 +203,7 @@ impl CustomOp3 for LinearOp {
         let g: Vec<f32> = with_f32(&grad, |g| {
             if self.relu {
                 with_f32(res, |y| {
-                    let mut out = vec![0f32; g.len()];
+                    let mut out = Vec::with_capacity(g.len());
                     relu_bwd(g, y, &mut out);
                     out
                 })
@@ -263,7 +255,7 @@ impl CustomOp3 for LayerNormRelu {
         s3: &CpuStorage,
         l3: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let (x, gamma, beta) = (slice(s1, l1, "x")?, slice(s2, l2, "gamma")?, slice(s3, l3, "beta")?);
+        let (x, gamma, beta) = (f32_ref(s1, l1, "x")?, f32_ref(s2, l2, "gamma")?, f32_ref(s3, l3, "beta")?);
         let (bsz, h) = l1.shape().dims2()?;
         if gamma.len() != h || beta.len() != h {
             bail!("layer_norm: x {:?}, gamma {:?}, beta {:?}", l1.dims(), l2.dims(), l3.dims());

@@ -112,8 +112,15 @@ pub fn load_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> 
     Ok(())
 }
 
-/// The contiguous f32 data of a CPU storage, mutable (in-place ops); `what`
+/// The contiguous f32 data of a CPU storage (custom ops' operands); `what`
 /// names the tensor in the error.
+pub(crate) fn f32_ref<'a>(storage: &'a CpuStorage, layout: &candle_core::Layout, what: &str) -> Result<&'a [f32]> {
+    let Some((start, end)) = layout.contiguous_offsets() else { bail!("{what} not contiguous") };
+    let CpuStorage::F32(v) = storage else { bail!("{what} not f32") };
+    Ok(&v[start..end])
+}
+
+/// [`f32_ref`], mutable (in-place ops).
 pub(crate) fn f32_mut<'a>(
     storage: &'a mut CpuStorage,
     layout: &candle_core::Layout,

@@ -205,7 +205,7 @@ impl Adam {
     }
 
     /// One step with every parameter's gradient given as a slice, in
-    /// [`Adam::vars`] order (a hand-differentiated pass, `nets::mlp::Tape`),
+    /// [`Adam::vars`] order (a hand-differentiated pass, `nets::tape::Tape`),
     /// then θ̄ ← (1 − τ)·θ̄ + τ·θ of `targets` (same order) in the same loop:
     /// the values of `step` followed by `nets::soft_update`.
     pub fn step_slices_ema(&mut self, grads: &[Vec<f32>], targets: &[Var], tau: f64) -> Result<()> {

@@ -8,7 +8,7 @@
 //! buffer per node, no new tensors. Intermediate buffers may hold −0 where
 //! candle's `0 + g` accumulation holds +0; no output differs.
 
-use candle_core::{bail, CpuStorage, Layout, Result, Storage, Var};
+use candle_core::{bail, Layout, Result, Storage, Var};
 
 use super::fused;
 use super::mlp::Mlp;
@@ -95,7 +95,6 @@ impl Mlp {
                 fused::ln_relu_bwd(y, &mut lin, &mut dg[0], &mut rest[0], xhat, gxhat, dout_i, norm.eps as f32);
                 &lin
             } else {
-                lin.resize(n, 0.0);
                 fused::relu_bwd(&up[..n], &tape.post[i], &mut lin);
                 &lin
             };
@@ -145,11 +144,8 @@ pub enum Want {
 }
 
 fn f32_of<'a>(s: &'a Storage, l: &Layout) -> Result<&'a [f32]> {
-    let Some((a, b)) = l.contiguous_offsets() else { bail!("parameter not contiguous") };
-    match s {
-        Storage::Cpu(CpuStorage::F32(v)) => Ok(&v[a..b]),
-        _ => bail!("parameter not an f32 CPU tensor"),
-    }
+    let Storage::Cpu(s) = s else { bail!("parameter not on the CPU") };
+    super::f32_ref(s, l, "parameter")
 }
 
 /// Activations and gradients of one hand-differentiated pass through an
