@@ -6,3 +6,4 @@ pub mod gridworlds;
 pub mod hammer;
 pub mod tape;
 pub mod vec;
+pub mod workers;

@@ -15,6 +15,8 @@ use crate::snapshot::{Resumable, State};
 use anyhow::{bail, Result};
 use std::sync::Arc;
 
+pub use super::workers::Workers;
+
 /// An env as the vectorised workers step it.
 pub trait Env: Send {
     type Action: Sync;
@@ -25,65 +27,6 @@ pub trait Env: Send {
     fn step_with(&mut self, action: &Self::Action) -> Result<Self::Out>;
     /// The step ended the episode (terminal or time limit).
     fn ends_episode(out: &Self::Out) -> bool;
-}
-
-/// Worker threads: `threads` = 1 runs everything on the calling thread.
-pub struct Workers {
-    pool: Option<rayon::ThreadPool>,
-    threads: usize,
-}
-
-impl Workers {
-    pub fn new(threads: usize) -> Result<Self> {
-        if threads == 0 {
-            bail!("a worker pool needs at least one thread");
-        }
-        let pool = if threads == 1 {
-            None
-        } else {
-            let built = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .thread_name(|i| format!("hammerlab-env-{i}"))
-                .build();
-            Some(built.map_err(|e| anyhow::anyhow!("cannot start {threads} env worker threads: {e}"))?)
-        };
-        Ok(Workers { pool, threads })
-    }
-
-    pub fn threads(&self) -> usize {
-        self.threads
-    }
-
-    /// `f(i, &mut items[i])` for every item, the items split into at most
-    /// `parallel` contiguous chunks that run at once (capped at the pool's
-    /// threads); results in item order, whatever the split.
-    pub fn map_mut<T, R, F>(&self, items: &mut [T], parallel: usize, f: F) -> Vec<R>
-    where
-        T: Send,
-        R: Send,
-        F: Fn(usize, &mut T) -> R + Sync,
-    {
-        let n = items.len();
-        let chunks = parallel.clamp(1, self.threads).min(n.max(1));
-        match &self.pool {
-            Some(pool) if chunks > 1 => {
-                let mut slots: Vec<Option<R>> = (0..n).map(|_| None).collect();
-                let per = n.div_ceil(chunks);
-                let f = &f;
-                pool.scope(|s| {
-                    for (c, (items, slots)) in items.chunks_mut(per).zip(slots.chunks_mut(per)).enumerate() {
-                        s.spawn(move |_| {
-                            for (j, (item, slot)) in items.iter_mut().zip(slots.iter_mut()).enumerate() {
-                                *slot = Some(f(c * per + j, item));
-                            }
-                        });
-                    }
-                });
-                slots.into_iter().map(|s| s.expect("every slot filled")).collect()
-            }
-            _ => items.iter_mut().enumerate().map(|(i, item)| f(i, item)).collect(),
-        }
-    }
 }
 
 /// `num_envs` envs stepped in lockstep on `env_threads` of a [`Workers`] pool.
@@ -281,7 +224,7 @@ mod tests {
     }
 
     #[test]
-    fn two_threads_step_envs_on_two_threads_and_a_prefix_only() {
+    fn two_threads_step_envs_at_once_and_a_prefix_only() {
         let workers = Arc::new(Workers::new(2).unwrap());
         let mut envs = counters(4);
         // The first env of each half waits for the other: both halves run at once.
@@ -293,9 +236,8 @@ mod tests {
         v.step(&[0, 0, 0, 0]).unwrap();
         assert!(v.envs()[0].met && v.envs()[2].met, "env_threads=2 did not step the two halves at once");
         let ids: Vec<_> = v.envs().iter().map(|e| e.thread.unwrap()).collect();
-        assert_eq!(ids[0], ids[1]);
-        assert_eq!(ids[2], ids[3]);
         assert_ne!(ids[0], ids[2]);
+        assert!(ids.contains(&std::thread::current().id()), "the caller is one of the two runners");
         for e in v.envs_mut() {
             e.meet = None;
         }
