@@ -18,6 +18,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::buffers::{ReplayBuffer, ReplayConfig};
+use crate::nets::fused::{self, Product};
 
 const OBS: usize = 39;
 const ACT: usize = 4;
@@ -118,40 +119,91 @@ pub fn time_act(learner: &Learner, rounds: usize) -> Result<f64> {
     Ok(median(times))
 }
 
-/// The matmuls of one agent step: `(in, out, times)` per Linear shape, each
-/// time one [B, in]·[in, out] product. Per critic update: the actor on s′,
-/// two target critics and the N members forward, and the members' backward
-/// (a weight gradient and an input gradient per layer); per actor update: the
-/// actor forward and backward, the N critics forward and their input
-/// gradients; half a BC step (actor forward and backward).
-pub fn agent_step_matmuls(n: usize, utd: usize, hidden: usize) -> Vec<(usize, usize, f64)> {
+/// The matmuls of one agent step: `(kind, in, out, times)` per Linear layer
+/// and product, each time one product at batch `BATCH` ([`Product`]: the
+/// forward `x·w`, the input gradient `g·wᵀ`, the weight gradient `xᵀ·g`).
+/// Per critic update: the actor on s′, two target critics and the N members
+/// forward; the members' weight gradients, and their input gradients below
+/// the first layer. Per actor update: the actor forward, the N critics
+/// forward and their input gradients (down to the action), the actor's
+/// weight gradients and input gradients below its first layer; half a BC
+/// step (the actor forward and backward).
+pub fn agent_step_products(n: usize, utd: usize, hidden: usize) -> Vec<(Product, usize, usize, f64)> {
     let (n, utd) = (n as f64, utd as f64);
     let critic = [(OBS + ACT, hidden), (hidden, hidden), (hidden, 1)];
     let actor = [(OBS, hidden), (hidden, hidden), (hidden, ACT)];
     let mut out = Vec::new();
-    for (i, o) in critic {
-        let fwd = utd * (2.0 + n) + n;
-        let bwd = utd * 2.0 * n + n;
-        out.push((i, o, fwd + bwd));
+    for (l, (i, o)) in critic.into_iter().enumerate() {
+        out.push((Product::Forward, i, o, utd * (2.0 + n) + n));
+        out.push((Product::WeightGrad, i, o, utd * n));
+        out.push((Product::InputGrad, i, o, if l > 0 { utd * n } else { 0.0 } + n));
     }
-    for (i, o) in actor {
-        let fwd = utd + 1.0 + 0.5;
-        let bwd = 2.0 * (1.0 + 0.5);
-        out.push((i, o, fwd + bwd));
+    for (l, (i, o)) in actor.into_iter().enumerate() {
+        out.push((Product::Forward, i, o, utd + 1.0 + 0.5));
+        out.push((Product::WeightGrad, i, o, 1.5));
+        if l > 0 {
+            out.push((Product::InputGrad, i, o, 1.5));
+        }
     }
     out
 }
 
-/// FLOPs of [`agent_step_matmuls`] at batch `BATCH` (2 per multiply-add).
+/// FLOPs of [`agent_step_products`] at batch `BATCH` (2 per multiply-add).
 pub fn agent_step_flops(n: usize, utd: usize, hidden: usize) -> f64 {
-    agent_step_matmuls(n, utd, hidden).iter().map(|(i, o, k)| 2.0 * BATCH as f64 * *i as f64 * *o as f64 * k).sum()
+    agent_step_products(n, utd, hidden).iter().map(|(_, i, o, k)| 2.0 * BATCH as f64 * *i as f64 * *o as f64 * k).sum()
 }
 
-/// Seconds for the agent step's matmuls alone, each shape timed as candle
-/// runs it (median of `rounds`): the step's GEMM floor, on this thread
-/// (`threads` 1) or with the products shared by the two threads of the
-/// learner's pool (`threads` 2, `nets::join`: half of them on each).
+/// Seconds of `reps` calls of `f`, median of `rounds`.
+fn timed(rounds: usize, reps: usize, mut f: impl FnMut(usize)) -> f64 {
+    let mut times = Vec::with_capacity(rounds);
+    for _ in 0..rounds {
+        let t0 = Instant::now();
+        f(reps);
+        times.push(t0.elapsed().as_secs_f64() / reps as f64);
+    }
+    median(times)
+}
+
+/// Seconds for the agent step's matmuls alone (median of `rounds`), each
+/// product called as the layers call it (`fused::product`: the same shape,
+/// operand layout and gemm call, into buffers made once): the step's GEMM
+/// floor, on this thread (`threads` 1) or with the products shared by the two
+/// threads of the learner's pool (`threads` 2, `nets::join`: half on each).
 pub fn gemm_floor(n: usize, utd: usize, hidden: usize, rounds: usize, threads: usize) -> Result<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut rand = |len: usize| -> Vec<f32> { (0..len).map(|_| rng.gen_range(-1.0..1.0)).collect() };
+    let mut total = 0.0;
+    for (kind, i, o, k) in agent_step_products(n, utd, hidden) {
+        let dims = (BATCH, i, o);
+        let (lhs, rhs, dst) = match kind {
+            Product::Forward => (rand(BATCH * i), rand(i * o), BATCH * o),
+            Product::InputGrad => (rand(BATCH * o), rand(i * o), BATCH * i),
+            Product::WeightGrad => (rand(BATCH * i), rand(BATCH * o), i * o),
+        };
+        let (mut d1, mut d2) = (vec![0f32; dst], vec![0f32; dst]);
+        let t = timed(rounds, 50, |reps| {
+            let run = |count: usize, d: &mut [f32]| {
+                for _ in 0..count {
+                    fused::product(kind, &lhs, &rhs, dims, d);
+                    std::hint::black_box(&mut *d);
+                }
+            };
+            if threads >= 2 {
+                crate::nets::join(|| run(reps / 2, &mut d1), || run(reps - reps / 2, &mut d2));
+            } else {
+                run(reps, &mut d1);
+            }
+        });
+        total += t * k;
+    }
+    Ok(total)
+}
+
+/// The floor as it was first measured: every product (backward ones too)
+/// timed as a forward-shaped `[B, in]·[in, out]` candle matmul, output
+/// allocated each time. Printed beside [`gemm_floor`] for comparison with
+/// the earlier reports.
+pub fn gemm_floor_forward_shaped(n: usize, utd: usize, hidden: usize, rounds: usize, threads: usize) -> Result<f64> {
     let dev = Device::Cpu;
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let mut rand = |r: usize, c: usize| -> Result<candle_core::Tensor> {
@@ -159,28 +211,21 @@ pub fn gemm_floor(n: usize, utd: usize, hidden: usize, rounds: usize, threads: u
         Ok(candle_core::Tensor::from_vec(v, (r, c), &dev)?)
     };
     let mut total = 0.0;
-    for (i, o, k) in agent_step_matmuls(n, utd, hidden) {
+    for (_, i, o, k) in agent_step_products(n, utd, hidden) {
         let (x, w) = (rand(BATCH, i)?, rand(i, o)?);
-        let reps = 50;
-        let products = |count: usize| -> candle_core::Result<()> {
+        let products = |count: usize| {
             for _ in 0..count {
-                std::hint::black_box(x.matmul(&w)?);
+                std::hint::black_box(x.matmul(&w).expect("matmul of matching shapes"));
             }
-            Ok(())
         };
-        let mut times = Vec::with_capacity(rounds);
-        for _ in 0..rounds {
-            let t0 = Instant::now();
+        let t = timed(rounds, 50, |reps| {
             if threads >= 2 {
-                let (a, b) = crate::nets::join(|| products(reps / 2), || products(reps - reps / 2));
-                a?;
-                b?;
+                crate::nets::join(|| products(reps / 2), || products(reps - reps / 2));
             } else {
-                products(reps)?;
+                products(reps);
             }
-            times.push(t0.elapsed().as_secs_f64() / reps as f64);
-        }
-        total += median(times) * k;
+        });
+        total += t * k;
     }
     Ok(total)
 }
@@ -210,18 +255,23 @@ pub fn bench_learner(rounds: usize) -> Result<String> {
             );
         }
         // The same matmuls alone, on the same threads, in this run: how close the step is to its limit.
-        // (Forward-shaped products stand for the backward ones of the same size.)
         let flops = agent_step_flops(n, utd, 256);
         out += &format!("  its matmuls: {:.2} GFLOP\n", flops / 1e9);
         for (threads, t) in [(1usize, step_time[0]), (2, step_time[1])] {
+            let s = if threads == 1 { "" } else { "s" };
             let floor = gemm_floor(n, utd, 256, rounds, threads)?;
+            let shaped = gemm_floor_forward_shaped(n, utd, 256, rounds, threads)?;
             out += &format!(
-                "  the same-shape sgemms alone on {threads} thread{}: {:.2} ms ({:.1} GFLOP/s): step ({threads} thread{}) ÷ floor {:.2}\n",
-                if threads == 1 { "" } else { "s" },
+                "  its sgemms alone on {threads} thread{s}, as the layers call them: {:.2} ms ({:.1} GFLOP/s): \
+                 step ({threads} thread{s}) ÷ floor {:.2}\n",
                 floor * 1e3,
                 flops / floor / 1e9,
-                if threads == 1 { "" } else { "s" },
                 t / floor
+            );
+            out += &format!(
+                "    (all as forward-shaped candle matmuls, the earlier floor: {:.2} ms; step ÷ it {:.2})\n",
+                shaped * 1e3,
+                t / shaped
             );
         }
     }
@@ -234,13 +284,20 @@ pub fn bench_learner(rounds: usize) -> Result<String> {
 mod tests {
     #[test]
     fn flop_count_of_the_n10_utd5_step() {
-        // Critic member 43→256→256→1, actor 39→256→256→4, batch 256: forward
-        // matmuls 2·256·76800 and 2·256·76544 FLOPs; the step's count is
-        // utd·(actor + 2 targets + 3N members) + 3 actor + 2N critics + 1.5 actor.
+        // Critic member 43→256→256→1, actor 39→256→256→4, batch 256: the
+        // forward FLOPs of a pass (fc, fa) and of its first layer (c1, a1).
         let (fc, fa) = (2.0 * 256.0 * 76800.0, 2.0 * 256.0 * 76544.0);
-        let want = 5.0 * (fa + 2.0 * fc + 30.0 * fc) + 3.0 * fa + 20.0 * fc + 1.5 * fa;
+        let (c1, a1) = (2.0 * 256.0 * 43.0 * 256.0, 2.0 * 256.0 * 39.0 * 256.0);
+        // Critic updates: the actor, 2 targets and 10 members forward, the
+        // members' weight and (below the first layer) input gradients; actor update: 10 critics
+        // forward and input gradients, the actor forward, its weight and
+        // input gradients; half a BC step.
+        let critic_updates = 5.0 * (fa + 12.0 * fc + 10.0 * fc + 10.0 * (fc - c1));
+        let actor_update = 10.0 * fc + 10.0 * fc + fa + fa + (fa - a1);
+        let bc = 0.5 * (fa + fa + (fa - a1));
         let got = super::agent_step_flops(10, 5, 256);
+        let want = critic_updates + actor_update + bc;
         assert!((got - want).abs() < 1.0, "{got} vs {want}");
-        assert!((7.0e9..7.6e9).contains(&got), "{got}");
+        assert!((6.5e9..7.5e9).contains(&got), "{got}");
     }
 }

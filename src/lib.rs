@@ -31,3 +31,4 @@ pub mod seeding;
 pub mod sim;
 pub mod snapshot;
 pub mod sweep;
+pub mod workers;

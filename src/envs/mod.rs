@@ -6,4 +6,3 @@ pub mod gridworlds;
 pub mod hammer;
 pub mod tape;
 pub mod vec;
-pub mod workers;

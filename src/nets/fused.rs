@@ -64,6 +64,29 @@ fn matmul(
     }
 }
 
+/// The three products of a `Linear` layer `x [B, in] · w [in, out]`, each
+/// with its own operand layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Product {
+    /// `dst [B, out] += x · w` (`dst` holds the bias rows).
+    Forward,
+    /// `dst [B, in] = g · wᵀ`, `g [B, out]`.
+    InputGrad,
+    /// `dst [in, out] = xᵀ · g`.
+    WeightGrad,
+}
+
+/// One of a Linear layer's products, `dims` = (B, in, out); operands as in
+/// [`Product`]'s variants (`lhs` first). The layers' passes go through here,
+/// and so does `bench learner`'s GEMM floor, which times these calls alone.
+pub fn product(kind: Product, lhs: &[f32], rhs: &[f32], (bsz, din, dout): (usize, usize, usize), dst: &mut [f32]) {
+    match kind {
+        Product::Forward => matmul(dst, true, (bsz, dout, din), lhs, (din, 1), rhs, (dout, 1)),
+        Product::InputGrad => matmul(dst, false, (bsz, din, dout), lhs, (dout, 1), rhs, (1, dout)),
+        Product::WeightGrad => matmul(dst, false, (din, dout, bsz), lhs, (1, din), rhs, (dout, 1)),
+    }
+}
+
 /// Σ over rows of a `[rows, cols]` matrix into `out [cols]` (added).
 fn col_sum_into(out: &mut [f32], m: &[f32], cols: usize) {
     for row in m.chunks_exact(cols) {
@@ -88,7 +111,7 @@ pub(super) fn linear_fwd(
     for _ in 0..bsz {
         y.extend_from_slice(b);
     }
-    matmul(y, true, (bsz, dout, din), x, (din, 1), w, (dout, 1));
+    product(Product::Forward, x, w, (bsz, din, dout), y);
     if relu {
         for v in y.iter_mut() {
             *v = v.max(0.0);
@@ -105,7 +128,7 @@ pub(super) fn relu_bwd(g: &[f32], y: &[f32], out: &mut Vec<f32>) {
 
 /// `dx [B, in] = g · wᵀ` for a Linear's output gradient `g [B, out]` (overwritten).
 pub(super) fn linear_bwd_input(g: &[f32], w: &[f32], (bsz, din, dout): (usize, usize, usize), dx: &mut [f32]) {
-    matmul(dx, false, (bsz, din, dout), g, (dout, 1), w, (1, dout));
+    product(Product::InputGrad, g, w, (bsz, din, dout), dx);
 }
 
 /// `dw [in, out] = xᵀ · g` and `db [out] = Σ_rows g` (both overwritten).
@@ -115,7 +138,7 @@ pub(super) fn linear_bwd_params(
     (bsz, din, dout): (usize, usize, usize),
     (dw, db): (&mut [f32], &mut [f32]),
 ) {
-    matmul(dw, false, (din, dout, bsz), x, (1, din), g, (dout, 1));
+    product(Product::WeightGrad, x, g, (bsz, din, dout), dw);
     db.fill(0.0);
     col_sum_into(db, g, dout);
 }

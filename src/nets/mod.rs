@@ -141,9 +141,10 @@ pub(crate) fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> 
     }
 }
 
-/// Run `a` and `b` on a dedicated pool of two threads (kept warm between
-/// calls, unlike spawning threads): the learner uses it to split the critic
-/// ensemble over both cores.
+/// Run `a` (here) and `b` (on a helper thread) at once, on a pool of two
+/// kept warm between calls (`workers::Workers`): the learner uses it to split
+/// the critic ensemble over both cores. Inside one of its own jobs it runs
+/// the two in turn.
 pub fn join<A, B, RA, RB>(a: A, b: B) -> (RA, RB)
 where
     A: FnOnce() -> RA + Send,
@@ -151,13 +152,7 @@ where
     RA: Send,
     RB: Send,
 {
-    static POOL: std::sync::OnceLock<rayon::ThreadPool> = std::sync::OnceLock::new();
-    let pool = POOL.get_or_init(|| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .thread_name(|i| format!("hammerlab-learner-{i}"))
-            .build()
-            .expect("two-thread pool")
-    });
+    static POOL: std::sync::OnceLock<crate::workers::Workers> = std::sync::OnceLock::new();
+    let pool = POOL.get_or_init(|| crate::workers::Workers::named(2, "learner").expect("two learner threads"));
     pool.join(a, b)
 }

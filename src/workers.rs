@@ -1,13 +1,15 @@
-//! The worker pool that steps vectorised envs and runs evaluation episodes.
+//! The worker pool: the threads that step vectorised envs, run evaluation
+//! episodes and split the learner's critic ensemble (`nets::join`).
 //!
 //! Lockstep collection hands the pool a job every agent step (~0.3–0.6 ms of
-//! physics per env), so what matters is how fast a job starts and how fast the
-//! caller learns it is over. A general pool (rayon) parks the calling thread
-//! on a futex and wakes sleeping workers one by one: ~10–20 µs to start and
-//! ~30 µs to return per step, 7 % of a 2-env step on this machine. Here the
-//! caller is one of the `threads` runners itself, the `threads − 1` helpers
-//! spin for a short while after each job before they park, and the caller
-//! spins (then yields) until the helpers are done.
+//! physics per env), the learner one every critic update: what matters is how
+//! fast a job starts and how fast the caller learns it is over. A general pool
+//! (rayon) parks the calling thread on a futex and wakes sleeping workers one
+//! by one: ~10–20 µs to start and ~30 µs to return per step, 7 % of a 2-env
+//! step on this machine. Here the caller is one of the `threads` runners
+//! itself, the `threads − 1` helpers spin for a short while after each job
+//! before they park, and the caller spins (then yields) until the helpers
+//! are done.
 //!
 //! Items are handed out one at a time from a shared counter to whichever
 //! runner is free, so a slow item does not hold up the items behind it;
@@ -16,12 +18,15 @@
 use anyhow::{bail, Result};
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Condvar, Mutex};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, TryLockError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// How long an idle helper keeps spinning for the next job before it parks.
 const SPIN: Duration = Duration::from_micros(200);
+
+/// The index a job is called with on the calling thread (helpers get 0, 1, …).
+const CALLER: usize = usize::MAX;
 
 /// A job as the helpers see it: called with the helper's index.
 type Job = &'static (dyn Fn(usize) + Sync);
@@ -58,6 +63,11 @@ pub struct Workers {
 
 impl Workers {
     pub fn new(threads: usize) -> Result<Self> {
+        Self::named(threads, "env")
+    }
+
+    /// As [`Workers::new`], the helper threads named `hammerlab-{what}-{i}`.
+    pub fn named(threads: usize, what: &str) -> Result<Self> {
         if threads == 0 {
             bail!("a worker pool needs at least one thread");
         }
@@ -74,7 +84,7 @@ impl Workers {
         for index in 0..threads - 1 {
             let s = shared.clone();
             let spawned =
-                std::thread::Builder::new().name(format!("hammerlab-env-{index}")).spawn(move || helper(&s, index));
+                std::thread::Builder::new().name(format!("hammerlab-{what}-{index}")).spawn(move || helper(&s, index));
             match spawned {
                 Ok(h) => helpers.push(h),
                 Err(e) => {
@@ -102,9 +112,11 @@ impl Workers {
     {
         let n = items.len();
         let runners = parallel.clamp(1, self.threads).min(n.max(1));
-        if runners == 1 {
-            return items.iter_mut().enumerate().map(|(i, item)| f(i, item)).collect();
-        }
+        let busy = match self.claim() {
+            Some(g) if runners > 1 => g,
+            // One runner, or the pool busy (a call from inside one of its jobs): here, in order.
+            _ => return items.iter_mut().enumerate().map(|(i, item)| f(i, item)).collect(),
+        };
         let cells: Vec<Mutex<(&mut T, Option<R>)>> = items.iter_mut().map(|t| Mutex::new((t, None))).collect();
         let next = AtomicUsize::new(0);
         let run = |_: usize| loop {
@@ -114,17 +126,58 @@ impl Workers {
             let r = f(i, &mut *cell.0);
             cell.1 = Some(r);
         };
-        self.run_on(runners - 1, &run);
+        self.run_locked(runners - 1, &run, busy);
         cells
             .into_iter()
             .map(|c| c.into_inner().unwrap_or_else(|p| p.into_inner()).1.expect("every item run"))
             .collect()
     }
 
-    /// `job` on the caller and on helpers `0..helpers` at once; returns when
-    /// all of them are done, re-raising the first panic of any of them.
-    fn run_on(&self, helpers: usize, job: &(dyn Fn(usize) + Sync)) {
-        let _one = self.busy.lock().unwrap_or_else(|p| p.into_inner());
+    /// `a()` on the caller and `b()` on a helper, at once; both results.
+    /// A pool of one thread, or one already running a job (a `join` inside
+    /// one of its jobs, or another caller's), runs them one after the other.
+    pub fn join<A, B, RA, RB>(&self, a: A, b: B) -> (RA, RB)
+    where
+        A: FnOnce() -> RA + Send,
+        B: FnOnce() -> RB + Send,
+        RA: Send,
+        RB: Send,
+    {
+        let busy = match self.claim() {
+            Some(g) if self.threads > 1 => g,
+            _ => return (a(), b()),
+        };
+        let (a, b) = (Mutex::new(Some(a)), Mutex::new(Some(b)));
+        let (ra, rb) = (Mutex::new(None), Mutex::new(None));
+        let job = |who: usize| {
+            if who == CALLER {
+                let f = a.lock().unwrap_or_else(|p| p.into_inner()).take().expect("a runs once");
+                *ra.lock().unwrap_or_else(|p| p.into_inner()) = Some(f());
+            } else {
+                let f = b.lock().unwrap_or_else(|p| p.into_inner()).take().expect("b runs once");
+                *rb.lock().unwrap_or_else(|p| p.into_inner()) = Some(f());
+            }
+        };
+        self.run_locked(1, &job, busy);
+        let ra = ra.into_inner().unwrap_or_else(|p| p.into_inner()).expect("a ran");
+        let rb = rb.into_inner().unwrap_or_else(|p| p.into_inner()).expect("b ran");
+        (ra, rb)
+    }
+
+    /// The pool for one job, unless it is running one now. (A job that
+    /// panicked leaves the lock poisoned; that says nothing about the pool.)
+    fn claim(&self) -> Option<MutexGuard<'_, ()>> {
+        match self.busy.try_lock() {
+            Ok(g) => Some(g),
+            Err(TryLockError::Poisoned(p)) => Some(p.into_inner()),
+            Err(TryLockError::WouldBlock) => None,
+        }
+    }
+
+    /// `job` on the caller and on helpers `0..helpers` at once (the pool
+    /// held by `_busy`); returns when all of them are done, re-raising the
+    /// first panic of any of them.
+    fn run_locked(&self, helpers: usize, job: &(dyn Fn(usize) + Sync), _busy: MutexGuard<'_, ()>) {
         let s = &*self.shared;
         // SAFETY: the reference is handed to the helpers only for this job,
         // and this function does not return (nor unwind) before every helper
@@ -141,7 +194,7 @@ impl Workers {
             s.generation.store(slot.generation, Ordering::Release);
             s.wake.notify_all();
         }
-        let mine = catch_unwind(AssertUnwindSafe(|| job(usize::MAX)));
+        let mine = catch_unwind(AssertUnwindSafe(|| job(CALLER)));
         let start = Instant::now();
         while s.pending.load(Ordering::Acquire) != 0 {
             if start.elapsed() < SPIN {
@@ -275,6 +328,50 @@ mod tests {
         }
         let mut items = vec![1u32; 4];
         assert_eq!(w.map_mut(&mut items, 2, |i, x| *x + i as u32), vec![1, 2, 3, 4]);
+        assert_eq!(meet(&w), 2, "after a panic the pool still runs two at once");
+        let r = catch_unwind(AssertUnwindSafe(|| w.join(|| 1, || panic!("b failed"))));
+        assert_eq!(r.expect_err("lost").downcast_ref::<&str>(), Some(&"b failed"));
+        assert_eq!(meet(&w), 2);
+    }
+
+    /// Two items that each wait (up to 10 s) for the other: how many met.
+    fn meet(w: &Workers) -> usize {
+        let met = AtomicUsize::new(0);
+        let mut items = [0u8; 2];
+        let arrive = || {
+            met.fetch_add(1, Ordering::SeqCst);
+            let t0 = Instant::now();
+            while met.load(Ordering::SeqCst) < 2 && t0.elapsed() < Duration::from_secs(10) {
+                std::hint::spin_loop();
+            }
+        };
+        w.map_mut(&mut items, 2, |_, _| arrive());
+        met.load(Ordering::SeqCst)
+    }
+
+    #[test]
+    fn join_runs_both_at_once_and_nested_ones_in_turn() {
+        let w = Workers::new(2).unwrap();
+        let met = AtomicUsize::new(0);
+        let arrive = |v: u32| {
+            met.fetch_add(1, Ordering::SeqCst);
+            let t0 = Instant::now();
+            while met.load(Ordering::SeqCst) < 2 {
+                assert!(t0.elapsed() < Duration::from_secs(10), "join ran its halves one after the other");
+                std::hint::spin_loop();
+            }
+            v
+        };
+        let me = std::thread::current().id();
+        let (a, b) = w.join(|| (arrive(1), std::thread::current().id()), || (arrive(2), std::thread::current().id()));
+        assert_eq!((a.0, b.0), (1, 2));
+        assert_eq!(a.1, me, "a runs on the caller");
+        assert_ne!(b.1, me);
+        // Inside a job the pool is taken: the inner join runs here, in order.
+        let (x, y) = w.join(|| w.join(|| 3, || std::thread::current().id()), || 4);
+        assert_eq!((x.0, x.1, y), (3, me, 4));
+        let one = Workers::new(1).unwrap();
+        assert_eq!(one.join(|| 5, || std::thread::current().id()), (5, me));
     }
 
     #[test]
