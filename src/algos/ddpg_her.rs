@@ -25,6 +25,7 @@ use crate::harness::{require, restore, save_snapshot, say_done, Clock, JobConfig
 use crate::logging::{check_interrupt, Mean, Progress, Row, RunDir};
 use crate::nets::mlp::{Mlp, MlpConfig};
 use crate::nets::normalizer::Normalizer;
+use crate::nets::tape::{Tape, Want};
 use crate::nets::{soft_update, Adam, AdamConfig, Grad, Params};
 use crate::seeding::derive;
 use crate::snapshot::{CsvMarks, PlainState, Resumable, State};
@@ -163,6 +164,17 @@ pub struct Agent {
     polyak: f64,
     threads: usize,
     device: Device,
+    /// The critic's hand-differentiated passes: one for its loss, one for the
+    /// actor's (the two run at once with `learner_threads: 2`).
+    tapes: Vec<Tape>,
+}
+
+/// Where the critic's gradients of one update are.
+enum Grads {
+    /// candle's backward (the graph path).
+    Store(candle_core::backprop::GradStore),
+    /// The critic tape's `grads` (the taped path; nothing there when the loss was not finite).
+    Taped,
 }
 
 /// A normaliser's mean and std as parameters, so the checkpoint carries them.
@@ -237,6 +249,7 @@ impl Agent {
             polyak: cfg.polyak,
             threads: cfg.learner_threads,
             device,
+            tapes: vec![Tape::default(), Tape::default()],
         })
     }
 
@@ -291,36 +304,106 @@ impl Agent {
     /// the same (pre-update) critic, so with `learner_threads: 2` they are
     /// computed on the two threads of [`crate::nets::join`] (the critic's with
     /// its target on one, the actor's on the other); then both optimisers step.
+    /// The critic's passes (its loss, and ∂Q/∂a inside the actor's) are the
+    /// hand-differentiated ones of `nets::tape`: bitwise the gradients of
+    /// [`Agent::update_autograd`] (tested), without candle's graph.
     pub fn update(&mut self, b: &HerBatch) -> Result<UpdateInfo> {
+        let mut tapes = std::mem::take(&mut self.tapes);
+        let out = self.update_on(b, Some(&mut tapes));
+        self.tapes = tapes;
+        out
+    }
+
+    /// The same update with both losses as candle graphs and `backward()`.
+    pub fn update_autograd(&mut self, b: &HerBatch) -> Result<UpdateInfo> {
+        self.update_on(b, None)
+    }
+
+    fn update_on(&mut self, b: &HerBatch, tapes: Option<&mut Vec<Tape>>) -> Result<UpdateInfo> {
         let n = b.reward.len();
         let x = self.inputs(&b.obs, &b.goal)?;
         let x2 = self.inputs(&b.next_obs, &b.goal)?;
         let u = Tensor::from_slice(&b.act, (n, ACT_DIM), &self.device)?;
         let r = Tensor::from_slice(&b.reward, (n, 1), &self.device)?;
-        let critic_side = || -> Result<_> {
-            let (y, clipped) = self.td_target(&x2, &r)?;
-            let q = Self::q(&self.critic, &x, &u, Grad::Track)?;
-            let loss = (&q - &y)?.sqr()?.mean_all()?;
-            let v = loss.to_scalar::<f32>()? as f64;
-            let grads = v.is_finite().then(|| loss.backward()).transpose()?;
-            let (qm, ym) = (q.mean_all()?.to_scalar::<f32>()? as f64, y.mean_all()?.to_scalar::<f32>()? as f64);
-            Ok((v, grads, qm, ym, clipped))
+        let (mut t_critic, mut t_actor) = match tapes {
+            Some(t) => {
+                let (a, b) = t.split_at_mut(1);
+                (Some(&mut a[0]), Some(&mut b[0]))
+            }
+            None => (None, None),
         };
-        let actor_side = || -> Result<_> {
-            let pi = Self::pi(&self.actor, &x, Grad::Track)?;
-            let q_pi = Self::q(&self.critic, &x, &pi, Grad::Frozen)?;
-            let loss = ((q_pi.mean_all()? * -1.0)? + (pi.sqr()?.mean_all()? * self.action_l2)?)?;
-            let v = loss.to_scalar::<f32>()? as f64;
-            let grads = v.is_finite().then(|| loss.backward()).transpose()?;
-            Ok((v, grads))
+        let this = &*self;
+        let mut critic_side = || -> Result<_> {
+            let (y, clipped) = this.td_target(&x2, &r)?;
+            let (q, grads) = match t_critic.as_deref_mut() {
+                Some(tape) => {
+                    let xs = Tensor::cat(&[&x, &u], 1)?.flatten_all()?.to_vec1::<f32>()?;
+                    let q = Tensor::from_slice(this.critic.forward_taped(&xs, n, tape)?, (n, 1), &this.device)?;
+                    let loss = (&q - &y)?.sqr()?.mean_all()?;
+                    let v = loss.to_scalar::<f32>()?;
+                    if v.is_finite() {
+                        // ∂/∂q of mean (q − y)² as candle's backward forms it (as `algos::ac`).
+                        let rate = 1.0f32 * (1.0 / n as f64) as f32 + 0.0;
+                        let (qs, ys) = (q.flatten_all()?.to_vec1::<f32>()?, y.flatten_all()?.to_vec1::<f32>()?);
+                        let dq: Vec<f32> = qs.iter().zip(&ys).map(|(&q, &y)| ((q - y) * rate) * 2.0 + 0.0).collect();
+                        this.critic.backward_taped(&xs, &dq, tape, Want::Params)?;
+                    }
+                    (q, (v, Grads::Taped))
+                }
+                None => {
+                    let q = Self::q(&this.critic, &x, &u, Grad::Track)?;
+                    let loss = (&q - &y)?.sqr()?.mean_all()?;
+                    let v = loss.to_scalar::<f32>()?;
+                    (q, (v, if v.is_finite() { Grads::Store(loss.backward()?) } else { Grads::Taped }))
+                }
+            };
+            let (qm, ym) = (q.mean_all()?.to_scalar::<f32>()? as f64, y.mean_all()?.to_scalar::<f32>()? as f64);
+            Ok((grads, qm, ym, clipped))
+        };
+        let mut actor_side = || -> Result<_> {
+            let pi = Self::pi(&this.actor, &x, Grad::Track)?;
+            let l2 = (pi.sqr()?.mean_all()? * this.action_l2)?;
+            let grads = match t_actor.as_deref_mut() {
+                Some(tape) => {
+                    // −mean Q(x, π) through the frozen critic by hand: ∂/∂π of it is
+                    // the action columns of the critic's input gradient for
+                    // ∂loss/∂Q = −1/B; the actor's graph then takes Σ π ⊙ sg(that).
+                    let xs = Tensor::cat(&[&x, &pi.detach()], 1)?.flatten_all()?.to_vec1::<f32>()?;
+                    let q = Tensor::from_slice(this.critic.forward_taped(&xs, n, tape)?, (n, 1), &this.device)?;
+                    let v = ((q.mean_all()? * -1.0)? + &l2)?.to_scalar::<f32>()?;
+                    if !v.is_finite() {
+                        return Ok((v, None));
+                    }
+                    let dq = vec![(1.0f32 * -1.0 + 0.0) * (1.0 / n as f64) as f32 + 0.0; n];
+                    let dx = this.critic.backward_taped(&xs, &dq, tape, Want::Input)?;
+                    let w = xs.len() / n;
+                    let g: Vec<f32> = dx.chunks_exact(w).flat_map(|row| row[w - ACT_DIM..].iter().copied()).collect();
+                    let g = Tensor::from_vec(g, (n, ACT_DIM), &this.device)?;
+                    (v, Some(((&pi * g)?.sum_all()? + &l2)?.backward()?))
+                }
+                None => {
+                    let q_pi = Self::q(&this.critic, &x, &pi, Grad::Frozen)?;
+                    let loss = ((q_pi.mean_all()? * -1.0)? + &l2)?;
+                    let v = loss.to_scalar::<f32>()?;
+                    (v, v.is_finite().then(|| loss.backward()).transpose()?)
+                }
+            };
+            Ok(grads)
         };
         let (c, a) =
             if self.threads == 2 { crate::nets::join(critic_side, actor_side) } else { (critic_side(), actor_side()) };
-        let ((cl, cg, q_mean, target_mean, clipped), (al, ag)) = (c?, a?);
-        let (Some(cg), Some(ag)) = (cg, ag) else {
+        let (((cl, cg), q_mean, target_mean, clipped), (al, ag)) = (c?, a?);
+        let (cl, al) = (f64::from(cl), f64::from(al));
+        let (true, Some(ag)) = (cl.is_finite(), ag) else {
             bail!("her: critic loss {cl}, actor loss {al}: training diverged (NaN/inf in a loss)");
         };
-        self.critic_opt.step(&cg)?;
+        match cg {
+            Grads::Store(g) => self.critic_opt.step(&g)?,
+            Grads::Taped => {
+                let Some(tape) = t_critic else { bail!("her: no gradient of the critic") };
+                self.critic_opt.step_slices(&tape.grads)?;
+            }
+        }
         self.actor_opt.step(&ag)?;
         Ok(UpdateInfo { critic_loss: cl, actor_loss: al, q_mean, target_mean, clipped })
     }

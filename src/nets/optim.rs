@@ -221,6 +221,18 @@ impl Adam {
         Ok(())
     }
 
+    /// One step with every parameter's gradient given as a slice, in
+    /// [`Adam::vars`] order (a hand-differentiated pass): the values of `step`.
+    pub fn step_slices(&mut self, grads: &[Vec<f32>]) -> Result<()> {
+        if grads.len() != self.vars.len() {
+            bail!("adam: {} gradients for {} parameters", grads.len(), self.vars.len());
+        }
+        for (i, g) in grads.iter().enumerate() {
+            self.step_param(i, g, 1.0, None)?;
+        }
+        Ok(())
+    }
+
     /// The update of parameter i with gradient `grad` (scaled by `grad_scale`).
     fn step_param(&mut self, i: usize, grad: &[f32], grad_scale: f64, ema: Option<(&Var, f32)>) -> Result<()> {
         let c = self.cfg;

@@ -257,3 +257,62 @@ fn one_or_two_learner_threads_give_the_same_run() {
     assert_eq!(one.1.len(), 3);
     assert_eq!(one, two);
 }
+
+/// A random HER minibatch of `n` rows for `obs_dim` observations.
+fn random_batch(n: usize, obs_dim: usize, rng: &mut ChaCha8Rng) -> hammerlab::buffers::her::HerBatch {
+    use rand::Rng;
+    let mut v = |len: usize, scale: f32| -> Vec<f32> { (0..len).map(|_| rng.gen_range(-scale..scale)).collect() };
+    let (obs, next_obs, goal, act) = (v(n * obs_dim, 2.0), v(n * obs_dim, 2.0), v(n * 3, 1.0), v(n * 4, 1.0));
+    let reward = v(n, 1.0).iter().map(|&r| if r < 0.0 { -1.0 } else { 0.0 }).collect();
+    hammerlab::buffers::her::HerBatch {
+        obs,
+        next_obs,
+        goal,
+        act,
+        reward,
+        t: vec![0; n],
+        source: vec![None; n],
+        episode: vec![0; n],
+    }
+}
+
+fn bits_of(nets: &[&hammerlab::nets::mlp::Mlp]) -> Vec<u32> {
+    nets.iter()
+        .flat_map(|m| m.vars())
+        .flat_map(|v| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap())
+        .map(f32::to_bits)
+        .collect()
+}
+
+#[test]
+fn taped_critic_passes_are_bitwise_the_autograd_update() {
+    for (threads, extra, n) in
+        [(1, "critic_layer_norm=false", 256), (2, "critic_layer_norm=false", 37), (2, "critic_layer_norm=true", 64)]
+    {
+        let cfg = her_cfg(&[&format!("learner_threads={threads}"), extra]);
+        let (mut taped, mut graph) = (Agent::new(&cfg).unwrap(), Agent::new(&cfg).unwrap());
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let before = bits_of(&[&taped.actor, &taped.critic]);
+        for step in 0..4 {
+            let b = random_batch(n, cfg.obs_dim(), &mut rng);
+            taped.update_normalizers(&b);
+            graph.update_normalizers(&b);
+            let (i, j) = (taped.update(&b).unwrap(), graph.update_autograd(&b).unwrap());
+            let f = |u: &hammerlab::algos::ddpg_her::UpdateInfo| {
+                [u.critic_loss, u.actor_loss, u.q_mean, u.target_mean, u.clipped].map(f64::to_bits)
+            };
+            assert_eq!(f(&i), f(&j), "{threads} threads, {extra}, batch {n}, update {step}: losses");
+            let (a, c) = (bits_of(&[&taped.actor, &taped.critic]), bits_of(&[&graph.actor, &graph.critic]));
+            assert!(a == c, "{threads} threads, {extra}, batch {n}, update {step}: parameters differ");
+            taped.update_targets().unwrap();
+            graph.update_targets().unwrap();
+        }
+        let after = bits_of(&[&taped.actor, &taped.critic]);
+        let moved = before.iter().zip(&after).filter(|(x, y)| x != y).count();
+        assert!(moved > after.len() / 2, "the updates moved only {moved} of {} parameters", after.len());
+        assert_eq!(
+            bits_of(&[&taped.actor_target, &taped.critic_target]),
+            bits_of(&[&graph.actor_target, &graph.critic_target])
+        );
+    }
+}
