@@ -33,5 +33,5 @@ clip_obs: 200.0           # observations and goals clipped before normalising
 norm_clip: 5.0            # normalised inputs clipped to ±this
 norm_eps: 0.01            # the normaliser's smallest std
 num_eval_episodes: 10     # deterministic episodes after each epoch
-learner_threads: 2        # 1 or 2: the critic and actor losses on one or two threads (same numbers); bench her, idle machine: 3.8 vs 6.6 ms per update
+learner_threads: 2        # 1 or 2: the critic and actor losses on one or two threads (same numbers); bench her, idle machine: 3.6-4.1 vs 6.0-6.6 ms per update
 save_video: false         # videos/epoch_N.mp4: the first evaluation episode, goal drawn in red
