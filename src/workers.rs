@@ -8,7 +8,7 @@
 //! by one: ~10–20 µs to start and ~30 µs to return per step, 7 % of a 2-env
 //! step on this machine. Here the caller is one of the `threads` runners
 //! itself, the `threads − 1` helpers spin for a short while after each job
-//! before they park, and the caller spins (then yields) until the helpers
+//! before they park, and the caller spins (then parks) until the helpers
 //! are done.
 //!
 //! Items are handed out one at a time from a shared counter to whichever
@@ -47,8 +47,14 @@ struct Shared {
     pending: AtomicUsize,
     panic: Mutex<Option<Box<dyn std::any::Any + Send>>>,
     stop: AtomicBool,
+    /// Parking: helpers wait on `wake` for a job, the caller on `done` for the helpers.
     park: Mutex<()>,
     wake: Condvar,
+    done: Condvar,
+    /// Helpers parked on `wake` (a job is announced to them only then).
+    parked: AtomicUsize,
+    /// The caller is parked on `done` (the last helper of a job then wakes it).
+    caller_parked: AtomicBool,
 }
 
 /// Worker threads: `threads` = 1 runs everything on the calling thread;
@@ -79,6 +85,9 @@ impl Workers {
             stop: AtomicBool::new(false),
             park: Mutex::new(()),
             wake: Condvar::new(),
+            done: Condvar::new(),
+            parked: AtomicUsize::new(0),
+            caller_parked: AtomicBool::new(false),
         });
         let mut helpers = Vec::new();
         for index in 0..threads - 1 {
@@ -192,16 +201,23 @@ impl Workers {
             // Under the park lock, so a helper about to park sees the new generation.
             let _g = s.park.lock().unwrap_or_else(|p| p.into_inner());
             s.generation.store(slot.generation, Ordering::Release);
-            s.wake.notify_all();
+            if s.parked.load(Ordering::Relaxed) > 0 {
+                s.wake.notify_all();
+            }
         }
         let mine = catch_unwind(AssertUnwindSafe(|| job(CALLER)));
+        // The helpers' last items: spin a while, then park until the last one is done.
         let start = Instant::now();
-        while s.pending.load(Ordering::Acquire) != 0 {
-            if start.elapsed() < SPIN {
-                std::hint::spin_loop();
-            } else {
-                std::thread::yield_now();
+        while s.pending.load(Ordering::Acquire) != 0 && start.elapsed() < SPIN {
+            std::hint::spin_loop();
+        }
+        if s.pending.load(Ordering::Acquire) != 0 {
+            let mut g = s.park.lock().unwrap_or_else(|p| p.into_inner());
+            s.caller_parked.store(true, Ordering::SeqCst);
+            while s.pending.load(Ordering::SeqCst) != 0 {
+                g = s.done.wait(g).unwrap_or_else(|p| p.into_inner());
             }
+            s.caller_parked.store(false, Ordering::SeqCst);
         }
         s.slot.lock().unwrap_or_else(|p| p.into_inner()).job = None;
         if let Err(p) = mine {
@@ -243,9 +259,11 @@ fn helper(s: &Shared, index: usize) {
                 continue;
             }
             let mut g = s.park.lock().unwrap_or_else(|p| p.into_inner());
+            s.parked.fetch_add(1, Ordering::Relaxed);
             while s.generation.load(Ordering::Acquire) == seen && !s.stop.load(Ordering::Acquire) {
                 g = s.wake.wait(g).unwrap_or_else(|p| p.into_inner());
             }
+            s.parked.fetch_sub(1, Ordering::Relaxed);
         }
         if s.stop.load(Ordering::Acquire) {
             return;
@@ -263,7 +281,12 @@ fn helper(s: &Shared, index: usize) {
                     s.panic.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(p);
                 }
             }
-            s.pending.fetch_sub(1, Ordering::Release);
+            // The caller parks only after setting `caller_parked` and seeing
+            // `pending` above 0 (both SeqCst, as here): one of the two sees the other.
+            if s.pending.fetch_sub(1, Ordering::SeqCst) == 1 && s.caller_parked.load(Ordering::SeqCst) {
+                let _g = s.park.lock().unwrap_or_else(|p| p.into_inner());
+                s.done.notify_all();
+            }
         }
     }
 }
@@ -372,6 +395,30 @@ mod tests {
         assert_eq!((x.0, x.1, y), (3, me, 4));
         let one = Workers::new(1).unwrap();
         assert_eq!(one.join(|| 5, || std::thread::current().id()), (5, me));
+    }
+
+    #[test]
+    fn the_caller_waits_out_a_slow_helper() {
+        // Item 1 takes far longer than the spin; item 0 holds its runner until
+        // 1 has started, so the two run on different threads. When the caller
+        // has item 0 (it usually takes the first), it parks and is woken.
+        let w = Workers::new(2).unwrap();
+        for _ in 0..5 {
+            let started = AtomicUsize::new(0);
+            let mut items = [0u64, 1];
+            let out = w.map_mut(&mut items, 2, |i, x| {
+                if i == 0 {
+                    while started.load(Ordering::SeqCst) == 0 {
+                        std::hint::spin_loop();
+                    }
+                } else {
+                    started.store(1, Ordering::SeqCst);
+                    std::thread::sleep(SPIN * 50);
+                }
+                *x * 10
+            });
+            assert_eq!(out, vec![0, 10]);
+        }
     }
 
     #[test]
