@@ -16,9 +16,10 @@
 //! results come back in item order, whatever ran them.
 
 use anyhow::{bail, Result};
+use std::cell::Cell;
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard, TryLockError};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -27,6 +28,23 @@ const SPIN: Duration = Duration::from_micros(200);
 
 /// The index a job is called with on the calling thread (helpers get 0, 1, …).
 const CALLER: usize = usize::MAX;
+
+thread_local! {
+    /// This thread is running an item of some pool's job.
+    static IN_JOB: Cell<bool> = const { Cell::new(false) };
+}
+
+/// `f()` with [`IN_JOB`] set (and put back as it was, also on a panic).
+fn in_job<R>(f: impl FnOnce() -> R) -> R {
+    struct Reset(bool);
+    impl Drop for Reset {
+        fn drop(&mut self) {
+            IN_JOB.with(|c| c.set(self.0));
+        }
+    }
+    let _reset = Reset(IN_JOB.with(|c| c.replace(true)));
+    f()
+}
 
 /// A job as the helpers see it: called with the helper's index.
 type Job = &'static (dyn Fn(usize) + Sync);
@@ -121,10 +139,10 @@ impl Workers {
     {
         let n = items.len();
         let runners = parallel.clamp(1, self.threads).min(n.max(1));
-        let busy = match self.claim() {
-            Some(g) if runners > 1 => g,
-            // One runner, or the pool busy (a call from inside one of its jobs): here, in order.
-            _ => return items.iter_mut().enumerate().map(|(i, item)| f(i, item)).collect(),
+        let busy = match (runners > 1).then(|| self.claim()).flatten() {
+            Some(g) => g,
+            // One runner, or a call from inside a job: here, in order.
+            None => return items.iter_mut().enumerate().map(|(i, item)| f(i, item)).collect(),
         };
         let cells: Vec<Mutex<(&mut T, Option<R>)>> = items.iter_mut().map(|t| Mutex::new((t, None))).collect();
         let next = AtomicUsize::new(0);
@@ -143,8 +161,8 @@ impl Workers {
     }
 
     /// `a()` on the caller and `b()` on a helper, at once; both results.
-    /// A pool of one thread, or one already running a job (a `join` inside
-    /// one of its jobs, or another caller's), runs them one after the other.
+    /// A pool of one thread, or a call from inside a job (of any pool), runs
+    /// them one after the other; another thread's call waits for the pool.
     pub fn join<A, B, RA, RB>(&self, a: A, b: B) -> (RA, RB)
     where
         A: FnOnce() -> RA + Send,
@@ -152,9 +170,9 @@ impl Workers {
         RA: Send,
         RB: Send,
     {
-        let busy = match self.claim() {
-            Some(g) if self.threads > 1 => g,
-            _ => return (a(), b()),
+        let busy = match (self.threads > 1).then(|| self.claim()).flatten() {
+            Some(g) => g,
+            None => return (a(), b()),
         };
         let (a, b) = (Mutex::new(Some(a)), Mutex::new(Some(b)));
         let (ra, rb) = (Mutex::new(None), Mutex::new(None));
@@ -173,14 +191,15 @@ impl Workers {
         (ra, rb)
     }
 
-    /// The pool for one job, unless it is running one now. (A job that
-    /// panicked leaves the lock poisoned; that says nothing about the pool.)
+    /// The pool for one job, waiting while another thread's job runs on it;
+    /// none from inside a job of any pool (that call runs in turn, here: a
+    /// job never waits for a pool, so pools cannot wait for each other). A
+    /// job that panicked leaves the lock poisoned; that says nothing about the pool.
     fn claim(&self) -> Option<MutexGuard<'_, ()>> {
-        match self.busy.try_lock() {
-            Ok(g) => Some(g),
-            Err(TryLockError::Poisoned(p)) => Some(p.into_inner()),
-            Err(TryLockError::WouldBlock) => None,
+        if IN_JOB.with(Cell::get) {
+            return None;
         }
+        Some(self.busy.lock().unwrap_or_else(|p| p.into_inner()))
     }
 
     /// `job` on the caller and on helpers `0..helpers` at once (the pool
@@ -205,7 +224,7 @@ impl Workers {
                 s.wake.notify_all();
             }
         }
-        let mine = catch_unwind(AssertUnwindSafe(|| job(CALLER)));
+        let mine = catch_unwind(AssertUnwindSafe(|| in_job(|| job(CALLER))));
         // The helpers' last items: spin a while, then park until the last one is done.
         let start = Instant::now();
         while s.pending.load(Ordering::Acquire) != 0 && start.elapsed() < SPIN {
@@ -220,10 +239,9 @@ impl Workers {
             s.caller_parked.store(false, Ordering::SeqCst);
         }
         s.slot.lock().unwrap_or_else(|p| p.into_inner()).job = None;
-        if let Err(p) = mine {
-            resume_unwind(p);
-        }
-        if let Some(p) = s.panic.lock().unwrap_or_else(|p| p.into_inner()).take() {
+        // Both taken now, so no panic of this job is left for the next one.
+        let theirs = s.panic.lock().unwrap_or_else(|p| p.into_inner()).take();
+        if let Some(p) = mine.err().or(theirs) {
             resume_unwind(p);
         }
     }
@@ -277,7 +295,7 @@ fn helper(s: &Shared, index: usize) {
         seen = generation;
         if index < runners {
             if let Some(job) = job {
-                if let Err(p) = catch_unwind(AssertUnwindSafe(|| job(index))) {
+                if let Err(p) = catch_unwind(AssertUnwindSafe(|| in_job(|| job(index)))) {
                     s.panic.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(p);
                 }
             }
@@ -349,6 +367,9 @@ mod tests {
             let msg = r.expect_err("the panic was lost");
             assert_eq!(msg.downcast_ref::<String>().map(String::as_str), Some(format!("item {bad} failed").as_str()));
         }
+        // Both runners panic: one panic comes out, and none is left for the next job.
+        let r = catch_unwind(AssertUnwindSafe(|| w.join(|| panic!("a failed"), || panic!("b failed"))));
+        assert!(r.is_err());
         let mut items = vec![1u32; 4];
         assert_eq!(w.map_mut(&mut items, 2, |i, x| *x + i as u32), vec![1, 2, 3, 4]);
         assert_eq!(meet(&w), 2, "after a panic the pool still runs two at once");
@@ -393,6 +414,18 @@ mod tests {
         // Inside a job the pool is taken: the inner join runs here, in order.
         let (x, y) = w.join(|| w.join(|| 3, || std::thread::current().id()), || 4);
         assert_eq!((x.0, x.1, y), (3, me, 4));
+        // Two other threads joining at once: each waits for the pool, neither runs in turn.
+        std::thread::scope(|sc| {
+            for _ in 0..2 {
+                sc.spawn(|| {
+                    for _ in 0..50 {
+                        let here = std::thread::current().id();
+                        let (p, q) = w.join(|| std::thread::current().id(), || std::thread::current().id());
+                        assert!(p == here && q != here, "a concurrent join ran its halves in turn");
+                    }
+                });
+            }
+        });
         let one = Workers::new(1).unwrap();
         assert_eq!(one.join(|| 5, || std::thread::current().id()), (5, me));
     }

@@ -173,7 +173,7 @@ pub struct Agent {
 enum Grads {
     /// candle's backward (the graph path).
     Store(candle_core::backprop::GradStore),
-    /// The critic tape's `grads` (the taped path; nothing there when the loss was not finite).
+    /// The critic tape's `grads` (the taped path; not computed, and not used, when the loss was not finite).
     Taped,
 }
 
@@ -309,6 +309,8 @@ impl Agent {
     /// [`Agent::update_autograd`] (tested), without candle's graph.
     pub fn update(&mut self, b: &HerBatch) -> Result<UpdateInfo> {
         let mut tapes = std::mem::take(&mut self.tapes);
+        // (Empty only if an earlier update panicked with them out.)
+        tapes.resize_with(2, Tape::default);
         let out = self.update_on(b, Some(&mut tapes));
         self.tapes = tapes;
         out
