@@ -7,9 +7,10 @@
 //! (rayon) parks the calling thread on a futex and wakes sleeping workers one
 //! by one: ~10–20 µs to start and ~30 µs to return per step, 7 % of a 2-env
 //! step on this machine. Here the caller is one of the `threads` runners
-//! itself, the `threads − 1` helpers spin for a short while after each job
-//! before they park, and the caller spins (then parks) until the helpers
-//! are done.
+//! itself, the `threads − 1` helpers wait for the next job a short while
+//! (20 µs busy, then yielding the core between looks, 200 µs in all) before
+//! they park, and the caller waits for the helpers the same way. The yielding
+//! keeps a sweep's jobs that share the cores from starving each other.
 //!
 //! Items are handed out one at a time from a shared counter to whichever
 //! runner is free, so a slow item does not hold up the items behind it;
@@ -25,6 +26,19 @@ use std::time::{Duration, Instant};
 
 /// How long an idle helper keeps spinning for the next job before it parks.
 const SPIN: Duration = Duration::from_micros(200);
+/// The first part of [`SPIN`] is a busy loop; after it the waiting thread
+/// yields between looks, so that another process's threads (a sweep's other
+/// job) get the core while it waits.
+const BUSY: Duration = Duration::from_micros(20);
+
+/// One look's pause while waiting `since` this long.
+fn pause(since: Duration) {
+    if since < BUSY {
+        std::hint::spin_loop();
+    } else {
+        std::thread::yield_now();
+    }
+}
 
 /// The index a job is called with on the calling thread (helpers get 0, 1, …).
 const CALLER: usize = usize::MAX;
@@ -227,8 +241,12 @@ impl Workers {
         let mine = catch_unwind(AssertUnwindSafe(|| in_job(|| job(CALLER))));
         // The helpers' last items: spin a while, then park until the last one is done.
         let start = Instant::now();
-        while s.pending.load(Ordering::Acquire) != 0 && start.elapsed() < SPIN {
-            std::hint::spin_loop();
+        loop {
+            let since = start.elapsed();
+            if s.pending.load(Ordering::Acquire) == 0 || since >= SPIN {
+                break;
+            }
+            pause(since);
         }
         if s.pending.load(Ordering::Acquire) != 0 {
             let mut g = s.park.lock().unwrap_or_else(|p| p.into_inner());
@@ -272,8 +290,13 @@ fn helper(s: &Shared, index: usize) {
                 break;
             }
             spins = spins.wrapping_add(1);
-            if spins % 64 != 0 || start.elapsed() < SPIN {
+            if spins % 64 != 0 {
                 std::hint::spin_loop();
+                continue;
+            }
+            let since = start.elapsed();
+            if since < SPIN {
+                pause(since);
                 continue;
             }
             let mut g = s.park.lock().unwrap_or_else(|p| p.into_inner());
