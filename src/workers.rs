@@ -24,7 +24,8 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-/// How long an idle helper keeps spinning for the next job before it parks.
+/// How long a waiting thread (a helper for the next job, the caller for the
+/// helpers) keeps looking before it parks.
 const SPIN: Duration = Duration::from_micros(200);
 /// The first part of [`SPIN`] is a busy loop; after it the waiting thread
 /// yields between looks, so that another process's threads (a sweep's other
