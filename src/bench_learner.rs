@@ -107,16 +107,12 @@ pub fn time_agent_step(learner: &mut Learner, utd: usize, rounds: usize, steps: 
 pub fn time_act(learner: &Learner, rounds: usize) -> Result<f64> {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let obs: Vec<f32> = (0..OBS).map(|_| rng.gen_range(-1.0..1.0)).collect();
-    let reps = 1000;
-    let mut times = Vec::with_capacity(rounds);
-    for _ in 0..rounds {
-        let t0 = Instant::now();
+    timed(rounds, 1000, |reps| {
         for _ in 0..reps {
             std::hint::black_box(learner.actor.act(&obs, Some(STD), false, &mut rng)?);
         }
-        times.push(t0.elapsed().as_secs_f64() / reps as f64);
-    }
-    Ok(median(times))
+        Ok(())
+    })
 }
 
 /// The matmuls of one agent step: `(kind, in, out, times)` per Linear layer
@@ -153,15 +149,15 @@ pub fn agent_step_flops(n: usize, utd: usize, hidden: usize) -> f64 {
     agent_step_products(n, utd, hidden).iter().map(|(_, i, o, k)| 2.0 * BATCH as f64 * *i as f64 * *o as f64 * k).sum()
 }
 
-/// Seconds of `reps` calls of `f`, median of `rounds`.
-fn timed(rounds: usize, reps: usize, mut f: impl FnMut(usize)) -> f64 {
+/// Seconds per repetition of `f(reps)` (which runs `reps` of them), median of `rounds`.
+fn timed(rounds: usize, reps: usize, mut f: impl FnMut(usize) -> Result<()>) -> Result<f64> {
     let mut times = Vec::with_capacity(rounds);
     for _ in 0..rounds {
         let t0 = Instant::now();
-        f(reps);
+        f(reps)?;
         times.push(t0.elapsed().as_secs_f64() / reps as f64);
     }
-    median(times)
+    Ok(median(times))
 }
 
 /// Seconds for the agent step's matmuls alone (median of `rounds`), each
@@ -193,7 +189,8 @@ pub fn gemm_floor(n: usize, utd: usize, hidden: usize, rounds: usize, threads: u
             } else {
                 run(reps, &mut d1);
             }
-        });
+            Ok(())
+        })?;
         total += t * k;
     }
     Ok(total)
@@ -213,18 +210,20 @@ pub fn gemm_floor_forward_shaped(n: usize, utd: usize, hidden: usize, rounds: us
     let mut total = 0.0;
     for (_, i, o, k) in agent_step_products(n, utd, hidden) {
         let (x, w) = (rand(BATCH, i)?, rand(i, o)?);
-        let products = |count: usize| {
+        let products = |count: usize| -> Result<()> {
             for _ in 0..count {
-                std::hint::black_box(x.matmul(&w).expect("matmul of matching shapes"));
+                std::hint::black_box(x.matmul(&w)?);
             }
+            Ok(())
         };
         let t = timed(rounds, 50, |reps| {
             if threads >= 2 {
-                crate::nets::join(|| products(reps / 2), || products(reps - reps / 2));
+                let (a, b) = crate::nets::join(|| products(reps / 2), || products(reps - reps / 2));
+                a.and(b)
             } else {
-                products(reps);
+                products(reps)
             }
-        });
+        })?;
         total += t * k;
     }
     Ok(total)

@@ -173,7 +173,7 @@ pub struct Agent {
 enum Grads {
     /// candle's backward (the graph path).
     Store(candle_core::backprop::GradStore),
-    /// The critic tape's `grads` (the taped path; not computed, and not used, when the loss was not finite).
+    /// The critic tape's `grads` (the taped path).
     Taped,
 }
 
@@ -340,23 +340,26 @@ impl Agent {
             let (q, grads) = match t_critic.as_deref_mut() {
                 Some(tape) => {
                     let xs = Tensor::cat(&[&x, &u], 1)?.flatten_all()?.to_vec1::<f32>()?;
-                    let q = Tensor::from_slice(this.critic.forward_taped(&xs, n, tape)?, (n, 1), &this.device)?;
-                    let loss = (&q - &y)?.sqr()?.mean_all()?;
-                    let v = loss.to_scalar::<f32>()?;
-                    if v.is_finite() {
-                        // ∂/∂q of mean (q − y)² as candle's backward forms it (as `algos::ac`).
-                        let rate = 1.0f32 * (1.0 / n as f64) as f32 + 0.0;
-                        let (qs, ys) = (q.flatten_all()?.to_vec1::<f32>()?, y.flatten_all()?.to_vec1::<f32>()?);
-                        let dq: Vec<f32> = qs.iter().zip(&ys).map(|(&q, &y)| ((q - y) * rate) * 2.0 + 0.0).collect();
+                    let qs = this.critic.forward_taped(&xs, n, tape)?;
+                    // ∂/∂q of mean (q − y)² as candle's backward forms it (as `algos::ac`).
+                    let rate = 1.0f32 * (1.0 / n as f64) as f32 + 0.0;
+                    let ys = y.flatten_all()?.to_vec1::<f32>()?;
+                    let dq: Vec<f32> = qs.iter().zip(&ys).map(|(&q, &y)| ((q - y) * rate) * 2.0 + 0.0).collect();
+                    let q = Tensor::from_slice(qs, (n, 1), &this.device)?;
+                    let v = (&q - &y)?.sqr()?.mean_all()?.to_scalar::<f32>()?;
+                    let grads = if v.is_finite() {
                         this.critic.backward_taped(&xs, &dq, tape, Want::Params)?;
-                    }
-                    (q, (v, Grads::Taped))
+                        Some(Grads::Taped)
+                    } else {
+                        None
+                    };
+                    (q, (v, grads))
                 }
                 None => {
                     let q = Self::q(&this.critic, &x, &u, Grad::Track)?;
                     let loss = (&q - &y)?.sqr()?.mean_all()?;
                     let v = loss.to_scalar::<f32>()?;
-                    (q, (v, if v.is_finite() { Grads::Store(loss.backward()?) } else { Grads::Taped }))
+                    (q, (v, v.is_finite().then(|| loss.backward()).transpose()?.map(Grads::Store)))
                 }
             };
             let (qm, ym) = (q.mean_all()?.to_scalar::<f32>()? as f64, y.mean_all()?.to_scalar::<f32>()? as f64);
@@ -396,7 +399,7 @@ impl Agent {
             if self.threads == 2 { crate::nets::join(critic_side, actor_side) } else { (critic_side(), actor_side()) };
         let (((cl, cg), q_mean, target_mean, clipped), (al, ag)) = (c?, a?);
         let (cl, al) = (f64::from(cl), f64::from(al));
-        let (true, Some(ag)) = (cl.is_finite(), ag) else {
+        let (Some(cg), Some(ag)) = (cg, ag) else {
             bail!("her: critic loss {cl}, actor loss {al}: training diverged (NaN/inf in a loss)");
         };
         match cg {

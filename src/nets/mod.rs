@@ -131,14 +131,16 @@ pub(crate) fn f32_mut<'a>(
     Ok(&mut v[start..end])
 }
 
+/// [`f32_ref`] of a tensor's storage, which must be on the CPU.
+pub(crate) fn f32_of<'a>(storage: &'a Storage, layout: &candle_core::Layout, what: &str) -> Result<&'a [f32]> {
+    let Storage::Cpu(s) = storage else { bail!("{what} not on the CPU") };
+    f32_ref(s, layout, what)
+}
+
 /// Run `f` on the contiguous f32 data of `t` (CPU only).
 pub(crate) fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
     let (storage, layout) = t.storage_and_layout();
-    let Some((start, end)) = layout.contiguous_offsets() else { bail!("tensor is not contiguous") };
-    match &*storage {
-        Storage::Cpu(CpuStorage::F32(v)) => Ok(f(&v[start..end])),
-        _ => bail!("expected an f32 CPU tensor"),
-    }
+    Ok(f(f32_of(&storage, layout, "tensor")?))
 }
 
 /// Run `a` (here) and `b` (on a helper thread) at once, on a pool of two

@@ -8,10 +8,10 @@
 //! buffer per node, no new tensors. Intermediate buffers may hold −0 where
 //! candle's `0 + g` accumulation holds +0; no output differs.
 
-use candle_core::{bail, Layout, Result, Storage, Var};
+use candle_core::{bail, Result, Var};
 
-use super::fused;
 use super::mlp::Mlp;
+use super::{f32_of, fused};
 
 impl Mlp {
     /// The forward pass on plain slices (`x [bsz, in_dim]`), keeping every
@@ -21,7 +21,7 @@ impl Mlp {
     pub fn forward_taped<'t>(&self, x: &[f32], bsz: usize, tape: &'t mut Tape) -> Result<&'t [f32]> {
         let vars = self.param_refs();
         let guards: Vec<_> = vars.iter().map(|v| v.as_tensor().storage_and_layout()).collect();
-        let p = guards.iter().map(|(s, l)| f32_of(s, l)).collect::<Result<Vec<_>>>()?;
+        let p = guards.iter().map(|(s, l)| f32_of(s, l, "parameter")).collect::<Result<Vec<_>>>()?;
         if bsz == 0 {
             bail!("mlp: an empty batch");
         }
@@ -66,7 +66,7 @@ impl Mlp {
     pub fn backward_taped<'t>(&self, x: &[f32], dout: &[f32], tape: &'t mut Tape, want: Want) -> Result<&'t [f32]> {
         let vars = self.param_refs();
         let guards: Vec<_> = vars.iter().map(|v| v.as_tensor().storage_and_layout()).collect();
-        let p = guards.iter().map(|(s, l)| f32_of(s, l)).collect::<Result<Vec<_>>>()?;
+        let p = guards.iter().map(|(s, l)| f32_of(s, l, "parameter")).collect::<Result<Vec<_>>>()?;
         let last = self.layers.len() - 1;
         let bsz = tape.bsz;
         if tape.owner != Some(self.layers[0].weight.id()) {
@@ -141,11 +141,6 @@ pub enum Want {
     Params,
     /// The input's gradient only (a frozen network inside another's loss).
     Input,
-}
-
-fn f32_of<'a>(s: &'a Storage, l: &Layout) -> Result<&'a [f32]> {
-    let Storage::Cpu(s) = s else { bail!("parameter not on the CPU") };
-    super::f32_ref(s, l, "parameter")
 }
 
 /// Activations and gradients of one hand-differentiated pass through an
