@@ -157,24 +157,26 @@ pub(super) fn ln_relu_fwd(
 }
 
 /// The LayerNorm+ReLU backward: `dx` from the output gradient `g`, the input `x`
-/// and output `y`; `dgamma`, `dbeta` overwritten; `xhat`, `gxhat` are `[h]` scratch.
+/// and output `y`; with `params`, `dgamma` and `dbeta` overwritten (without,
+/// left as they are: a frozen layer's); `xhat`, `gxhat` are `[h]` scratch.
 /// `stats`: the forward's row moments ([`ln_relu_fwd`]), or empty to recompute them
 /// (the same values either way).
 #[allow(clippy::too_many_arguments)] // the kernel's operands, private to nets
 pub(super) fn ln_relu_bwd(
     (x, g, y, gamma, stats): (&[f32], &[f32], &[f32], &[f32], &[f32]),
     dx: &mut [f32],
-    dgamma: &mut [f32],
-    dbeta: &mut [f32],
+    (dgamma, dbeta, params): (&mut [f32], &mut [f32], bool),
     xhat: &mut [f32],
     gxhat: &mut [f32],
     h: usize,
     eps: f32,
 ) {
-    dgamma.fill(0.0);
-    dbeta.fill(0.0);
+    if params {
+        dgamma.fill(0.0);
+        dbeta.fill(0.0);
+    }
     let mut bufs = LnBwd { dx, dgamma, dbeta, xhat, gxhat };
-    kernels::ln_relu_bwd(x, (g, y, gamma, stats), &mut bufs, h, eps);
+    kernels::ln_relu_bwd(x, (g, y, gamma, stats), &mut bufs, h, eps, params);
 }
 
 struct LinearOp {
@@ -310,8 +312,7 @@ impl CustomOp3 for LayerNormRelu {
                         ln_relu_bwd(
                             (x, g, y, gm, &[]),
                             &mut dx,
-                            &mut dgamma,
-                            &mut dbeta,
+                            (&mut dgamma, &mut dbeta, self.param_grads),
                             &mut xhat,
                             &mut gxhat,
                             h,
@@ -370,11 +371,58 @@ struct LnBwd<'a> {
 }
 
 mod kernels {
-    //! Row kernels written so that every loop vectorises: reductions go through
-    //! 16 independent lanes (a sequential f32 sum cannot be reordered).
+    //! Row kernels written so that every loop vectorises. A row's reductions
+    //! go through 16 independent lanes, element i into lane i mod 16 in order,
+    //! then the lanes summed in order and the tail after them (a sequential f32
+    //! sum cannot be reordered): every kernel here keeps exactly that order, so
+    //! a row's values do not depend on which rows share its batch. The forward
+    //! takes the moments of four rows at once (eight independent accumulators
+    //! instead of two dependent ones: its reductions were latency-bound).
     use super::LnBwd;
 
     const L: usize = 16;
+    /// Rows whose moments the forward takes together.
+    const GROUP: usize = 4;
+
+    /// Σ of each of four rows of equal length.
+    #[inline(always)]
+    fn sum4(r: [&[f32]; 4]) -> [f32; 4] {
+        let mut a = [[0f32; L]; 4];
+        let (mut i0, mut i1, mut i2, mut i3) =
+            (r[0].chunks_exact(L), r[1].chunks_exact(L), r[2].chunks_exact(L), r[3].chunks_exact(L));
+        for (((c0, c1), c2), c3) in (&mut i0).zip(&mut i1).zip(&mut i2).zip(&mut i3) {
+            for l in 0..L {
+                a[0][l] += c0[l];
+                a[1][l] += c1[l];
+                a[2][l] += c2[l];
+                a[3][l] += c3[l];
+            }
+        }
+        let tails = [i0.remainder(), i1.remainder(), i2.remainder(), i3.remainder()];
+        std::array::from_fn(|j| a[j].iter().sum::<f32>() + tails[j].iter().sum::<f32>())
+    }
+
+    /// Σ (x − mean)² of each of four rows of equal length.
+    #[inline(always)]
+    fn sq_dev4(r: [&[f32]; 4], mean: [f32; 4]) -> [f32; 4] {
+        let mut a = [[0f32; L]; 4];
+        let (mut i0, mut i1, mut i2, mut i3) =
+            (r[0].chunks_exact(L), r[1].chunks_exact(L), r[2].chunks_exact(L), r[3].chunks_exact(L));
+        for (((c0, c1), c2), c3) in (&mut i0).zip(&mut i1).zip(&mut i2).zip(&mut i3) {
+            for l in 0..L {
+                let d = [c0[l] - mean[0], c1[l] - mean[1], c2[l] - mean[2], c3[l] - mean[3]];
+                a[0][l] += d[0] * d[0];
+                a[1][l] += d[1] * d[1];
+                a[2][l] += d[2] * d[2];
+                a[3][l] += d[3] * d[3];
+            }
+        }
+        let tails = [i0.remainder(), i1.remainder(), i2.remainder(), i3.remainder()];
+        std::array::from_fn(|j| {
+            let tail: f32 = tails[j].iter().map(|&v| (v - mean[j]) * (v - mean[j])).sum();
+            a[j].iter().sum::<f32>() + tail
+        })
+    }
 
     #[inline(always)]
     fn sum(v: &[f32]) -> f32 {
@@ -419,27 +467,104 @@ mod kernels {
         (mean, 1.0 / (var + eps).sqrt())
     }
 
+    /// [`moments`] of four rows `x [4, h]` at once: the same values.
+    #[inline(always)]
+    fn moments4(x: &[f32], h: usize, eps: f32) -> [(f32, f32); 4] {
+        let n = h as f32;
+        let rows: [&[f32]; 4] = std::array::from_fn(|r| &x[r * h..(r + 1) * h]);
+        let mean = sum4(rows).map(|s| s / n);
+        let sq = sq_dev4(rows, mean);
+        std::array::from_fn(|r| (mean[r], 1.0 / (sq[r] / n + eps).sqrt()))
+    }
+
     super::multiversion!(pub(super) ln_relu_fwd => ln_relu_fwd_imp(
         x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], stats: &mut [f32], h: usize, eps: f32));
     super::multiversion!(pub(super) ln_relu_bwd => ln_relu_bwd_imp(
-        x: &[f32], gys: (&[f32], &[f32], &[f32], &[f32]), o: &mut LnBwd<'_>, h: usize, eps: f32));
+        x: &[f32], gys: (&[f32], &[f32], &[f32], &[f32]), o: &mut LnBwd<'_>, h: usize, eps: f32, params: bool));
+
+    /// `y = relu((x − mean)·rstd·gamma + beta)` of one row.
+    #[inline(always)]
+    fn ln_relu_row(xr: &[f32], (mean, rstd): (f32, f32), gamma: &[f32], beta: &[f32], yr: &mut [f32]) {
+        for (((y, &x), &g), &b) in yr.iter_mut().zip(xr).zip(gamma).zip(beta) {
+            *y = ((x - mean) * rstd * g + b).max(0.0);
+        }
+    }
 
     #[inline(always)]
     fn ln_relu_fwd_imp(x: &[f32], gamma: &[f32], beta: &[f32], y: &mut [f32], stats: &mut [f32], h: usize, eps: f32) {
         let keep = !stats.is_empty();
-        for (r, (xr, yr)) in x.chunks_exact(h).zip(y.chunks_exact_mut(h)).enumerate() {
-            let (mean, rstd) = moments(xr, eps);
-            if keep {
-                (stats[2 * r], stats[2 * r + 1]) = (mean, rstd);
+        let rows = x.len() / h;
+        let grouped = rows / GROUP * GROUP;
+        let mut r = 0;
+        while r < rows {
+            let mut m = [(0f32, 0f32); GROUP];
+            let k = if r < grouped {
+                m = moments4(&x[r * h..(r + GROUP) * h], h, eps);
+                GROUP
+            } else {
+                m[0] = moments(&x[r * h..(r + 1) * h], eps);
+                1
+            };
+            for (j, &mj) in m[..k].iter().enumerate() {
+                let s = (r + j) * h..(r + j + 1) * h;
+                if keep {
+                    (stats[2 * (r + j)], stats[2 * (r + j) + 1]) = mj;
+                }
+                ln_relu_row(&x[s.clone()], mj, gamma, beta, &mut y[s]);
             }
-            for (((y, &x), &g), &b) in yr.iter_mut().zip(xr).zip(gamma).zip(beta) {
-                *y = ((x - mean) * rstd * g + b).max(0.0);
-            }
+            r += k;
         }
     }
 
     #[inline(always)]
     fn ln_relu_bwd_imp(
+        x: &[f32],
+        gys: (&[f32], &[f32], &[f32], &[f32]),
+        o: &mut LnBwd<'_>,
+        h: usize,
+        eps: f32,
+        params: bool,
+    ) {
+        if params {
+            ln_relu_bwd_rows::<true>(x, gys, o, h, eps)
+        } else {
+            ln_relu_bwd_rows::<false>(x, gys, o, h, eps)
+        }
+    }
+
+    /// The backward's first pass over one row (all slices of length h): x̂ and
+    /// ∂/∂x̂ = g·1[y > 0]·γ into `xhat`, `gxhat`; with `P`, dβ += g·1[y > 0]
+    /// and dγ += that·x̂ (else they are not touched).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)] // one row's operands, private
+    fn bwd_first<const P: bool>(
+        (xr, gr, yr, gamma): (&[f32], &[f32], &[f32], &[f32]),
+        (mean, rstd): (f32, f32),
+        xhat: &mut [f32],
+        gxhat: &mut [f32],
+        dbeta: &mut [f32],
+        dgamma: &mut [f32],
+    ) {
+        let outs = xhat.iter_mut().zip(gxhat.iter_mut()).zip(dbeta.iter_mut()).zip(dgamma.iter_mut());
+        let ins = xr.iter().zip(gr).zip(yr).zip(gamma);
+        for ((((xh, gx), db), dg), (((&x, &g), &y), &gm)) in outs.zip(ins) {
+            let v = (x - mean) * rstd;
+            let gy = if y > 0.0 { g } else { 0.0 };
+            *xh = v;
+            if P {
+                *db += gy;
+                *dg += gy * v;
+            }
+            *gx = gy * gm;
+        }
+    }
+
+    /// The backward row by row (dβ, dγ summed row after row); `P`:
+    /// accumulate dgamma, dbeta (else untouched). Four-row reductions here,
+    /// as in the forward, measured slower: the first pass already streams
+    /// eight operands.
+    #[inline(always)]
+    fn ln_relu_bwd_rows<const P: bool>(
         x: &[f32],
         (g, y, gamma, stats): (&[f32], &[f32], &[f32], &[f32]),
         o: &mut LnBwd<'_>,
@@ -452,21 +577,12 @@ mod kernels {
         let (dgamma, dbeta, gamma) = (&mut o.dgamma[..h], &mut o.dbeta[..h], &gamma[..h]);
         let rows = x.chunks_exact(h).zip(g.chunks_exact(h)).zip(y.chunks_exact(h));
         for (r, (((xr, gr), yr), dxr)) in rows.zip(o.dx.chunks_exact_mut(h)).enumerate() {
-            let (mean, rstd) = if stats.is_empty() { moments(xr, eps) } else { (stats[2 * r], stats[2 * r + 1]) };
-            let outs = xhat.iter_mut().zip(gxhat.iter_mut()).zip(dbeta.iter_mut()).zip(dgamma.iter_mut());
-            let ins = xr.iter().zip(gr).zip(yr).zip(gamma);
-            for ((((xh, gx), db), dg), (((&x, &g), &y), &gm)) in outs.zip(ins) {
-                let v = (x - mean) * rstd;
-                let gy = if y > 0.0 { g } else { 0.0 };
-                *xh = v;
-                *db += gy;
-                *dg += gy * v;
-                *gx = gy * gm;
-            }
+            let m = if stats.is_empty() { moments(xr, eps) } else { (stats[2 * r], stats[2 * r + 1]) };
+            bwd_first::<P>((xr, gr, yr, gamma), m, xhat, gxhat, dbeta, dgamma);
             let m1 = sum(gxhat) / h as f32;
             let m2 = dot(gxhat, xhat) / h as f32;
             for ((dx, &gx), &xh) in dxr.iter_mut().zip(gxhat.iter()).zip(xhat.iter()) {
-                *dx = rstd * (gx - m1 - xh * m2);
+                *dx = m.1 * (gx - m1 - xh * m2);
             }
         }
     }
@@ -498,10 +614,12 @@ mod tests {
         let scratch = || vec![0f32; h];
         let (mut dx, mut dgamma, mut dbeta) = (vec![0f32; rows * h], vec![0f32; h], vec![0f32; h]);
         let (mut xh, mut gx) = (scratch(), scratch());
-        super::ln_relu_bwd((&x, &g, &y, &gamma, &[]), &mut dx, &mut dgamma, &mut dbeta, &mut xh, &mut gx, h, eps);
+        let params = (&mut dgamma[..], &mut dbeta[..], true);
+        super::ln_relu_bwd((&x, &g, &y, &gamma, &[]), &mut dx, params, &mut xh, &mut gx, h, eps);
         let mut dx_kept = vec![0f32; rows * h];
         let (mut dg2, mut db2) = (vec![0f32; h], vec![0f32; h]);
-        super::ln_relu_bwd((&x, &g, &y, &gamma, &stats), &mut dx_kept, &mut dg2, &mut db2, &mut xh, &mut gx, h, eps);
+        let params = (&mut dg2[..], &mut db2[..], true);
+        super::ln_relu_bwd((&x, &g, &y, &gamma, &stats), &mut dx_kept, params, &mut xh, &mut gx, h, eps);
         let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&dx), bits(&dx_kept), "kept moments = recomputed ones");
         assert_eq!((bits(&dgamma), bits(&dbeta)), (bits(&dg2), bits(&db2)));
@@ -516,8 +634,7 @@ mod tests {
             super::ln_relu_bwd(
                 (&x[s.clone()], &g[s.clone()], &y1, &gamma, &[]),
                 &mut dx1,
-                &mut dg1,
-                &mut db1,
+                (&mut dg1, &mut db1, true),
                 &mut xh,
                 &mut gx,
                 h,
@@ -531,5 +648,97 @@ mod tests {
         }
         assert_eq!((bits(&sum_dg), bits(&sum_db)), (bits(&dgamma), bits(&dbeta)), "row-by-row accumulation");
         assert!(y.iter().any(|&v| v == 0.0) && y.iter().any(|&v| v > 0.0), "the ReLU cuts some values");
+    }
+
+    /// The kernels as first written, one row at a time, each reduction in its
+    /// own pass: 16 lanes, element i into lane i mod 16, lanes summed in order,
+    /// then the tail. The grouped and fused kernels must give these bits.
+    mod reference {
+        const L: usize = 16;
+
+        fn lanes(v: impl Iterator<Item = f32> + Clone, n: usize) -> f32 {
+            let full = n / L * L;
+            let mut acc = [0f32; L];
+            for (i, x) in v.clone().take(full).enumerate() {
+                acc[i % L] += x;
+            }
+            acc.iter().sum::<f32>() + v.skip(full).sum::<f32>()
+        }
+
+        pub fn moments(row: &[f32], eps: f32) -> (f32, f32) {
+            let n = row.len();
+            let mean = lanes(row.iter().copied(), n) / n as f32;
+            let var = lanes(row.iter().map(|&v| (v - mean) * (v - mean)), n) / n as f32;
+            (mean, 1.0 / (var + eps).sqrt())
+        }
+
+        pub fn fwd(x: &[f32], gamma: &[f32], beta: &[f32], h: usize, eps: f32) -> (Vec<f32>, Vec<f32>) {
+            let (mut y, mut stats) = (vec![], vec![]);
+            for xr in x.chunks_exact(h) {
+                let (mean, rstd) = moments(xr, eps);
+                stats.extend([mean, rstd]);
+                y.extend(xr.iter().zip(gamma).zip(beta).map(|((&x, &g), &b)| ((x - mean) * rstd * g + b).max(0.0)));
+            }
+            (y, stats)
+        }
+
+        /// (dx, dgamma, dbeta).
+        pub fn bwd(x: &[f32], g: &[f32], y: &[f32], gamma: &[f32], h: usize, eps: f32) -> [Vec<f32>; 3] {
+            let (mut dx, mut dgamma, mut dbeta) = (vec![], vec![0f32; h], vec![0f32; h]);
+            for ((xr, gr), yr) in x.chunks_exact(h).zip(g.chunks_exact(h)).zip(y.chunks_exact(h)) {
+                let (mean, rstd) = moments(xr, eps);
+                let (mut xhat, mut gxhat) = (vec![0f32; h], vec![0f32; h]);
+                for i in 0..h {
+                    let v = (xr[i] - mean) * rstd;
+                    let gy = if yr[i] > 0.0 { gr[i] } else { 0.0 };
+                    xhat[i] = v;
+                    dbeta[i] += gy;
+                    dgamma[i] += gy * v;
+                    gxhat[i] = gy * gamma[i];
+                }
+                let m1 = lanes(gxhat.iter().copied(), h) / h as f32;
+                let m2 = lanes(gxhat.iter().zip(&xhat).map(|(a, b)| a * b), h) / h as f32;
+                dx.extend((0..h).map(|i| rstd * (gxhat[i] - m1 - xhat[i] * m2)));
+            }
+            [dx, dgamma, dbeta]
+        }
+    }
+
+    /// The four-row forward and the backward give the one-row, one-pass
+    /// kernels' bits, on widths with and without a tail and batches with and
+    /// without a partial group; without `params` the backward leaves dγ, dβ.
+    #[test]
+    fn layer_norm_kernels_are_bitwise_the_one_row_reference() {
+        let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for (rows, h) in [(9, 37), (8, 256), (3, 256), (13, 16), (5, 7)] {
+            let eps = 1e-5;
+            let (x, g, gamma, beta) =
+                (rand(rows * h, &mut rng), rand(rows * h, &mut rng), rand(h, &mut rng), rand(h, &mut rng));
+            let (y_ref, stats_ref) = reference::fwd(&x, &gamma, &beta, h, eps);
+            let (mut y, mut stats) = (vec![0f32; rows * h], vec![0f32; 2 * rows]);
+            super::ln_relu_fwd(&x, (&gamma, &beta), &mut y, &mut stats, h, eps);
+            assert_eq!(bits(&y), bits(&y_ref), "forward {rows}x{h}");
+            assert_eq!(bits(&stats), bits(&stats_ref), "moments {rows}x{h}");
+            let [dx_ref, dg_ref, db_ref] = reference::bwd(&x, &g, &y_ref, &gamma, h, eps);
+            let (mut dx, mut dg, mut db) = (vec![0f32; rows * h], vec![7f32; h], vec![7f32; h]);
+            let (mut xh, mut gx) = (vec![0f32; h], vec![0f32; h]);
+            let params = (&mut dg[..], &mut db[..], true);
+            super::ln_relu_bwd((&x, &g, &y, &gamma, &stats), &mut dx, params, &mut xh, &mut gx, h, eps);
+            assert_eq!(bits(&dx), bits(&dx_ref), "dx {rows}x{h}");
+            assert_eq!((bits(&dg), bits(&db)), (bits(&dg_ref), bits(&db_ref)), "dgamma, dbeta {rows}x{h}");
+            let (mut dx2, mut dg2, mut db2) = (vec![0f32; rows * h], vec![7f32; h], vec![7f32; h]);
+            super::ln_relu_bwd(
+                (&x, &g, &y, &gamma, &[]),
+                &mut dx2,
+                (&mut dg2, &mut db2, false),
+                &mut xh,
+                &mut gx,
+                h,
+                eps,
+            );
+            assert_eq!(bits(&dx2), bits(&dx_ref), "dx without parameter gradients {rows}x{h}");
+            assert!(dg2.iter().chain(&db2).all(|&v| v == 7.0), "a frozen layer's dgamma, dbeta stay as they were");
+        }
     }
 }

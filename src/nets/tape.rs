@@ -92,7 +92,8 @@ impl Mlp {
                 let (xhat, gxhat) = (&mut tape.xhat, &mut tape.gxhat);
                 xhat.resize(dout_i, 0.0);
                 gxhat.resize(dout_i, 0.0);
-                fused::ln_relu_bwd(y, &mut lin, &mut dg[0], &mut rest[0], xhat, gxhat, dout_i, norm.eps as f32);
+                let params = (&mut dg[0][..], &mut rest[0][..], want == Want::Params);
+                fused::ln_relu_bwd(y, &mut lin, params, xhat, gxhat, dout_i, norm.eps as f32);
                 &lin
             } else {
                 fused::relu_bwd(&up[..n], &tape.post[i], &mut lin);
