@@ -230,7 +230,9 @@ pub fn gemm_floor_forward_shaped(n: usize, utd: usize, hidden: usize, rounds: us
 }
 
 /// The printable report: agent-step time for (N=2, UTD=1) and (N=10, UTD=5),
-/// single-threaded and with the ensemble split over two threads, plus acting.
+/// single-threaded and with the ensemble split over two threads, each beside
+/// its GEMM floor on the same threads: step ÷ floor is the median of the
+/// rounds' own ratios (a round times its steps, then its floor), plus acting.
 pub fn bench_learner(rounds: usize) -> Result<String> {
     let rounds = rounds.max(1);
     let env = |k: &str| std::env::var(k).unwrap_or_else(|_| "unset".into());
@@ -241,36 +243,47 @@ pub fn bench_learner(rounds: usize) -> Result<String> {
         env("CANDLE_NUM_THREADS")
     );
     for (n, utd, steps) in [(2usize, 1usize, 20usize), (10, 5, 4)] {
-        let mut step_time = [f64::NAN; 2];
-        for split in [false, true] {
-            let mut l = learner(n, 256, 1, split)?;
-            let t = time_agent_step(&mut l, utd, rounds, steps)?;
-            step_time[usize::from(split)] = t;
+        // Round by round, each step timing right beside its floor on the same
+        // threads, so a host whose speed drifts between seconds (shared
+        // machines do) moves both: the ratio is taken per round.
+        let mut learners = [learner(n, 256, 1, false)?, learner(n, 256, 1, true)?];
+        let (mut steps_t, mut floors, mut ratios) = ([vec![], vec![]], [vec![], vec![]], [vec![], vec![]]);
+        for _ in 0..rounds {
+            for (k, l) in learners.iter_mut().enumerate() {
+                let t = time_agent_step(l, utd, 1, steps)?;
+                let floor = gemm_floor(n, utd, 256, 1, k + 1)?;
+                steps_t[k].push(t);
+                floors[k].push(floor);
+                ratios[k].push(t / floor);
+            }
+        }
+        let flops = agent_step_flops(n, utd, 256);
+        for (k, times) in steps_t.iter().enumerate() {
+            let t = median(times.clone());
             out += &format!(
                 "agent step N={n:<2} UTD={utd} {:<13} {:8.2} ms  {:6.1} GFLOP/s\n",
-                if split { "(2 threads)" } else { "(1 thread)" },
+                if k == 1 { "(2 threads)" } else { "(1 thread)" },
                 t * 1e3,
-                agent_step_flops(n, utd, 256) / t / 1e9
+                flops / t / 1e9
             );
         }
-        // The same matmuls alone, on the same threads, in this run: how close the step is to its limit.
-        let flops = agent_step_flops(n, utd, 256);
         out += &format!("  its matmuls: {:.2} GFLOP\n", flops / 1e9);
-        for (threads, t) in [(1usize, step_time[0]), (2, step_time[1])] {
-            let s = if threads == 1 { "" } else { "s" };
-            let floor = gemm_floor(n, utd, 256, rounds, threads)?;
-            let shaped = gemm_floor_forward_shaped(n, utd, 256, rounds, threads)?;
+        for k in 0..2 {
+            let (threads, s) = (k + 1, if k == 0 { "" } else { "s" });
+            let floor = median(floors[k].clone());
+            let (lo, hi) = ratios[k].iter().fold((f64::INFINITY, 0f64), |(lo, hi), &r| (lo.min(r), hi.max(r)));
             out += &format!(
                 "  its sgemms alone on {threads} thread{s}, as the layers call them: {:.2} ms ({:.1} GFLOP/s): \
-                 step ({threads} thread{s}) ÷ floor {:.2}\n",
+                 step ({threads} thread{s}) ÷ floor {:.2} (each round's own: {lo:.2}–{hi:.2})\n",
                 floor * 1e3,
                 flops / floor / 1e9,
-                t / floor
+                median(ratios[k].clone())
             );
+            let shaped = gemm_floor_forward_shaped(n, utd, 256, rounds, threads)?;
             out += &format!(
                 "    (all as forward-shaped candle matmuls, the earlier floor: {:.2} ms; step ÷ it {:.2})\n",
                 shaped * 1e3,
-                t / shaped
+                median(steps_t[k].clone()) / shaped
             );
         }
     }
