@@ -213,9 +213,13 @@ impl Agent {
     /// `[B, 1]`, with the min term, a′ and the pair.
     pub fn td_target(&mut self, batch: &Batch) -> Result<TdTarget> {
         let (std, clip) = (self.cfg.stddev, self.cfg.stddev_clip);
-        let next_act =
-            self.actor.dist_with(&batch.next_obs, Some(std), Grad::Frozen)?.sample(Some(clip), &mut self.rng)?;
         let parallel = self.cfg.learner_threads > 1;
+        let dist = if parallel {
+            self.actor.dist_frozen_split(&batch.next_obs, Some(std))?
+        } else {
+            self.actor.dist_with(&batch.next_obs, Some(std), Grad::Frozen)?
+        };
+        let next_act = dist.sample(Some(clip), &mut self.rng)?;
         let (target_q, pair) = self.targets.min_of_random_pair(&batch.next_obs, &next_act, &mut self.rng, parallel)?;
         let y = (&batch.rew + (&batch.discount * &target_q)?)?.detach();
         Ok(TdTarget { y, min_q: target_q, next_act, pair })

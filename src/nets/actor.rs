@@ -181,7 +181,28 @@ impl Actor {
     /// As [`Actor::dist`], choosing whether the actor's own parameters are tracked
     /// (`Grad::Frozen` for target actions a′ ~ π(s′) and for acting).
     pub fn dist_with(&self, obs: &Tensor, std: Option<f64>, grad: Grad) -> Result<TruncatedNormal> {
-        let out = self.mlp.forward(obs, grad)?;
+        self.head(self.mlp.forward(obs, grad)?, std)
+    }
+
+    /// As [`Actor::dist_with`] with `Grad::Frozen`, the batch's first and second
+    /// halves of rows through the network on the learner's two threads
+    /// ([`super::join`]), then joined. The same values: a row's products and
+    /// activations do not depend on the other rows (gemm sums each output over
+    /// k in one order whatever the rows around it; tested bitwise).
+    pub fn dist_frozen_split(&self, obs: &Tensor, std: Option<f64>) -> Result<TruncatedNormal> {
+        let bsz = obs.dim(0)?;
+        if bsz < 2 {
+            return self.dist_with(obs, std, Grad::Frozen);
+        }
+        let half = bsz / 2;
+        let (lo, hi) = (obs.narrow(0, 0, half)?, obs.narrow(0, half, bsz - half)?);
+        let net = |x: &Tensor| self.mlp.forward(x, Grad::Frozen);
+        let (a, b) = super::join(|| net(&lo), || net(&hi));
+        self.head(Tensor::cat(&[a?, b?], 0)?, std)
+    }
+
+    /// π from the network's output: tanh of the mean head, σ fixed or from its head.
+    fn head(&self, out: Tensor, std: Option<f64>) -> Result<TruncatedNormal> {
         match (self.cfg.std, std) {
             (StdMode::Fixed, Some(s)) => Ok(TruncatedNormal::new(out.tanh()?, Std::Fixed(s))),
             (StdMode::Learned(bounds), None) => {

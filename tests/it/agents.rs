@@ -211,6 +211,36 @@ fn split_actor_update_matches_single_thread() {
     }
 }
 
+/// The first `rows` rows of every field of `b`.
+fn rows_of(b: &Batch, rows: usize) -> Batch {
+    let n = |t: &Tensor| t.narrow(0, 0, rows).unwrap();
+    Batch { obs: n(&b.obs), act: n(&b.act), rew: n(&b.rew), next_obs: n(&b.next_obs), discount: n(&b.discount) }
+}
+
+fn bits(t: &Tensor) -> Vec<u32> {
+    values(t).iter().map(|v| v.to_bits()).collect()
+}
+
+/// With two learner threads the TD target's a′ ~ π(s′) runs the actor on the
+/// two halves of the batch at once: a′, the pair and y are bitwise those of
+/// one thread (hidden 256: the real layers' gemm shapes; odd and one-row batches).
+#[test]
+fn td_target_with_the_actor_rows_split_is_bitwise_the_one_thread_target() {
+    let (mut a, mut b) = (learner(3, 256, 5, false), learner(3, 256, 5, true));
+    for (s, rows) in [(0, 256), (1, 37), (2, 1), (3, 256)] {
+        let bt = rows_of(&batch(60 + s), rows);
+        let (ta, tb) = (a.td_target(&bt).unwrap(), b.td_target(&bt).unwrap());
+        assert_eq!(bits(&ta.next_act), bits(&tb.next_act), "a' ({rows} rows)");
+        assert_eq!(ta.pair, tb.pair);
+        assert_eq!(bits(&ta.y), bits(&tb.y), "y ({rows} rows)");
+    }
+    let obs = randn((256, 39), 9);
+    let whole = a.actor.dist_with(&obs, Some(0.1), Grad::Frozen).unwrap();
+    let split = a.actor.dist_frozen_split(&obs, Some(0.1)).unwrap();
+    assert_eq!(bits(whole.mean()), bits(split.mean()));
+    assert!(values(whole.mean()).iter().any(|&v| v != 0.0), "a real forward pass");
+}
+
 #[test]
 fn target_min_uses_two_distinct_critics() {
     let dev = Device::Cpu;
