@@ -274,14 +274,15 @@ pub fn bench_learner(rounds: usize) -> Result<String> {
             let (lo, hi) = ratios[k].iter().fold((f64::INFINITY, 0f64), |(lo, hi), &r| (lo.min(r), hi.max(r)));
             out += &format!(
                 "  its sgemms alone on {threads} thread{s}, as the layers call them: {:.2} ms ({:.1} GFLOP/s): \
-                 step ({threads} thread{s}) ÷ floor {:.2} (each round's own: {lo:.2}–{hi:.2})\n",
+                 step ({threads} thread{s}) ÷ floor {:.2} (median of the rounds' own ratios; range {lo:.2}–{hi:.2})\n",
                 floor * 1e3,
                 flops / floor / 1e9,
                 median(ratios[k].clone())
             );
             let shaped = gemm_floor_forward_shaped(n, utd, 256, rounds, threads)?;
             out += &format!(
-                "    (all as forward-shaped candle matmuls, the earlier floor: {:.2} ms; step ÷ it {:.2})\n",
+                "    (all as forward-shaped candle matmuls, the earlier floor: {:.2} ms; the step's median ÷ it {:.2}, \
+                 timed apart)\n",
                 shaped * 1e3,
                 median(steps_t[k].clone()) / shaped
             );
