@@ -536,7 +536,6 @@ mod kernels {
     /// ∂/∂x̂ = g·1[y > 0]·γ into `xhat`, `gxhat`; with `P`, dβ += g·1[y > 0]
     /// and dγ += that·x̂ (else they are not touched).
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)] // one row's operands, private
     fn bwd_first<const P: bool>(
         (xr, gr, yr, gamma): (&[f32], &[f32], &[f32], &[f32]),
         (mean, rstd): (f32, f32),
@@ -560,9 +559,9 @@ mod kernels {
     }
 
     /// The backward row by row (dβ, dγ summed row after row); `P`:
-    /// accumulate dgamma, dbeta (else untouched). Four-row reductions here,
-    /// as in the forward, measured slower: the first pass already streams
-    /// eight operands.
+    /// accumulate dgamma, dbeta (else untouched). Four-row reductions here, as
+    /// in the forward, and the two reductions in one pass were both measured
+    /// slower (under `perf`) and are not kept.
     #[inline(always)]
     fn ln_relu_bwd_rows<const P: bool>(
         x: &[f32],
