@@ -384,44 +384,24 @@ mod kernels {
     /// Rows whose moments the forward takes together.
     const GROUP: usize = 4;
 
-    /// Σ of each of four rows of equal length.
+    /// Σ f(x, j) over each row j of four rows of equal length, in the lanes
+    /// as [`sum`] forms it (f the identity: the row sums; x ↦ (x − mean)²:
+    /// the squared deviations).
     #[inline(always)]
-    fn sum4(r: [&[f32]; 4]) -> [f32; 4] {
+    fn lanes4(r: [&[f32]; 4], f: impl Fn(f32, usize) -> f32) -> [f32; 4] {
         let mut a = [[0f32; L]; 4];
         let (mut i0, mut i1, mut i2, mut i3) =
             (r[0].chunks_exact(L), r[1].chunks_exact(L), r[2].chunks_exact(L), r[3].chunks_exact(L));
         for (((c0, c1), c2), c3) in (&mut i0).zip(&mut i1).zip(&mut i2).zip(&mut i3) {
             for l in 0..L {
-                a[0][l] += c0[l];
-                a[1][l] += c1[l];
-                a[2][l] += c2[l];
-                a[3][l] += c3[l];
+                a[0][l] += f(c0[l], 0);
+                a[1][l] += f(c1[l], 1);
+                a[2][l] += f(c2[l], 2);
+                a[3][l] += f(c3[l], 3);
             }
         }
         let tails = [i0.remainder(), i1.remainder(), i2.remainder(), i3.remainder()];
-        std::array::from_fn(|j| a[j].iter().sum::<f32>() + tails[j].iter().sum::<f32>())
-    }
-
-    /// Σ (x − mean)² of each of four rows of equal length.
-    #[inline(always)]
-    fn sq_dev4(r: [&[f32]; 4], mean: [f32; 4]) -> [f32; 4] {
-        let mut a = [[0f32; L]; 4];
-        let (mut i0, mut i1, mut i2, mut i3) =
-            (r[0].chunks_exact(L), r[1].chunks_exact(L), r[2].chunks_exact(L), r[3].chunks_exact(L));
-        for (((c0, c1), c2), c3) in (&mut i0).zip(&mut i1).zip(&mut i2).zip(&mut i3) {
-            for l in 0..L {
-                let d = [c0[l] - mean[0], c1[l] - mean[1], c2[l] - mean[2], c3[l] - mean[3]];
-                a[0][l] += d[0] * d[0];
-                a[1][l] += d[1] * d[1];
-                a[2][l] += d[2] * d[2];
-                a[3][l] += d[3] * d[3];
-            }
-        }
-        let tails = [i0.remainder(), i1.remainder(), i2.remainder(), i3.remainder()];
-        std::array::from_fn(|j| {
-            let tail: f32 = tails[j].iter().map(|&v| (v - mean[j]) * (v - mean[j])).sum();
-            a[j].iter().sum::<f32>() + tail
-        })
+        std::array::from_fn(|j| a[j].iter().sum::<f32>() + tails[j].iter().map(|&v| f(v, j)).sum::<f32>())
     }
 
     #[inline(always)]
@@ -472,8 +452,8 @@ mod kernels {
     fn moments4(x: &[f32], h: usize, eps: f32) -> [(f32, f32); 4] {
         let n = h as f32;
         let rows: [&[f32]; 4] = std::array::from_fn(|r| &x[r * h..(r + 1) * h]);
-        let mean = sum4(rows).map(|s| s / n);
-        let sq = sq_dev4(rows, mean);
+        let mean = lanes4(rows, |x, _| x).map(|s| s / n);
+        let sq = lanes4(rows, |x, j| (x - mean[j]) * (x - mean[j]));
         std::array::from_fn(|r| (mean[r], 1.0 / (sq[r] / n + eps).sqrt()))
     }
 
@@ -651,7 +631,7 @@ mod tests {
 
     /// The kernels as first written, one row at a time, each reduction in its
     /// own pass: 16 lanes, element i into lane i mod 16, lanes summed in order,
-    /// then the tail. The grouped and fused kernels must give these bits.
+    /// then the tail. The four-row forward and the backward must give these bits.
     mod reference {
         const L: usize = 16;
 
