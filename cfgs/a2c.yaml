@@ -1,4 +1,4 @@
-# USC CSCI699 HW2 Problem 2: A2C on cart-pole with the notebook's settings (SPEC §9.3).
+# USC CSCI699 HW2 Problem 2: A2C on cart-pole with the settings of the course notebook p2_a2c.ipynb.
 #   hammerlab --config a2c [seed=2] [a2c.mask_terminal=true] [gamma=0.99]
 job: a2c
 seed: 1
@@ -6,7 +6,7 @@ env:
   max_steps: 200          # CartPole-v0 (the notebook's); 500 is v1
   init_state: null        # or [x, x_dot, theta, theta_dot] to start every episode there
 a2c:
-  mask_terminal: false    # true: no bootstrap at failures (the notebook bootstraps through them)
+  mask_terminal: false    # true: no bootstrap at terminations (the notebook bootstraps through them)
   init: torch             # PyTorch's nn.Linear default (the notebook's); or orthogonal
 episodes: 90
 gamma: 0.6

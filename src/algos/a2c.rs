@@ -1,8 +1,12 @@
 //! A2C on cart-pole with the CSCI699 notebook's algorithm and settings
-//! (HW2 Problem 2, SPEC §9.3), read top to bottom: config, agent, loop.
+//! (USC CSCI699 HW2 Problem 2, its notebook `p2_a2c.ipynb`), read top to
+//! bottom: config, agent, loop.
 //!
-//! - CartPole-v0 (200 steps); a failed episode's last reward is replaced by
-//!   `failure_reward` (−10), so a failure after L steps scores L − 11.
+//! - CartPole-v0 (200 steps); the last reward of an episode that ends before
+//!   step 200 is replaced by `failure_reward` (−10), so a failure after L
+//!   steps scores L − 11. An episode that lasts 200 steps is a success and
+//!   keeps its rewards, even when the pole falls on that 200th step (Gymnasium
+//!   reports both `terminated` and `truncated` then).
 //! - A buffer of the last `buffer_size` (s, a, r, s′) rows; once it holds
 //!   `batch_size` rows, every env step draws one batch of that many rows
 //!   without replacement and takes one critic step, then one actor step.
@@ -45,7 +49,7 @@ pub enum Init {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct A2cSwitches {
-    /// Mask the bootstrap V(s′) at failures (the notebook bootstraps through them).
+    /// Mask the bootstrap V(s′) at terminations (the notebook bootstraps through them).
     pub mask_terminal: bool,
     pub init: Init,
 }
@@ -97,13 +101,16 @@ impl JobConfig for A2cConfig {
 }
 
 /// One stored transition.
-#[derive(Debug, Clone, Copy)]
-struct Row4 {
-    obs: [f32; 4],
-    action: usize,
-    reward: f32,
-    next_obs: [f32; 4],
-    failed: bool,
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition {
+    pub obs: [f32; 4],
+    pub action: usize,
+    /// The env's reward, or `failure_reward` on the last step of a failure.
+    pub reward: f32,
+    pub next_obs: [f32; 4],
+    /// The pole fell or the cart left on this step (`a2c.mask_terminal`
+    /// drops V(s′) here).
+    pub terminated: bool,
 }
 
 /// Actor, critic and their optimisers.
@@ -177,13 +184,14 @@ impl Agent {
         Ok(if greedy { usize::from(p[1] > p[0]) } else { usize::from(self.rng.gen::<f32>() * (p[0] + p[1]) >= p[0]) })
     }
 
-    /// One critic step, then one actor step, with the same δ.
-    fn update(&mut self, rows: &[Row4], gamma: f64, mask_terminal: bool) -> Result<UpdateMetrics> {
+    /// One critic step, then one actor step, with the same δ (computed once,
+    /// from the critic before its step).
+    pub fn update(&mut self, rows: &[Transition], gamma: f64, mask_terminal: bool) -> Result<UpdateMetrics> {
         let n = rows.len();
         let obs = Tensor::from_vec(rows.iter().flat_map(|r| r.obs).collect::<Vec<_>>(), (n, 4), &self.device)?;
         let next = Tensor::from_vec(rows.iter().flat_map(|r| r.next_obs).collect::<Vec<_>>(), (n, 4), &self.device)?;
         let rew = Tensor::from_vec(rows.iter().map(|r| r.reward).collect::<Vec<_>>(), (n, 1), &self.device)?;
-        let keep: Vec<f32> = rows.iter().map(|r| if mask_terminal && r.failed { 0.0 } else { 1.0 }).collect();
+        let keep: Vec<f32> = rows.iter().map(|r| if mask_terminal && r.terminated { 0.0 } else { 1.0 }).collect();
         let keep = Tensor::from_vec(keep, (n, 1), &self.device)?;
         let v_next = self.critic.forward(&next, Grad::Frozen)?;
         let target = (rew + ((v_next * keep)? * gamma)?)?.detach();
@@ -220,7 +228,8 @@ crate::csv_row! {
         /// Σ rewards, the failure reward included (L − 11 for a failure at L).
         pub episode_reward: f64,
         pub episode_length: usize,
-        /// The pole fell or the cart left (not truncated at the time limit).
+        /// The episode ended before `env.max_steps` (the pole fell or the
+        /// cart left); a fall on the last allowed step is not a failure.
         pub failed: bool,
         /// Means over the episode's updates (empty before the buffer fills).
         pub actor_loss: Mean,
@@ -245,7 +254,7 @@ crate::csv_row! {
     }
 }
 
-/// One test episode: (steps survived, reached the time limit).
+/// One test episode: (steps survived, lasted `max_steps`).
 fn test_episode(
     agent: &mut Agent,
     env: &mut CartPole,
@@ -259,7 +268,7 @@ fn test_episode(
         frame(env)?;
         obs = out.obs;
         if out.terminated || out.truncated {
-            return Ok((env.t(), out.truncated));
+            return Ok((env.t(), env.t() >= env.max_steps()));
         }
     }
 }
@@ -270,7 +279,7 @@ pub fn run(cfg: &A2cConfig, run: &mut RunDir) -> Result<()> {
     let mut agent = Agent::new(cfg)?;
     let mut env = CartPole::new(&cfg.env, derive(cfg.seed, "train_env", 0));
     let mut sample_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "replay", 0));
-    let mut buffer: VecDeque<Row4> = VecDeque::with_capacity(cfg.buffer_size);
+    let mut buffer: VecDeque<Transition> = VecDeque::with_capacity(cfg.buffer_size);
     let mut train = CsvLog::create(run.file("train.csv"), TrainRow::COLUMNS)?;
     let mut eval = CsvLog::create(run.file("eval.csv"), EvalRow::COLUMNS)?;
     run.say(&format!(
@@ -288,15 +297,17 @@ pub fn run(cfg: &A2cConfig, run: &mut RunDir) -> Result<()> {
             let action = agent.act(&obs, false)?;
             let out = env.step(action)?;
             steps += 1;
-            let reward = if out.terminated { cfg.failure_reward as f32 } else { out.reward };
+            // A failure is an end before the time limit (truncated is set on the last step even if the pole fell).
+            let failed = out.terminated && !out.truncated;
+            let reward = if failed { cfg.failure_reward as f32 } else { out.reward };
             ret += f64::from(reward);
             if buffer.len() == cfg.buffer_size {
                 buffer.pop_front();
             }
-            buffer.push_back(Row4 { obs, action, reward, next_obs: out.obs, failed: out.terminated });
+            buffer.push_back(Transition { obs, action, reward, next_obs: out.obs, terminated: out.terminated });
             if buffer.len() >= cfg.batch_size {
                 let idx = rand::seq::index::sample(&mut sample_rng, buffer.len(), cfg.batch_size);
-                let rows: Vec<Row4> = idx.iter().map(|i| buffer[i]).collect();
+                let rows: Vec<Transition> = idx.iter().map(|i| buffer[i]).collect();
                 let m = agent.update(&rows, cfg.gamma, cfg.a2c.mask_terminal)?;
                 actor_loss.add(m.actor_loss);
                 critic_loss.add(m.critic_loss);
@@ -304,7 +315,7 @@ pub fn run(cfg: &A2cConfig, run: &mut RunDir) -> Result<()> {
             }
             obs = out.obs;
             if out.terminated || out.truncated {
-                break out.terminated;
+                break failed;
             }
         };
         let total_time = start.elapsed().as_secs_f64();

@@ -486,7 +486,7 @@ pub struct AgentState {
 
 /// The loop's own counters (saved after each evaluation, which falls between rollouts).
 #[derive(Debug, Default, Serialize, Deserialize)]
-struct LoopState {
+pub struct LoopState {
     step: u64,
     /// The first frame due for the next evaluation.
     next_eval: u64,
@@ -723,7 +723,7 @@ pub fn fill(
 /// Collect `steps` agent steps over the envs in lockstep (env k takes
 /// `steps / num_envs` of them, one more for the first `steps % num_envs`),
 /// counting steps and writing `train.csv` rows in (time, env) order.
-fn collect(
+pub fn collect(
     agent: &mut Agent,
     env: &mut VecEnv<TapedEnv>,
     steps: usize,

@@ -1,9 +1,13 @@
-//! Cart-pole with Gymnasium's `CartPole` dynamics exactly (SPEC §9.2): f64
-//! state, f32 observation, explicit Euler on the pre-step values, strict
-//! thresholds, reward 1 on every step (the terminating one included), and
-//! resets to U(−0.05, 0.05)⁴ drawn from the env's own seeded RNG. The time
-//! limit (`max_steps`: 200 for CartPole-v0, the CSCI699 notebook's; 500 for
-//! v1) truncates an episode; it is not a termination.
+//! Cart-pole with Gymnasium's `CartPole` dynamics exactly (Gymnasium
+//! `envs/classic_control/cartpole.py`, the same as gym 0.25's): f64 state, f32
+//! observation, explicit Euler on the pre-step values, strict thresholds,
+//! reward 1 on every step (the terminating one included), and resets to
+//! U(−0.05, 0.05)⁴ drawn from the env's own seeded RNG.
+//!
+//! The time limit (`max_steps`: 200 for CartPole-v0, the CSCI699 notebook's;
+//! 500 for v1) truncates an episode as Gymnasium's `TimeLimit` wrapper does:
+//! `truncated` is set on step `max_steps` whether or not the pole fell on that
+//! same step, so a fall on the last allowed step reports both flags.
 
 use anyhow::{bail, Result};
 use rand::{Rng, SeedableRng};
@@ -50,7 +54,7 @@ pub struct Step {
     pub reward: f32,
     /// The pole fell or the cart left the track.
     pub terminated: bool,
-    /// The time limit ended the episode.
+    /// The time limit was reached (`t ≥ max_steps`), whatever `terminated` says.
     pub truncated: bool,
 }
 
@@ -117,6 +121,11 @@ impl CartPole {
         self.t
     }
 
+    /// The time limit (`env.max_steps`).
+    pub fn max_steps(&self) -> usize {
+        self.cfg.max_steps
+    }
+
     pub fn step(&mut self, action: usize) -> Result<Step> {
         if action >= Self::NUM_ACTIONS {
             bail!("cart-pole action {action}: must be 0 (push left) or 1 (push right)");
@@ -127,7 +136,7 @@ impl CartPole {
         self.state = dynamics(self.state, action);
         self.t += 1;
         let terminated = is_terminal(&self.state);
-        let truncated = !terminated && self.t >= self.cfg.max_steps;
+        let truncated = self.t >= self.cfg.max_steps;
         self.ended = terminated || truncated;
         Ok(Step { obs: self.obs(), reward: 1.0, terminated, truncated })
     }

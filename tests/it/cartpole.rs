@@ -1,6 +1,8 @@
-//! Cart-pole against Gymnasium: single steps from the committed fixture
-//! (tests/fixtures/cartpole_gymnasium.csv, written by make_cartpole.py), SPEC
-//! §9.2's test vector, resets, the time limit; `hammerlab trace` on it.
+//! Cart-pole against Gymnasium (`envs/classic_control/cartpole.py`): single
+//! steps from the committed fixture (tests/fixtures/cartpole_gymnasium.csv,
+//! written by make_cartpole.py), the all-right test vector from
+//! (0.01, −0.02, 0.03, −0.04) that falls at step 10, resets, the time limit
+//! as Gymnasium's `TimeLimit` sets it; `hammerlab trace` on it.
 
 use crate::common::bin;
 use hammerlab::envs::cartpole::{dynamics, is_terminal, CartPole, CartPoleConfig};
@@ -50,6 +52,36 @@ fn the_spec_vector_terminates_at_step_10() {
         assert!((got - want).abs() <= 1e-12, "{got} vs {want}");
     }
     assert!(env.step(1).is_err(), "a step after the end is refused");
+}
+
+/// Gymnasium's `TimeLimit` sets `truncated` once `max_steps` steps are taken,
+/// whether or not the same step terminated: the test vector's fall at step 10
+/// with a 10-step limit reports both flags (and at 11 only `terminated`).
+#[test]
+fn a_fall_on_the_last_allowed_step_sets_both_flags() {
+    for (max_steps, truncated) in [(10, true), (11, false)] {
+        let cfg = CartPoleConfig { max_steps, init_state: Some([0.01, -0.02, 0.03, -0.04]) };
+        let mut env = CartPole::new(&cfg, 0);
+        env.reset();
+        for t in 1..=10 {
+            let out = env.step(1).unwrap();
+            let end = t == 10;
+            assert_eq!((out.terminated, out.truncated), (end, end && truncated), "limit {max_steps}, step {t}");
+        }
+        assert!(env.step(1).is_err(), "the episode ended at step 10");
+    }
+    let mut child = bin()
+        .args(["trace", "--config", "a2c", "--actions", "-", "env.init_state=[0.01,-0.02,0.03,-0.04]", "env.max_steps=10"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all("1\n".repeat(10).as_bytes()).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.lines().last().unwrap().ends_with(",1.0,1,1"), "{text}");
 }
 
 #[test]

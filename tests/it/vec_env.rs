@@ -104,3 +104,44 @@ fn fetch_envs_on_two_threads() {
     };
     same_as_alone(make, wave, 2, 45);
 }
+
+/// PPO's collection with `num_envs = 2` stores, at each episode's end, the
+/// observation the last step led to, before the env's reset (GAE bootstraps
+/// from it with `ppo.bootstrap_time_limit=true`): each env's segment equals
+/// a lone env with the same seed stepped with the same actions, row by row.
+#[test]
+fn ppo_collection_keeps_each_episodes_last_observation() {
+    use hammerlab::algos::ppo::{collect, Agent, LoopState, OnPolicyConfig, PpoRow};
+    use hammerlab::envs::hammer::OBS;
+    use hammerlab::envs::tape::TapedEnv;
+    use hammerlab::harness::{logs::HammerLogs, schedule::Until, Clock};
+    let cfg: OnPolicyConfig = compose(&cfgs_dir(), "on_policy", &["num_envs=2".to_string()]).unwrap().typed().unwrap();
+    let model = HammerEnv::load_model(&cfg.env).unwrap();
+    let make = |k: u64| TapedEnv::new(model.clone(), &cfg.env, 40 + k).unwrap();
+    let mut venv = VecEnv::new(vec![make(0), make(1)], Arc::new(Workers::new(2).unwrap()), 2).unwrap();
+    let mut agent = Agent::new(&cfg.agent, cfg.seed).unwrap();
+    let dir = std::env::temp_dir().join(format!("hl-vec_env-{}-ppo", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut logs = HammerLogs::open::<PpoRow>(&dir, None, "ppo.csv").unwrap();
+    let until = Until::frames(cfg.num_train_frames, cfg.env.action_repeat);
+    let steps = 2 * (cfg.env.episode_length + 7);
+    let segments =
+        collect(&mut agent, &mut venv, steps, &mut LoopState::default(), &mut logs, (&until, &Clock::start())).unwrap();
+    let mut ends = 0;
+    for (k, seg) in segments.iter().enumerate() {
+        let mut lone = make(k as u64);
+        assert_eq!(seg.rows.len(), steps / 2);
+        for (t, (obs, act, _, reward, done)) in seg.rows.iter().enumerate() {
+            assert_eq!(obs, lone.obs(), "env {k}, step {t}: the observation acted on");
+            let out = lone.step(act).unwrap();
+            assert_eq!(&seg.next_obs[t * OBS..(t + 1) * OBS], &out.obs[..], "env {k}, step {t}: the next observation");
+            assert_eq!((*reward, *done), (out.reward, out.done), "env {k}, step {t}");
+            if out.done {
+                assert_ne!(lone.reset().unwrap(), &out.obs, "a reset moves the env");
+                ends += 1;
+            }
+        }
+    }
+    assert_eq!(ends, 2, "each env ended one episode inside the rollout");
+    let _ = std::fs::remove_dir_all(&dir);
+}
