@@ -25,6 +25,7 @@ critic_layer_norm: false
 actor_lr: 0.001
 critic_lr: 0.001
 polyak: 0.95              # target ← polyak·target + (1 − polyak)·online, once per cycle
+update_every: cycle       # cycle: batches_per_cycle updates after the cycle's rollouts, then the targets; step: one update + target update per env step
 action_l2: 1.0            # actor loss + action_l2·mean(π²)
 random_eps: 0.3           # probability of a uniform random action
 noise_eps: 0.2            # Gaussian noise σ on the actor's action

@@ -6,7 +6,7 @@
 //!   running statistics ([`Normalizer`]) and clipped to ±`norm_clip`.
 //! - Actor π(o, g) = max_u·tanh(MLP); critic Q(o, g, u/max_u) an MLP.
 //! - Target y = r + γ·Q̄(o′, g, π̄(o′, g)), clipped to [−1/(1−γ), 0]
-//!   (`clip_return`); critic loss mean (Q − y)²; actor loss −mean Q(o, g, π) +
+//!   (`clip_return`, off: unclipped); critic loss mean (Q − y)²; actor loss −mean Q(o, g, π) +
 //!   `action_l2`·mean (π/max_u)². Both gradients come from the same critic
 //!   (baselines computes them together), Adam each.
 //! - Exploration: π + `noise_eps`·max_u·N(0, 1), clipped, replaced by a uniform
@@ -14,7 +14,8 @@
 //! - Epochs of `n_cycles` cycles: `rollouts_per_cycle` episodes stored whole in
 //!   the HER buffer (the normaliser updated from a relabelled sample of each),
 //!   then `batches_per_cycle` updates, then the targets θ̄ ← p·θ̄ + (1 − p)·θ
-//!   (`polyak`). After each epoch: `num_eval_episodes` deterministic episodes
+//!   (`polyak`); with `update_every: step` instead one update after every env
+//!   step, each followed by the targets' (the DDPG paper's loop). After each epoch: `num_eval_episodes` deterministic episodes
 //!   (success = the last step's), `eval.csv`, a checkpoint, a resume snapshot.
 
 use crate::buffers::her::{Episode, HerBatch, HerBuffer, HerConfig, HerStrategy};
@@ -59,8 +60,11 @@ pub struct HerJobConfig {
     pub critic_layer_norm: bool,
     pub actor_lr: f64,
     pub critic_lr: f64,
-    /// θ̄ ← polyak·θ̄ + (1 − polyak)·θ after every cycle.
+    /// θ̄ ← polyak·θ̄ + (1 − polyak)·θ after every cycle (`update_every: step`: every update).
     pub polyak: f64,
+    /// When the networks learn. Absent from configs written before it existed: cycle.
+    #[serde(default)]
+    pub update_every: UpdateEvery,
     pub action_l2: f64,
     pub random_eps: f64,
     pub noise_eps: f64,
@@ -80,6 +84,20 @@ pub struct HerJobConfig {
 
 fn two() -> usize {
     2
+}
+
+/// The update cadence.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UpdateEvery {
+    /// `batches_per_cycle` updates after each cycle's rollouts, then one target
+    /// update (OpenAI baselines her/ddpg.py).
+    #[default]
+    Cycle,
+    /// One update after every env step, then a target update, once the buffer
+    /// holds more than `batch_size` transitions (Lillicrap et al. 2016, Algorithm 1);
+    /// `batches_per_cycle` is unused.
+    Step,
 }
 
 impl JobConfig for HerJobConfig {
@@ -270,11 +288,13 @@ impl Agent {
         Ok(Tensor::from_vec(x, (n, w), &self.device)?)
     }
 
-    fn pi(net: &Mlp, x: &Tensor, grad: Grad) -> Result<Tensor> {
+    /// π(x) of `net` (the actor or its target), `[n, ACT_DIM]`.
+    pub fn pi(net: &Mlp, x: &Tensor, grad: Grad) -> Result<Tensor> {
         Ok(net.forward(x, grad)?.tanh()?)
     }
 
-    fn q(net: &Mlp, x: &Tensor, u: &Tensor, grad: Grad) -> Result<Tensor> {
+    /// Q(x, u) of `net` (the critic or its target), `[n, 1]`.
+    pub fn q(net: &Mlp, x: &Tensor, u: &Tensor, grad: Grad) -> Result<Tensor> {
         Ok(net.forward(&Tensor::cat(&[x, u], 1)?, grad)?)
     }
 
@@ -621,12 +641,32 @@ pub fn evaluate(
     Ok(EvalOutcome { success: succ / nf, any_success: any / nf, reward: ret / nf, final_distance: dist / nf })
 }
 
-/// One exploring episode: (the episode, its return, last success, final distance).
+/// The exploring action for π(o, g) = `u` (max_u = 1 on Fetch): u +
+/// `noise_eps`·N(0, 1) per dimension, clipped to ±1, or with probability
+/// `random_eps` a uniform random action in [−1, 1] (baselines' `_random_action`).
+pub fn explore(u: [f32; ACT_DIM], random_eps: f64, noise_eps: f64, rng: &mut impl Rng) -> [f32; ACT_DIM] {
+    let mut u = u;
+    // The noise and the coin are drawn every step, used or not: the stream stays aligned.
+    let coin = rng.gen::<f64>();
+    for v in &mut u {
+        let z: f64 = rng.sample(StandardNormal);
+        *v = (f64::from(*v) + noise_eps * z).clamp(-1.0, 1.0) as f32;
+    }
+    let random: [f32; ACT_DIM] = std::array::from_fn(|_| rng.gen_range(-1.0f32..=1.0));
+    if coin < random_eps {
+        u = random;
+    }
+    u
+}
+
+/// One exploring episode: (the episode, its return, last success, final
+/// distance). `after_step` runs after every env step (the per-step updates).
 fn rollout(
-    agent: &Agent,
+    agent: &mut Agent,
     env: &mut FetchEnv,
     cfg: &HerJobConfig,
     rng: &mut ChaCha8Rng,
+    after_step: &mut dyn FnMut(&mut Agent) -> Result<()>,
 ) -> Result<(Episode, f64, bool, f64)> {
     let mut obs = env.reset()?;
     let mut ep = Episode::default();
@@ -635,19 +675,10 @@ fn rollout(
         ep.obs.extend_from_slice(&obs.observation);
         ep.ag.extend_from_slice(&obs.achieved_goal);
         ep.g.extend_from_slice(&obs.desired_goal);
-        let mut u = agent.act(&obs)?;
-        // The noise and the coin are drawn every step, used or not: the stream stays aligned.
-        let coin = rng.gen::<f64>();
-        for v in &mut u {
-            let z: f64 = rng.sample(StandardNormal);
-            *v = (f64::from(*v) + cfg.noise_eps * z).clamp(-1.0, 1.0) as f32;
-        }
-        let random: [f32; ACT_DIM] = std::array::from_fn(|_| rng.gen_range(-1.0f32..=1.0));
-        if coin < cfg.random_eps {
-            u = random;
-        }
+        let u = explore(agent.act(&obs)?, cfg.random_eps, cfg.noise_eps, rng);
         ep.u.extend_from_slice(&u);
         let s = env.step(&u)?;
+        after_step(agent)?;
         ret += f64::from(s.reward);
         obs = s.obs;
         if s.truncated {
@@ -656,6 +687,32 @@ fn rollout(
             let d = f64::from(crate::envs::fetch::goal_distance(&obs.achieved_goal, &obs.desired_goal));
             return Ok((ep, ret, s.success, d));
         }
+    }
+}
+
+/// Stores an episode, then feeds the normalisers a HER-relabelled sample of it
+/// (`horizon` transitions, the goals the sampler gives): baselines her/ddpg.py
+/// `_update_normalizer`.
+pub fn store_episode(
+    agent: &mut Agent,
+    buffer: &mut HerBuffer,
+    ep: &Episode,
+    her: &HerConfig,
+    rng: &mut impl Rng,
+    reward: impl Fn(&[f32], &[f32]) -> f32,
+) {
+    buffer.store(ep);
+    let b = buffer.sample(buffer.horizon, her, buffer.newest(), rng, reward);
+    agent.update_normalizers(&b);
+}
+
+impl LearnerRow {
+    fn add(&mut self, info: &UpdateInfo) {
+        self.critic_loss.add(info.critic_loss);
+        self.actor_loss.add(info.actor_loss);
+        self.q_mean.add(info.q_mean);
+        self.target_mean.add(info.target_mean);
+        self.target_clipped.add(info.clipped);
     }
 }
 
@@ -741,15 +798,26 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
         for _cycle in 0..cfg.n_cycles {
             check_interrupt()?;
             let t0 = std::time::Instant::now();
+            let mut step_learn = 0.0;
             for _ in 0..cfg.rollouts_per_cycle {
-                let (ep, ret, success, dist) = rollout(&agent, &mut env, cfg, &mut explore_rng)?;
-                buffer.store(&ep);
+                let per_step = cfg.update_every == UpdateEvery::Step;
+                let mut learn = |agent: &mut Agent| -> Result<()> {
+                    if !per_step || buffer.transitions() <= cfg.batch_size {
+                        return Ok(());
+                    }
+                    let t = std::time::Instant::now();
+                    let b = buffer.sample(cfg.batch_size, &cfg.her, None, &mut sample_rng, reward);
+                    let info = agent.update(&b)?;
+                    agent.update_targets()?;
+                    means.add(&info);
+                    updates += 1;
+                    step_learn += t.elapsed().as_secs_f64();
+                    Ok(())
+                };
+                let (ep, ret, success, dist) = rollout(&mut agent, &mut env, cfg, &mut explore_rng, &mut learn)?;
                 ls.step += horizon as u64;
                 ls.episode += 1;
-                // baselines: the normaliser sees a relabelled sample of the new episode.
-                let newest = buffer.newest();
-                let b = buffer.sample(horizon, &cfg.her, newest, &mut sample_rng, reward);
-                agent.update_normalizers(&b);
+                store_episode(&mut agent, &mut buffer, &ep, &cfg.her, &mut sample_rng, reward);
                 train.write(&TrainRow {
                     frame: ls.step,
                     step: ls.step,
@@ -763,19 +831,18 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
                 crate::harness::stall_hook(ls.step);
             }
             let t1 = std::time::Instant::now();
-            env_time += (t1 - t0).as_secs_f64();
-            for _ in 0..cfg.batches_per_cycle {
-                let b = buffer.sample(cfg.batch_size, &cfg.her, None, &mut sample_rng, reward);
-                let info = agent.update(&b)?;
-                means.critic_loss.add(info.critic_loss);
-                means.actor_loss.add(info.actor_loss);
-                means.q_mean.add(info.q_mean);
-                means.target_mean.add(info.target_mean);
-                means.target_clipped.add(info.clipped);
-                updates += 1;
+            env_time += (t1 - t0).as_secs_f64() - step_learn;
+            learn_time += step_learn;
+            if cfg.update_every == UpdateEvery::Cycle {
+                for _ in 0..cfg.batches_per_cycle {
+                    let b = buffer.sample(cfg.batch_size, &cfg.her, None, &mut sample_rng, reward);
+                    let info = agent.update(&b)?;
+                    means.add(&info);
+                    updates += 1;
+                }
+                agent.update_targets()?;
+                learn_time += t1.elapsed().as_secs_f64();
             }
-            agent.update_targets()?;
-            learn_time += t1.elapsed().as_secs_f64();
             bar.set(ls.step);
         }
         ls.epoch += 1;

@@ -140,7 +140,7 @@ fn the_normaliser_keeps_running_statistics() {
     assert_eq!(x[3], -5.0, "(9 − 10)/0.01 = −100, clipped at −5");
 }
 
-fn her_cfg(overrides: &[&str]) -> HerJobConfig {
+pub(crate) fn her_cfg(overrides: &[&str]) -> HerJobConfig {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let composed = config::compose(&config::cfgs_dir(), "her", &o).unwrap();
     composed.typed().unwrap()
@@ -259,7 +259,7 @@ fn one_or_two_learner_threads_give_the_same_run() {
 }
 
 /// A random HER minibatch of `n` rows for `obs_dim` observations.
-fn random_batch(n: usize, obs_dim: usize, rng: &mut ChaCha8Rng) -> hammerlab::buffers::her::HerBatch {
+pub(crate) fn random_batch(n: usize, obs_dim: usize, rng: &mut ChaCha8Rng) -> hammerlab::buffers::her::HerBatch {
     use rand::Rng;
     let mut v = |len: usize, scale: f32| -> Vec<f32> { (0..len).map(|_| rng.gen_range(-scale..scale)).collect() };
     let (obs, next_obs, goal, act) = (v(n * obs_dim, 2.0), v(n * obs_dim, 2.0), v(n * 3, 1.0), v(n * 4, 1.0));

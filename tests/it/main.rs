@@ -19,6 +19,7 @@ mod fused;
 mod gridworld;
 mod gridworlds;
 mod her;
+mod her_update;
 mod learning;
 mod mpc;
 mod policy_iteration;
