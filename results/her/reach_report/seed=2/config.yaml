@@ -4,12 +4,11 @@ env:
   distance_threshold: 0.05
   target_range: 0.15
   obj_range: 0.15
-save_video: false
 job: her
 seed: 2
 her:
   strategy: final
-  k: 4
+  k: 1
 gamma: 0.99
 n_epochs: 10
 n_cycles: 10
@@ -24,16 +23,18 @@ critic_hidden:
 - 200
 - 300
 actor_layer_norm: true
-critic_layer_norm: false
+critic_layer_norm: true
 actor_lr: 0.001
 critic_lr: 0.001
-polyak: 0.95
-action_l2: 1.0
+polyak: 0.999
+update_every: step
+action_l2: 0.0
 random_eps: 0.3
 noise_eps: 0.2
-clip_return: true
+clip_return: false
 clip_obs: 200.0
 norm_clip: 5.0
 norm_eps: 0.01
 num_eval_episodes: 10
 learner_threads: 2
+save_video: false
