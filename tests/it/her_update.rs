@@ -67,9 +67,6 @@ fn one_update_climbs_q_and_descends_the_critic_loss() {
             let info = if autograd { agent.update_autograd(&b) } else { agent.update(&b) }.unwrap();
             let what = format!("autograd {autograd}, action_l2 {l2}");
             let l2: f64 = l2.parse().unwrap();
-            // The reported losses are the pre-update ones.
-            assert!((info.actor_loss - (-q0 + l2 * p0)).abs() < 1e-5, "{what}: {} vs {}", info.actor_loss, -q0 + l2 * p0);
-            assert!((info.critic_loss - c0).abs() < 1e-5 * c0.max(1.0), "{what}: {} vs {c0}", info.critic_loss);
             let (q1, p1) = (q_of_pi(&agent, &critic0, &agent.actor, &b), pi_sq(&agent, &agent.actor, &b));
             if l2 == 0.0 {
                 assert!(q1 > q0 + 1e-6, "{what}: the actor step moved mean Q(o, g, π) from {q0} to {q1}");
@@ -78,6 +75,9 @@ fn one_update_climbs_q_and_descends_the_critic_loss() {
             assert!(after < before, "{what}: the actor step moved its loss from {before} to {after}");
             let c1 = critic_loss(&agent, &agent.critic, &b);
             assert!(c1 < c0 * (1.0 - 1e-4), "{what}: the critic step moved its loss from {c0} to {c1}");
+            // The reported losses are the pre-update ones.
+            assert!((info.actor_loss - (-q0 + l2 * p0)).abs() < 1e-5, "{what}: {} vs {}", info.actor_loss, -q0 + l2 * p0);
+            assert!((info.critic_loss - c0).abs() < 1e-5 * c0.max(1.0), "{what}: {} vs {c0}", info.critic_loss);
         }
     }
 }
