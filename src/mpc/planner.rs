@@ -6,12 +6,20 @@
 //!    to every knot value (σ absolute, as in the 2023 planner), clamped to
 //!    the actuators' ctrlrange; all noise is drawn here, on the calling
 //!    thread, from the planner's seeded generator;
-//! 3. each candidate is rolled out from the current state on its own
-//!    `mjData` (`mj_copyData`) for ⌈horizon / timestep⌉ `mj_step`s, reading
-//!    its controls from its spline at each step's time; its cost is the
-//!    task's Σₖ wₖ·normₖ(rₖ) averaged over the steps, and infinite when MuJoCo
-//!    warned or the cost is not finite;
+//! 3. each candidate is rolled out from the current state on its own `Data`
+//!    over T = ⌊horizon / timestep⌋ + 1 states (T − 1 `mj_step`s), reading
+//!    its controls from its spline at each state's time; its cost is the
+//!    task's Σₖ wₖ·normₖ(rₖ) averaged over the T states, and infinite when
+//!    MuJoCo warned or the cost is not finite;
 //! 4. the cheapest candidate (the lowest index among equals) becomes the nominal.
+//!
+//! The cost window is MJPC's (`mjpc/trajectory.cc`, `Trajectory::NoisyRollout`
+//! and `UpdateReturn`; `mjpc/agent.cc` sets T = horizon / timestep + 1): the
+//! residual of state k (k < T − 1) is read in the forward pass of the
+//! `mj_step` that leaves it, with state k's time and its control uₖ; the last
+//! state's comes from an `mj_forward` with u_{T−2} still applied; the return
+//! is the sum over the T states divided by T. So the start state counts, its
+//! control included.
 //!
 //! Candidates are split into contiguous blocks over `threads` scoped threads,
 //! each with its own persistent `Data`. A rollout depends only on the start
@@ -82,7 +90,10 @@ pub struct Planner {
     workers: Vec<Data>,
     lo: Vec<f64>,
     hi: Vec<f64>,
-    steps: usize,
+    states: usize,
+    /// The last planning step's candidates (index 0: the nominal) and their costs.
+    pub last_candidates: Vec<Spline>,
+    pub last_costs: Vec<f64>,
 }
 
 impl Planner {
@@ -99,13 +110,30 @@ impl Planner {
         let home = task.home_ctrl();
         let nominal = Spline::constant(knot_times(cfg, t0), &home, cfg.interpolation);
         let workers = (0..cfg.threads).map(|_| Data::new(model)).collect::<Result<Vec<_>, _>>()?;
-        let steps = ((cfg.horizon / model.timestep()) - 1e-9).ceil().max(1.0) as usize;
-        Ok(Planner { cfg: cfg.clone(), nominal, rng, workers, lo, hi, steps })
+        // MJPC's int(horizon / timestep + 1), 1e-9 below a whole number counting
+        // as it (0.35 / 0.005 is 69.99…), and at least one mj_step.
+        let states = ((cfg.horizon / model.timestep()) + 1e-9).floor().max(1.0) as usize + 1;
+        Ok(Planner {
+            cfg: cfg.clone(),
+            nominal,
+            rng,
+            workers,
+            lo,
+            hi,
+            states,
+            last_candidates: Vec::new(),
+            last_costs: Vec::new(),
+        })
     }
 
-    /// `mj_step`s per rollout.
+    /// States whose costs a rollout averages (T), the start state included.
+    pub fn rollout_states(&self) -> usize {
+        self.states
+    }
+
+    /// `mj_step`s per rollout (T − 1).
     pub fn rollout_steps(&self) -> usize {
-        self.steps
+        self.states - 1
     }
 
     /// The ctrlrange bounds (±∞ where an actuator has none).
@@ -148,10 +176,10 @@ impl Planner {
         let mut costs = vec![f64::INFINITY; cands.len()];
         let threads = self.workers.len().min(cands.len()).max(1);
         let block = cands.len().div_ceil(threads);
-        let (lo, hi, steps) = (&self.lo[..], &self.hi[..], self.steps);
+        let (lo, hi, states) = (&self.lo[..], &self.hi[..], self.states);
         if threads == 1 {
             for (c, cost) in cands.iter().zip(costs.iter_mut()) {
-                *cost = rollout(&mut self.workers[0], state, c, steps, task, lo, hi);
+                *cost = rollout(&mut self.workers[0], state, c, states, task, lo, hi);
             }
         } else {
             let state = &Shared(state);
@@ -159,7 +187,7 @@ impl Planner {
                 for ((w, cs), out) in self.workers.iter_mut().zip(cands.chunks(block)).zip(costs.chunks_mut(block)) {
                     s.spawn(move || {
                         for (c, cost) in cs.iter().zip(out.iter_mut()) {
-                            *cost = rollout(w, state.0, c, steps, task, lo, hi);
+                            *cost = rollout(w, state.0, c, states, task, lo, hi);
                         }
                     });
                 }
@@ -178,9 +206,11 @@ impl Planner {
                 state.time()
             ));
         }
-        let nominal_cost = costs[0];
-        self.nominal = cands.into_iter().nth(best).expect("best < candidates");
-        Ok(PlanStats { best_cost: costs[best], nominal_cost, best, failed })
+        let stats = PlanStats { best_cost: costs[best], nominal_cost: costs[0], best, failed };
+        self.nominal = cands[best].clone();
+        self.last_candidates = cands;
+        self.last_costs = costs;
+        Ok(stats)
     }
 }
 
@@ -208,26 +238,81 @@ fn clamp(u: &mut [f64], lo: &[f64], hi: &[f64]) {
     }
 }
 
-/// One candidate's rollout from `state` on `d`: its average cost per step
-/// (infinite on a MuJoCo warning or error, or a non-finite cost).
-pub fn rollout(d: &mut Data, state: &Data, c: &Spline, steps: usize, task: &dyn Task, lo: &[f64], hi: &[f64]) -> f64 {
+/// One candidate's rollout from `state` on `d` over `states` states: its
+/// average cost per state (infinite on a MuJoCo warning or error, or a
+/// non-finite cost).
+pub fn rollout(d: &mut Data, state: &Data, c: &Spline, states: usize, task: &dyn Task, lo: &[f64], hi: &[f64]) -> f64 {
+    let mut total = 0.0;
+    if !rollout_each(d, state, c, states, task, lo, hi, |cost| total += cost) {
+        return f64::INFINITY;
+    }
+    let avg = total / states as f64;
+    if avg.is_finite() {
+        avg
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The rollout's per-state costs, in order, passed to `each` (`states` of
+/// them: the start state with its control, …, the last state with the
+/// control before it repeated); false on a MuJoCo warning or error.
+#[allow(clippy::too_many_arguments)]
+pub fn rollout_each(
+    d: &mut Data,
+    state: &Data,
+    c: &Spline,
+    states: usize,
+    task: &dyn Task,
+    lo: &[f64],
+    hi: &[f64],
+    mut each: impl FnMut(f64),
+) -> bool {
     d.copy_state_from(state);
+    let (nq, nv) = (d.qpos().len(), d.qvel().len());
     let mut u = vec![0.0; c.dim];
     let mut r = vec![0.0; task.costs().dim()];
-    let mut total = 0.0;
-    for _ in 0..steps {
+    // State k's time, qpos and qvel: `mj_step` overwrites them, its forward
+    // pass (xpos, actuator_force, ...) having seen them.
+    let mut at = vec![0.0; 1 + nq + nv];
+    for _ in 1..states {
         c.eval(d.time(), &mut u);
         clamp(&mut u, lo, hi);
         d.ctrl_mut().copy_from_slice(&u);
+        save_state(d, &mut at);
         if d.step().is_err() {
-            return f64::INFINITY;
+            return false;
         }
+        // The residual of state k with uₖ (MJPC reads it from sensordata after
+        // mj_step): state k put back beside its forward pass's quantities.
+        swap_state(d, &mut at);
         task.residual(d, &mut r);
-        total += task.costs().total(&r);
+        swap_state(d, &mut at);
+        each(task.costs().total(&r));
     }
-    let avg = total / steps as f64;
-    if !avg.is_finite() || !d.warnings().is_empty() {
-        return f64::INFINITY;
+    // The last state, with the last control still applied (MJPC's final mj_forward).
+    if d.forward().is_err() {
+        return false;
     }
-    avg
+    task.residual(d, &mut r);
+    each(task.costs().total(&r));
+    d.warnings().is_empty()
+}
+
+/// Copies `d`'s time, qpos and qvel into `at` (1 + nq + nv numbers).
+fn save_state(d: &Data, at: &mut [f64]) {
+    let nq = d.qpos().len();
+    at[0] = d.time();
+    at[1..1 + nq].copy_from_slice(d.qpos());
+    at[1 + nq..].copy_from_slice(d.qvel());
+}
+
+/// Swaps `d`'s time, qpos and qvel with `at` (1 + nq + nv numbers).
+fn swap_state(d: &mut Data, at: &mut [f64]) {
+    let t = d.time();
+    d.set_time(at[0]);
+    at[0] = t;
+    let nq = d.qpos().len();
+    d.qpos_mut().swap_with_slice(&mut at[1..1 + nq]);
+    d.qvel_mut().swap_with_slice(&mut at[1 + nq..]);
 }

@@ -72,8 +72,10 @@ pub trait Task: Sync {
     fn name(&self) -> &'static str;
     fn model(&self) -> &Arc<Model>;
     fn costs(&self) -> &Costs;
-    /// The stacked residual of the state in `d` (read right after an
-    /// `mj_step`, as MJPC reads its sensors), `costs().dim()` numbers.
+    /// The stacked residual of the state in `d`, `costs().dim()` numbers:
+    /// `d`'s time, qpos, qvel and ctrl with the derived quantities (xpos,
+    /// xmat, actuator_force) of the forward pass that saw them. The planner
+    /// calls it on each rollout state so (see `planner::rollout_each`).
     fn residual(&self, d: &Data, r: &mut [f64]);
     /// Controls the nominal plan starts from.
     fn home_ctrl(&self) -> Vec<f64>;
