@@ -1,8 +1,8 @@
 config: mpc
-cwd: /work/mpc
-cfgs: /work/mpc/cfgs
-created: 20261216-180015
-command: /tmp/hl-mpc --config mpc -m seed=range(1,4) save_video=true --jobs 1 run_dir=results/mpc/hand_default
+cwd: /work/wt/mpc
+cfgs: /work/wt/mpc/cfgs
+created: 20261222-013809
+command: /tmp/hl-mpc-132f415 --config mpc -m seed=range(1,4) save_video=true --jobs 1 run_dir=results/mpc/hand_default
 overrides:
 - seed=range(1,4)
 - save_video=true

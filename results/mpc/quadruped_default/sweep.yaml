@@ -1,8 +1,8 @@
 config: mpc
-cwd: /work/mpc
-cfgs: /work/mpc/cfgs
-created: 20261216-180239
-command: /tmp/hl-mpc --config mpc task=quadruped -m seed=range(1,4) save_video=true --jobs 1 run_dir=results/mpc/quadruped_default
+cwd: /work/wt/mpc
+cfgs: /work/wt/mpc/cfgs
+created: 20261222-015155
+command: /tmp/hl-mpc-132f415 --config mpc task=quadruped -m seed=range(1,4) save_video=true --jobs 1 run_dir=results/mpc/quadruped_default
 overrides:
 - task=quadruped
 - seed=range(1,4)

@@ -60,7 +60,6 @@ task:
     - 0.17
     shadows: false
     multisample: false
-video_fps: 30
 job: mpc
 seed: 2
 duration: null
@@ -78,3 +77,4 @@ cost:
   norm: null
   p: null
 save_video: true
+video_fps: 30
