@@ -1,8 +1,8 @@
 config: mpc
-cwd: /work/mpc
-cfgs: /work/mpc/cfgs
-created: 20261216-182528
-command: /tmp/hl-mpc --config mpc task=quadruped duration=10 -m cost.w=[1,5,0.25,-0.25],[0,5,0.25,-0.25],[1,0,0.25,-0.25],[1,5,0.25,0.25],[1,5,0.5,-0.5],[1,5,0,0] save_video=true --jobs 1 run_dir=results/mpc/quadruped_table
+cwd: /work/wt/mpc
+cfgs: /work/wt/mpc/cfgs
+created: 20261222-021144
+command: /tmp/hl-mpc-132f415 --config mpc task=quadruped duration=10 -m cost.w=[1,5,0.25,-0.25],[0,5,0.25,-0.25],[1,0,0.25,-0.25],[1,5,0.25,0.25],[1,5,0.5,-0.5],[1,5,0,0] save_video=true --jobs 1 run_dir=results/mpc/quadruped_table
 overrides:
 - task=quadruped
 - duration=10

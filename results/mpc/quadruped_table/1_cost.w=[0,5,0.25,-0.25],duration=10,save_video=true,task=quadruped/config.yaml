@@ -58,7 +58,6 @@ task:
     - 0.0
     shadows: false
     multisample: false
-video_fps: 30
 job: mpc
 seed: 1
 duration: 10
@@ -80,3 +79,4 @@ cost:
   norm: null
   p: null
 save_video: true
+video_fps: 30
