@@ -1,4 +1,5 @@
-# Scripted-expert demos for BC (SPEC §4): `hammerlab demos` / `make demos`.
+# Scripted-expert demos for BC, in the layout of the CS224R HW2 starter code's 20
+# `demo_{k}_{len}.npz`: `hammerlab demos` / `make demos`.
 defaults:
   - env: hammer
   - _self_

@@ -2,7 +2,7 @@
 //! timing `algos::ac::Agent` itself.
 //!
 //! Times, on random data shaped like the hammer task (obs 39, act 4), batch 256,
-//! hidden 256, the update of SPEC §5 exactly as the AC loop runs it:
+//! hidden 256, the off-policy update (CS224R HW2 2026 Problem 3) exactly as the AC loop runs it:
 //! `utd` critic updates (a′ ~ π(s′) clip 0.3; y = r + γⁿ·min of two distinct
 //! random target critics; loss Σ_i MSE(Q_i, y); Adam; EMA τ 0.005), one actor
 //! update (−mean_i Q_i(s, π(s)); Adam) and half a BC step (bc_freq 2:
@@ -27,8 +27,9 @@ const STD: f64 = 0.1;
 const CLIP: f64 = 0.3;
 const TAU: f64 = 0.005;
 
-/// The agent the `off_policy` job trains (`algos::ac::Agent`) with SPEC §5's
-/// hyperparameters: the benchmark times exactly the code that training runs.
+/// The agent the `off_policy` job trains (`algos::ac::Agent`) with the course's
+/// hyperparameters (CS224R HW2 starter code): the benchmark times exactly the
+/// code that training runs.
 pub type Learner = crate::algos::ac::Agent;
 
 /// An off-policy agent with `n` critics of width `hidden`; `split` runs the

@@ -1,6 +1,6 @@
 //! `.npz` files (a zip of `.npy` v1.0 arrays, little-endian `<f4`, C order)
 //! that `numpy.load` reads, plus a reader for the files written here, and the
-//! demo format shared by the course (`demo_{k}_{len}.npz`, SPEC §4).
+//! demo format shared by the course (`demo_{k}_{len}.npz`, CS224R HW2 starter code).
 //!
 //! The zip is written uncompressed ("stored", method 0) with CRC-32; the
 //! reader accepts only stored members (what this module and `np.savez` write).

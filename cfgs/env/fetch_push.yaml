@@ -1,4 +1,5 @@
-# Fetch push (Gymnasium-Robotics 1.4.2 FetchPush-v4 semantics on MuJoCo 2.2.2, SPEC §10):
+# Fetch push (Gymnasium-Robotics 1.4.2 FetchPush-v4 semantics on MuJoCo 2.2.2,
+# gymnasium_robotics/envs/fetch/push.py and assets/fetch/push.xml):
 # push a 5 cm block to a goal on the table; the gripper is blocked closed.
 name: fetch_push
 max_episode_steps: 50     # then truncated; never terminated

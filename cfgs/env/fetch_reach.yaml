@@ -1,4 +1,5 @@
-# Fetch reach (Gymnasium-Robotics 1.4.2 FetchReach-v4 semantics on MuJoCo 2.2.2, SPEC §10):
+# Fetch reach (Gymnasium-Robotics 1.4.2 FetchReach-v4 semantics on MuJoCo 2.2.2,
+# gymnasium_robotics/envs/fetch/reach.py and assets/fetch/reach.xml):
 # move the gripper to a goal within ±0.15 m of its start, in the air.
 name: fetch_reach
 max_episode_steps: 50     # then truncated; never terminated

@@ -1,4 +1,5 @@
-# The Sawyer hammer task as CS224R HW2 runs it (SPEC §3).
+# The Sawyer hammer task as CS224R HW2 runs it (the CS224R HW2 handout and starter
+# code, on Meta-World 3.1.1's sawyer_hammer scene and SawyerXYZEnv step).
 # Meta-World's own defaults: `env=metaworld` (cfgs/env/metaworld.yaml).
 xml: assets/metaworld/sawyer_xyz/sawyer_hammer.xml
 action_repeat: 2            # env steps per agent step

@@ -1,5 +1,5 @@
 //! Policy iteration and value iteration on a small tabular MDP typed into the
-//! config (USC CSCI699 HW2 Problem 1c, SPEC §9.1), printing what the handout
+//! config (USC CSCI699 HW2 Problem 1c), printing what the handout
 //! asks a student to show: the Bellman equations of each evaluation, V(s),
 //! Q(s, a) for every action and the improved policy.
 //!

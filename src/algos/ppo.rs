@@ -1,5 +1,5 @@
 //! PPO on the hammer task with a behaviour-cloned reference policy
-//! (CS224R HW2 2026 P2, SPEC §6), top to bottom:
+//! (CS224R HW2 2026 P2: the handout's Problem 2 and the course's starter code), top to bottom:
 //!
 //! 1. `pretrain_steps` BC steps on the demos (−log π(a|s), batch `pretrain_batch_size`);
 //!    a frozen copy of the actor becomes the reference π_ref.

@@ -1,5 +1,5 @@
 //! Episode-aware replay with n-step returns (DrQ-v2 `ReplayBuffer` semantics,
-//! SPEC §4–§5).
+//! as the CS224R HW2 starter code uses it).
 //!
 //! Convention: an episode of T transitions is T+1 observations `o_0..o_T` and T
 //! actions, rewards and discounts; transition t is `(o_t, a_t, r_t, d_t, o_{t+1})`.

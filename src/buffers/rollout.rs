@@ -1,4 +1,5 @@
-//! PPO rollout storage, GAE and the clipped surrogate (CS224R 2026 P2, SPEC §6).
+//! PPO rollout storage, GAE and the clipped surrogate (CS224R 2026 P2: the handout's
+//! Problem 2 and the course's starter code).
 //!
 //! A rollout is `rollout_length` agent steps that may span several episodes.
 //! For each step t it stores obs, action, log π_old(a|s), reward, V(s_t),

@@ -1,5 +1,5 @@
 //! Scripted expert for the hammer task: Meta-World's `SawyerHammerV3Policy`
-//! (SPEC §3), a P-controller on the hand position plus a grip rule.
+//! (Meta-World 3.1.1 `metaworld/policies`), a P-controller on the hand position plus a grip rule.
 //! Actions are not clipped (as in the course demos); the env clips.
 
 use crate::envs::hammer::{HammerConfig, HammerEnv};
@@ -39,7 +39,7 @@ pub fn expert_action(obs: &[f32; 39]) -> [f32; 4] {
 
 /// Runs the expert in `cfg` (the course setting by default) and writes
 /// `num_demos` successful episodes, each truncated at its first success, as
-/// `out_dir/demo_{k}_{len}.npz` (SPEC §4). One env seeded with `seed` plays
+/// `out_dir/demo_{k}_{len}.npz` (the course demos' layout). One env seeded with `seed` plays
 /// episode after episode (resets continue its random stream); failed
 /// episodes are skipped. Existing `demo_*.npz` in `out_dir` are removed first.
 pub fn write_demos(cfg: &HammerConfig, num_demos: usize, seed: u64, out_dir: &Path) -> Result<Vec<PathBuf>> {

@@ -1,8 +1,9 @@
 //! Meta-World's Sawyer hammer task (hammer-v2/v3 semantics) as used by
 //! CS224R HW2: action repeat 2, 50 agent steps, sparse reward = success.
 //!
-//! See SPEC §3. One agent step = `action_repeat` env steps; one env step =
-//! `frame_skip` `mj_step`s followed by `mj_rnePostConstraint` and `mj_forward`,
+//! Semantics: Meta-World 3.1.1 (`sawyer_hammer_v3`, `SawyerXYZEnv`) with
+//! the CS224R HW2 starter code's settings. One agent step = `action_repeat`
+//! env steps; one env step = `frame_skip` `mj_step`s followed by `mj_rnePostConstraint` and `mj_forward`,
 //! exactly like Meta-World's `SawyerXYZEnv.step`. Meta-World's own setting is
 //! reachable through the config (see [`HammerConfig::metaworld`]).
 
@@ -148,7 +149,7 @@ impl HammerEnv {
     pub const OBS_DIM: usize = 39;
     pub const ACT_DIM: usize = 4;
 
-    /// Loads the scene and prepares the weld (SPEC §3); share the result
+    /// Loads the scene and prepares the weld (Meta-World's `SawyerXYZEnv`); share the result
     /// across envs and threads with [`HammerEnv::with_model`].
     pub fn load_model(cfg: &HammerConfig) -> Result<Arc<Model>> {
         let path = sim::resolve_path(&cfg.xml);

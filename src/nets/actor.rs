@@ -1,8 +1,8 @@
 //! Actor: obs → MLP (ReLU) → tanh mean, with a fixed or a learned σ.
 //!
-//! * Off-policy AC (SPEC §5): `hidden 256 × 2`, `StdMode::Fixed`; σ comes from
+//! * Off-policy AC (CS224R HW2 2026 Problem 3): `hidden 256 × 2`, `StdMode::Fixed`; σ comes from
 //!   the caller's schedule on every call (`dist(obs, Some(0.1))`).
-//! * PPO (SPEC §6): `hidden 64 × 2`, `StdMode::Learned`; the last Linear has
+//! * PPO (CS224R HW2 2026 Problem 2): `hidden 64 × 2`, `StdMode::Learned`; the last Linear has
 //!   `2·act_dim` outputs, the first half the mean head (tanh), the second the
 //!   log-σ head, σ = exp(head).clamp(1e-5, 1) (`dist(obs, None)`), or, with
 //!   [`StdBounds::soft`], σ = exp(ln lo + (ln hi − ln lo)·sigmoid(head)): the
@@ -134,12 +134,13 @@ pub struct ActorConfig {
 }
 
 impl ActorConfig {
-    /// The off-policy actor of SPEC §5: 39 → 256 → 256 → 4, fixed σ.
+    /// The off-policy actor of the CS224R HW2 starter code: 39 → 256 → 256 → 4, fixed σ.
     pub fn off_policy(obs_dim: usize, act_dim: usize) -> Self {
         Self { obs_dim, act_dim, hidden: 256, depth: 2, std: StdMode::Fixed }
     }
 
-    /// The PPO actor of SPEC §6: 39 → 64 → 64 → (4 mean, 4 log-σ), σ bounded the course's way.
+    /// The PPO actor of the CS224R HW2 2026 starter code: 39 → 64 → 64 → (4 mean,
+    /// 4 log-σ), σ bounded the course's way.
     pub fn ppo(obs_dim: usize, act_dim: usize) -> Self {
         Self { obs_dim, act_dim, hidden: 64, depth: 2, std: StdMode::Learned(StdBounds::COURSE) }
     }

@@ -1,9 +1,10 @@
 //! Critic ensemble Q_1..Q_N(s, a) and the PPO value net V(s).
 //!
-//! Member i (SPEC §5): concat(obs, act) → 256 → LayerNorm → ReLU → 256 →
-//! LayerNorm → ReLU → 1. The ensemble is N separate MLPs: at hidden 256 a
-//! batched `[N, in, out]` net was measured no faster (SPEC §11), and separate
-//! members let the learner split them over two threads.
+//! Member i (the CS224R HW2 starter code's critic): concat(obs, act) → 256 →
+//! LayerNorm → ReLU → 256 → LayerNorm → ReLU → 1. The ensemble is N separate
+//! MLPs: at hidden 256 a batched `[N, in, out]` net was measured no faster
+//! (candle 0.11.1, 2 cores), and separate members let the learner split them
+//! over two threads.
 //!
 //! Shapes: `obs [B, obs_dim]`, `act [B, act_dim]` → `[N, B, 1]`
 //! (or `[k, B, 1]` for a subset of members).

@@ -1,4 +1,4 @@
-//! TruncatedNormal with DrQ-v2 semantics (SPEC §7; DrQ-v2 `utils.TruncatedNormal`).
+//! TruncatedNormal with DrQ-v2 semantics (DrQ-v2 `utils.TruncatedNormal`).
 //!
 //! A Normal(μ, σ) whose *samples* are squashed into the action box:
 //! `sample(clip)`: ε = σ·N(0,1), clamped to ±clip if given; x = μ + ε, clamped

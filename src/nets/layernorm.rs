@@ -1,7 +1,7 @@
 //! LayerNorm over the last dimension, composed from primitive tensor ops.
 //!
 //! candle-nn 0.11's fused `LayerNorm` records no backward for contiguous inputs
-//! (candle issues #2977, #3011, #3569, #3752; SPEC §11): everything upstream
+//! (candle issues #2977, #3011, #3569, #3752): everything upstream
 //! would silently get no gradient. This one is built from mean, sub, sqr, add,
 //! sqrt, div and the affine, all of which backpropagate.
 //!

@@ -1,8 +1,9 @@
 //! Multi-layer perceptron: Linear → [LayerNorm] → ReLU, …, Linear.
 //!
 //! Shapes: `x [B, in_dim] → [B, out_dim]`. Every Linear is orthogonal-init with
-//! zero bias (SPEC §5). With `layer_norm` each hidden Linear is followed by a
-//! LayerNorm before the ReLU (the course critic); without, plain ReLU (the actor).
+//! zero bias (the CS224R HW2 starter code's init). With `layer_norm` each hidden
+//! Linear is followed by a LayerNorm before the ReLU (the course critic);
+//! without, plain ReLU (the actor).
 //! `nets::tape` adds the hand-differentiated pass the off-policy learner uses.
 
 use candle_core::{Device, Result, Tensor, Var};

@@ -4,7 +4,7 @@
 use candle_core::{DType, Device, Tensor, Var, D};
 use hammerlab::algos::ac::{Agent, AgentConfig};
 
-/// The off-policy agent the training loop runs (SPEC §5 hyperparameters).
+/// The off-policy agent the training loop runs (the CS224R HW2 starter code's hyperparameters).
 fn learner(n: usize, hidden: usize, seed: u64, split: bool) -> Agent {
     let cfg = AgentConfig {
         lr: 1e-4,

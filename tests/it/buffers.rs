@@ -1,4 +1,5 @@
-//! Replay n-step windows, GAE and PPO clip-loss vectors (SPEC §5, §6).
+//! Replay n-step windows (DrQ-v2 replay), GAE and PPO clip-loss vectors (the
+//! CS224R HW2 2026 Problem 2 GAE and clipped surrogate).
 
 use candle_core::{Device, Tensor};
 use hammerlab::buffers::replay::ReplayState;

@@ -1,4 +1,4 @@
-//! CS224R HW2 Problem 1 with the handout's defaults (SPEC §8).
+//! CS224R HW2 Problem 1 with the handout's defaults.
 
 use hammerlab::algos::q_learning::{train_scenario, QLearningConfig};
 use hammerlab::config::compose;

@@ -1,5 +1,5 @@
-//! Policy and value iteration on the CSCI699 MDP against SPEC §9.1's exact
-//! fractions, and the config's checks.
+//! Policy and value iteration on the CSCI699 MDP against the exact
+//! fractions (rational arithmetic), and the config's checks.
 
 use crate::common::{bin, tmp};
 use hammerlab::algos::policy_iteration::{policy_iteration, value_iteration, PolicyIterationConfig};
