@@ -1,5 +1,6 @@
 # DDPG + hindsight experience replay on Fetch, with OpenAI baselines' HER
-# defaults (SPEC §10; baselines runs 1 worker with 2 parallel rollouts per cycle).
+# defaults (openai/baselines baselines/her/experiment/config.py, Andrychowicz et al. 2017;
+# baselines runs 1 worker with 2 parallel rollouts per cycle).
 #   hammerlab --config her                      FetchReach, 10 epochs = 10k env steps
 #   hammerlab --config her her.strategy=none    DDPG alone
 #   hammerlab --config her env=fetch_push n_cycles=50 n_epochs=200

@@ -3,7 +3,7 @@
 name: hand
 model: assets/hand/hand/manipulate_block.xml
 duration: 3.0
-planner:                # MJPC's 2023 Hand task (SPEC §12)
+planner:                # MJPC's 2023 Hand task (mujoco_mpc mjpc/tasks/hand/task.xml: sampling, 10 samples, 6 knots, σ 0.1, horizon 0.25)
   samples: 10
   knots: 6
   interpolation: linear

@@ -2,7 +2,7 @@
 name: quadruped
 model: assets/dm_control/suite/quadruped.xml
 duration: 20.0
-planner:                # the C prototype's circle-walk settings (SPEC §12)
+planner:                # this project's circle-walk settings (measured with a C prototype on MuJoCo 2.2.2: N 30, P 3, horizon 0.35, σ 0.3)
   samples: 30
   knots: 3
   interpolation: linear

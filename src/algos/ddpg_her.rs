@@ -1,5 +1,6 @@
 //! DDPG + hindsight experience replay on the Fetch tasks (`hammerlab --config
-//! her`), with OpenAI baselines' HER defaults (SPEC §10), read top to bottom:
+//! her`), with OpenAI baselines' HER defaults (`baselines/her/experiment/config.py`;
+//! Andrychowicz et al. 2017), read top to bottom:
 //! config, agent, loop.
 //!
 //! - Inputs: observation and goal, each clipped to ±`clip_obs`, normalised by

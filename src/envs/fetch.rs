@@ -1,5 +1,5 @@
 //! The Fetch robot's goal-conditioned tasks (Gymnasium-Robotics 1.4.2
-//! semantics, SPEC §10) on MuJoCo 2.2.2: `fetch_reach` (move the gripper to a
+//! semantics: `gymnasium_robotics/envs/fetch/` and its `assets/fetch/*.xml`) on MuJoCo 2.2.2: `fetch_reach` (move the gripper to a
 //! goal in the air) and `fetch_push` (push a block to a goal on the table).
 //!
 //! - Setup, once per env: the slides and (push) the block at their initial

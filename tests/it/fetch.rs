@@ -1,4 +1,4 @@
-//! Fetch reach and push on MuJoCo 2.2.2 (SPEC §10): the setup's grip position,
+//! Fetch reach and push on MuJoCo 2.2.2 (Gymnasium-Robotics 1.4.2's semantics): the setup's grip position,
 //! goal and block placement, observation layout, the pure reward, a scripted
 //! P-controller that solves reach, determinism, and `hammerlab trace` on it.
 
@@ -19,7 +19,7 @@ fn setup_puts_the_grip_where_2_2_2_does() {
     let g = env.initial_grip();
     let want = [1.34185502, 0.74910051, 0.53470695];
     for i in 0..3 {
-        assert!((g[i] - want[i]).abs() < 1e-6, "initial grip {g:?}, SPEC §10 {want:?}");
+        assert!((g[i] - want[i]).abs() < 1e-6, "initial grip {g:?}, MuJoCo 2.2.2 gives {want:?}");
     }
     assert!(env.data().warnings().is_empty());
 }
