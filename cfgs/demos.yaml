@@ -3,6 +3,6 @@ defaults:
   - env: hammer
   - _self_
 job: demos
-seed: 1   # the committed demos/ are seed 1 (tests/sim_demos.rs checks them)
+seed: 1   # the committed demos/ are seed 1 (tests/it/demos.rs checks them)
 num_demos: 20
 out_dir: demos

@@ -115,11 +115,11 @@ pub fn main() -> i32 {
         }
     }
     let dir = config::cfgs_dir();
-    let configs = config::list_configs(&dir);
     let help = format!(
-        "Configs in {}: {}\n\nExamples:\n  hammerlab --config gridworld scenario=2\n  hammerlab --config off_policy agent.num_critics=10 utd=5\n  hammerlab --config off_policy --print-config\n  hammerlab --config gridworld -m 'seed=range(1,4)' alpha=0.1,0.2 --jobs 2",
+        "Configs (--config NAME; in {}{}):\n{}\n\nExamples:\n  hammerlab --config gridworld scenario=2\n  hammerlab --config off_policy agent.num_critics=10 utd=5\n  hammerlab --config off_policy --print-config\n  hammerlab --config gridworld -m 'seed=range(1,4)' alpha=0.1,0.2 --jobs 2",
         dir.display(),
-        configs.join(", ")
+        config::shipped_note(&dir),
+        config_table(&dir)
     );
     let matches = match Cli::command().after_help(help).try_get_matches() {
         Ok(m) => m,
@@ -146,15 +146,71 @@ pub fn main() -> i32 {
     }
 }
 
+/// What each shipped config is for, and the handout problem it answers (`--help`).
+const ABOUT: &[(&str, &str)] = &[
+    ("a2c", "A2C on cart-pole, the course notebook's settings (USC CSCI699 HW2 P2)"),
+    ("dqn", "DQN on the custom gridworlds, sparse vs shaped rewards (USC CSCI699 HW2 P3)"),
+    ("gridworld", "tabular Q-learning on the 5x4 gridworld, three reward scenarios (CS224R HW2 2026 P1)"),
+    ("her", "DDPG + HER on Fetch reach/push, OpenAI baselines' defaults (IIT Kharagpur AI61009 motion planning)"),
+    ("her_report", "DDPG + HER with the seed report's own settings (IIT Kharagpur AI61009 motion planning)"),
+    ("mpc", "predictive-sampling MPC with designed costs, hand or quadruped (CS224R HW2 2025 P1)"),
+    ("off_policy", "BC + N-critic off-policy actor-critic on the hammer (CS224R HW2 2026 P3)"),
+    ("on_policy", "PPO with a reverse-KL penalty to a BC reference on the hammer (CS224R HW2 2026 P2)"),
+    ("policy_iteration", "policy / value iteration on a 3-state, 2-action MDP (USC CSCI699 HW2 P1c)"),
+    ("tabular", "tabular Q-learning on the custom gridworlds, the DQN's comparison (USC CSCI699 HW2 P3)"),
+];
+
+/// The runnable configs (their `job:` is in the job table), one a line with
+/// its purpose: [`ABOUT`]'s, else the file's first comment line. The
+/// subcommands' configs (demos, render) are named apart.
+fn config_table(dir: &Path) -> String {
+    let names = config::list_configs(dir);
+    let mut lines = Vec::new();
+    let mut others = Vec::new();
+    let width = names.iter().map(String::len).max().unwrap_or(0);
+    for name in &names {
+        let runnable = config::compose(dir, name, &[]).ok().is_some_and(|c| jobs::of(&c).is_ok());
+        if !runnable {
+            others.push(name.as_str());
+            continue;
+        }
+        let about = ABOUT.iter().find(|(n, _)| n == name).map(|(_, a)| a.to_string()).unwrap_or_else(|| {
+            let text = std::fs::read_to_string(config::locate(dir, format!("{name}.yaml"))).unwrap_or_default();
+            let comment = text.lines().find_map(|l| l.strip_prefix('#')).map(|l| l.trim().to_string());
+            let job = config::compose(dir, name, &[]).ok().and_then(|c| jobs::of(&c).ok()).map(|j| j.name);
+            comment.unwrap_or_else(|| format!("(job {})", job.unwrap_or("?")))
+        });
+        lines.push(format!("  {name:width$}  {about}"));
+    }
+    if !others.is_empty() {
+        lines.push(format!("  (not runs: {}; see `hammerlab demos`, `hammerlab render`)", others.join(", ")));
+    }
+    lines.join("\n")
+}
+
+/// The runnable configs' names, for the errors that list them.
+fn runnable(dir: &Path) -> Vec<String> {
+    config::list_configs(dir)
+        .into_iter()
+        .filter(|n| config::compose(dir, n, &[]).ok().is_some_and(|c| jobs::of(&c).is_ok()))
+        .collect()
+}
+
 fn run(cli: Cli, dir: &Path) -> Result<()> {
     if let Some(cmd) = cli.command {
         return dispatch(cmd, dir);
     }
     let Some(name) = cli.config else {
-        let configs = config::list_configs(dir);
+        let configs = runnable(dir);
+        // `hammerlab off_policy`: a config name where --config was meant.
+        if let Some(word) = cli.overrides.iter().find(|o| !o.contains('=') && !o.starts_with('~')) {
+            let close = configs.iter().find(|c| *c == word).map(String::as_str);
+            if let Some(c) = close.or_else(|| config::did_you_mean(word, configs.iter().map(String::as_str))) {
+                return Err(ConfigError::new(format!("'{word}' is not an override; did you mean --config {c}?")).into());
+            }
+        }
         return Err(ConfigError::new(format!(
-            "no --config given; configs in {}: {} (see --help)",
-            dir.display(),
+            "no --config given; configs: {} (see --help)",
             configs.join(", ")
         ))
         .into());
@@ -164,19 +220,20 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
     }
     let (overrides, opts) = RunOptions::split(&cli.overrides)?;
     opts.check()?;
+    jobs::check_env_choice(dir, &name, &overrides)?;
     let composed = config::compose(dir, &name, &overrides)?;
     // The subcommands' configs (render, demos) have no job to validate: print them as they are.
     if cli.print_config
         && matches!(config::lookup(&composed.tree, "job"), Some(serde_yaml::Value::String(j)) if j == "render" || j == "demos")
     {
-        logging::print_out(&composed.to_yaml());
+        logging::print_out(&composed.to_yaml_with_source());
         return Ok(());
     }
     // Validate (typed struct and the job's own checks) before anything is written.
     let job = jobs::of(&composed)?;
     (job.validate)(&composed)?;
     if cli.print_config {
-        logging::print_out(&composed.to_yaml());
+        logging::print_out(&composed.to_yaml_with_source());
         return Ok(());
     }
     if cli.print_ranges {

@@ -28,7 +28,9 @@ fn err<T>(msg: impl Into<String>) -> Result<T, ConfigError> {
 }
 
 /// Where the `cfgs/` folder is: `$HAMMERLAB_CFGS`, else `./cfgs` when it
-/// exists, else the one in the source tree this binary was built from.
+/// exists, else the one in the source tree this binary was built from. Any
+/// of them lies over the shipped one ([`locate`]): a name it lacks is read
+/// from the shipped `cfgs/`.
 pub fn cfgs_dir() -> PathBuf {
     if let Ok(dir) = std::env::var("HAMMERLAB_CFGS") {
         return PathBuf::from(dir);
@@ -37,22 +39,59 @@ pub fn cfgs_dir() -> PathBuf {
     if local.is_dir() {
         return local;
     }
+    shipped_cfgs()
+}
+
+/// The `cfgs/` of the source tree this binary was built from.
+pub fn shipped_cfgs() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("cfgs")
 }
 
-/// Names of the top-level configs (`cfgs/*.yaml`), sorted.
+/// `rel` (a path below `cfgs/`) in `dir` when it is there, else in the shipped
+/// `cfgs/` when it is there, else (for the error) in `dir`.
+pub fn locate(dir: &Path, rel: impl AsRef<Path>) -> PathBuf {
+    let own = dir.join(rel.as_ref());
+    if own.exists() {
+        return own;
+    }
+    let shipped = shipped_cfgs().join(rel.as_ref());
+    if shipped.exists() {
+        shipped
+    } else {
+        own
+    }
+}
+
+/// Names of the top-level configs (`*.yaml` in `dir` and in the shipped `cfgs/`), sorted.
 pub fn list_configs(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .into_iter()
-        .flatten()
-        .flatten()
+    list_in(dir, "")
+}
+
+/// Names of the `*.yaml` files in `sub` of `dir` and of the shipped `cfgs/`, sorted, once each.
+fn list_in(dir: &Path, sub: &str) -> Vec<String> {
+    let mut names: Vec<String> = [dir.join(sub), shipped_cfgs().join(sub)]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(d).into_iter().flatten().flatten())
         .filter_map(|e| {
             let p = e.path();
             (p.extension()? == "yaml").then(|| p.file_stem()?.to_str().map(String::from))?
         })
         .collect();
     names.sort();
+    names.dedup();
     names
+}
+
+/// The closest of `candidates` to `word` by edit distance, when it is close
+/// enough to be a slip (at most a third of the word's length, at least 2).
+pub fn did_you_mean<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let limit = (word.chars().count() / 3).max(2);
+    candidates
+        .into_iter()
+        .map(|c| (strsim::levenshtein(word, c), c))
+        .filter(|(d, _)| *d <= limit)
+        .min()
+        .map(|(_, c)| c)
 }
 
 /// A composed, overridden configuration tree.
@@ -64,12 +103,21 @@ pub struct Composed {
     pub tree: Value,
     /// The overrides as given, for the run-directory name.
     pub overrides: Vec<String>,
+    /// The file the config was read from.
+    pub source: PathBuf,
 }
 
 impl Composed {
     /// The resolved tree as YAML text.
     pub fn to_yaml(&self) -> String {
         serde_yaml::to_string(&self.tree).unwrap_or_default()
+    }
+
+    /// [`Composed::to_yaml`] after a comment line naming the file it came
+    /// from (`--print-config`).
+    pub fn to_yaml_with_source(&self) -> String {
+        let abs = std::path::absolute(&self.source).unwrap_or_else(|_| self.source.clone());
+        format!("# from {}\n{}", abs.display(), self.to_yaml())
     }
 
     /// Deserialize into the job's typed struct.
@@ -111,9 +159,15 @@ pub fn compose(dir: &Path, name: &str, overrides: &[String]) -> Result<Composed,
                     Value::String(s) => s.clone(),
                     other => scalar_text(other),
                 };
-                if !dir.join(key).join(format!("{option}.yaml")).is_file() {
-                    let opts = list_configs(&dir.join(key));
-                    return err(format!("no option '{option}' in config group '{key}' (have: {})", opts.join(", ")));
+                if !locate(dir, Path::new(key).join(format!("{option}.yaml"))).is_file() {
+                    let opts = list_in(dir, key);
+                    let hint = did_you_mean(&option, opts.iter().map(String::as_str))
+                        .map(|o| format!("; did you mean {key}={o}?"))
+                        .unwrap_or_default();
+                    return err(format!(
+                        "no option '{option}' in config group '{key}' (have: {}){hint}",
+                        opts.join(", ")
+                    ));
                 }
                 choices.push((key.clone(), option));
             }
@@ -125,12 +179,13 @@ pub fn compose(dir: &Path, name: &str, overrides: &[String]) -> Result<Composed,
     for o in &rest {
         o.apply(&mut tree)?;
     }
-    Ok(Composed { name: stem, tree, overrides: overrides.to_vec() })
+    Ok(Composed { name: stem, tree, overrides: overrides.to_vec(), source: path })
 }
 
 fn resolve_name(dir: &Path, name: &str) -> Result<(PathBuf, String), ConfigError> {
     let as_path = PathBuf::from(name);
-    let path = if name.ends_with(".yaml") || name.contains('/') { as_path } else { dir.join(format!("{name}.yaml")) };
+    let path =
+        if name.ends_with(".yaml") || name.contains('/') { as_path } else { locate(dir, format!("{name}.yaml")) };
     if !path.is_file() {
         let have = list_configs(dir);
         // `--config gridworld.yaml` from the repository root: the name without `.yaml` is meant.
@@ -138,15 +193,29 @@ fn resolve_name(dir: &Path, name: &str) -> Result<(PathBuf, String), ConfigError
         if !name.contains('/') && stem != name && have.iter().any(|c| c == stem) {
             return err(format!("no file {name} here; did you mean --config {stem} (the config cfgs/{stem}.yaml)?"));
         }
+        if let Some(close) = did_you_mean(name, have.iter().map(String::as_str)) {
+            return err(format!("no config '{name}': did you mean --config {close}?"));
+        }
         return err(format!(
-            "no config '{name}' ({} not found); configs in {}: {}",
+            "no config '{name}' ({} not found); configs in {}{}: {}",
             path.display(),
             dir.display(),
+            shipped_note(dir),
             have.join(", ")
         ));
     }
     let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("run").to_string();
     Ok((path, stem))
+}
+
+/// ` and the shipped one` when `dir` lies over the shipped `cfgs/`.
+pub fn shipped_note(dir: &Path) -> String {
+    let same = |a: &Path, b: &Path| std::fs::canonicalize(a).ok().zip(std::fs::canonicalize(b).ok()).is_some_and(|(a, b)| a == b);
+    if same(dir, &shipped_cfgs()) {
+        String::new()
+    } else {
+        format!(" and {}", shipped_cfgs().display())
+    }
 }
 
 fn read_yaml(path: &Path) -> Result<Value, ConfigError> {
@@ -197,7 +266,7 @@ fn compose_file(dir: &Path, path: &Path, choices: &[(String, String)], depth: us
                 self_merged = true;
             }
             Value::String(s) => {
-                let sub = compose_file(dir, &dir.join(format!("{s}.yaml")), choices, depth + 1).map_err(|e| {
+                let sub = compose_file(dir, &locate(dir, format!("{s}.yaml")), choices, depth + 1).map_err(|e| {
                     ConfigError { message: format!("{} (in defaults of {})", e.message, path.display()), ..e }
                 })?;
                 merge(&mut out, sub);
@@ -217,7 +286,7 @@ fn compose_file(dir: &Path, path: &Path, choices: &[(String, String)], depth: us
                         Value::String(s) => s,
                         other => scalar_text(&other),
                     };
-                    let file = dir.join(&group).join(format!("{option}.yaml"));
+                    let file = locate(dir, Path::new(&group).join(format!("{option}.yaml")));
                     let sub = compose_file(dir, &file, choices, depth + 1)?;
                     let mut wrapped = Mapping::new();
                     wrapped.insert(Value::String(group), sub);
@@ -436,7 +505,7 @@ fn split_parent(key: &str) -> (&str, &str) {
 }
 
 /// Set a dotted key, creating intermediate mappings as needed.
-fn set(tree: &mut Value, key: &str, value: Value) -> Result<(), ConfigError> {
+pub fn set(tree: &mut Value, key: &str, value: Value) -> Result<(), ConfigError> {
     let (parent, leaf) = split_parent(key);
     let mut node = tree;
     if !parent.is_empty() {
@@ -502,7 +571,7 @@ fn suggest(tree: &Value, key: &str) -> String {
         .iter()
         .map(|k| {
             let kl = k.rsplit('.').next().unwrap_or(k);
-            (levenshtein(k, key).min(levenshtein(kl, leaf) + 1), k)
+            (strsim::levenshtein(k, key).min(strsim::levenshtein(kl, leaf) + 1), k)
         })
         .collect();
     scored.sort();
@@ -516,30 +585,9 @@ fn suggest(tree: &Value, key: &str) -> String {
     }
 }
 
-/// Edit distance between two strings (insertions, deletions, substitutions).
-pub fn levenshtein(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != *cb)).min(prev[j + 1] + 1).min(cur[j] + 1);
-        }
-        prev = cur;
-    }
-    prev[b.len()]
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn levenshtein_basics() {
-        assert_eq!(levenshtein("num_critic", "num_critics"), 1);
-        assert_eq!(levenshtein("", "abc"), 3);
-        assert_eq!(levenshtein("kitten", "sitting"), 3);
-    }
 
     #[test]
     fn set_lookup_delete() {

@@ -14,7 +14,7 @@ use crate::algos::policy_iteration::{self, PolicyIterationConfig};
 use crate::algos::tabular::{self, TabularConfig};
 use crate::algos::{ac, ac::OffPolicyConfig, ppo, ppo::OnPolicyConfig, q_learning, q_learning::QLearningConfig};
 use crate::config::{self, Composed};
-use crate::error::ConfigError;
+use crate::error::{one_line, ConfigError};
 use crate::evaluate::EvalResult;
 use crate::harness::JobConfig;
 use crate::logging::RunDir;
@@ -39,6 +39,15 @@ pub struct Job {
     /// config.yaml, filled with its default) reads as that default. `None`
     /// when the tree does not read as the job's config.
     pub filled: fn(&serde_yaml::Value) -> Option<serde_yaml::Value>,
+    /// Checks of the files the config names (demo folders and their shapes,
+    /// model files), run before a run directory exists; `validate` leaves
+    /// them out because `eval` and `trace` need none of them.
+    pub files: fn(&Composed) -> Result<(), ConfigError>,
+    /// The key of the run's length that `resume=true` may raise (a stopped
+    /// run continued further); `None` for jobs that start over on resume.
+    pub length_key: Option<&'static str>,
+    /// The `env=` options of cfgs/env/ this job reads (empty: no env group).
+    pub envs: &'static [&'static str],
 }
 
 fn filled<C: serde::de::DeserializeOwned + serde::Serialize>(tree: &serde_yaml::Value) -> Option<serde_yaml::Value> {
@@ -48,6 +57,34 @@ fn filled<C: serde::de::DeserializeOwned + serde::Serialize>(tree: &serde_yaml::
 /// Read `composed` into `C` and run its own checks.
 fn check<C: JobConfig>(composed: &Composed) -> Result<(), ConfigError> {
     composed.typed::<C>()?.validate()
+}
+
+fn no_files(_: &Composed) -> Result<(), ConfigError> {
+    Ok(())
+}
+
+/// The hammer scene `env.xml` loads and `demos` is a folder of demos of the
+/// hammer's shapes (39 observations, 4 actions per row).
+fn hammer_files(c: &Composed) -> Result<(), ConfigError> {
+    let env: crate::envs::hammer::HammerConfig =
+        config::typed(config::lookup(&c.tree, "env").unwrap_or(&Default::default())).map_err(|e| e.context("env"))?;
+    crate::envs::hammer::HammerEnv::load_model(&env).map_err(|e| ConfigError::at("env.xml", one_line(&e)))?;
+    let demos = config::lookup(&c.tree, "demos").map(config::scalar_text).unwrap_or_default();
+    crate::harness::demos::Demos::load(&demos).map_err(|e| ConfigError::at("demos", one_line(&e)))?;
+    Ok(())
+}
+
+/// The Fetch scene of `env.name` loads.
+fn fetch_files(c: &Composed) -> Result<(), ConfigError> {
+    let cfg: HerJobConfig = c.typed()?;
+    crate::envs::fetch::load_model(cfg.env.name).map_err(|e| ConfigError::at("env.name", one_line(&e)))?;
+    Ok(())
+}
+
+/// The task's model (`task.model`) loads and has the bodies the task reads.
+fn mpc_files(c: &Composed) -> Result<(), ConfigError> {
+    let cfg: MpcConfig = c.typed()?;
+    cfg.start().map(drop).map_err(|e| ConfigError::at("task.model", one_line(&e)))
 }
 
 fn no_checkpoint(_: &Composed, _: &Path) -> Result<EvalResult> {
@@ -79,6 +116,9 @@ pub const JOBS: &[Job] = &[
         run: |c, run| q_learning::run(&c.typed()?, run).map(drop),
         eval: no_checkpoint,
         trace: no_env,
+        files: no_files,
+        length_key: None,
+        envs: &[],
     },
     Job {
         name: "policy_iteration",
@@ -87,6 +127,9 @@ pub const JOBS: &[Job] = &[
         run: |c, run| policy_iteration::run(&c.typed()?, run),
         eval: no_checkpoint,
         trace: no_env,
+        files: no_files,
+        length_key: None,
+        envs: &[],
     },
     Job {
         name: "off_policy",
@@ -95,6 +138,9 @@ pub const JOBS: &[Job] = &[
         run: |c, run| ac::run(&c.typed()?, run),
         eval: |c, dir| ac::eval_checkpoint(&c.typed()?, dir),
         trace: trace_hammer,
+        files: hammer_files,
+        length_key: Some("num_train_frames"),
+        envs: &["hammer", "metaworld"],
     },
     Job {
         name: "on_policy",
@@ -103,6 +149,9 @@ pub const JOBS: &[Job] = &[
         run: |c, run| ppo::run(&c.typed()?, run),
         eval: |c, dir| ppo::eval_checkpoint(&c.typed()?, dir),
         trace: trace_hammer,
+        files: hammer_files,
+        length_key: Some("num_train_frames"),
+        envs: &["hammer", "metaworld"],
     },
     Job {
         name: "dqn",
@@ -111,6 +160,9 @@ pub const JOBS: &[Job] = &[
         run: |c, run| dqn::run(&c.typed()?, run),
         eval: no_checkpoint,
         trace: |c, actions| dqn::trace(&c.typed()?, actions),
+        files: no_files,
+        length_key: None,
+        envs: &["gridworld_apple", "gridworld_mines"],
     },
     Job {
         name: "tabular",
@@ -119,6 +171,9 @@ pub const JOBS: &[Job] = &[
         run: |c, run| tabular::run(&c.typed()?, run),
         eval: no_checkpoint,
         trace: no_env,
+        files: no_files,
+        length_key: None,
+        envs: &["gridworld_apple", "gridworld_mines"],
     },
     Job {
         name: "a2c",
@@ -130,6 +185,9 @@ pub const JOBS: &[Job] = &[
             let cfg: A2cConfig = c.typed()?;
             crate::envs::cartpole::trace(&cfg.env, cfg.seed, actions)
         },
+        files: no_files,
+        length_key: None,
+        envs: &[],
     },
     Job {
         name: "her",
@@ -138,6 +196,9 @@ pub const JOBS: &[Job] = &[
         run: |c, run| ddpg_her::run(&c.typed()?, run),
         eval: |c, dir| ddpg_her::eval_checkpoint(&c.typed()?, dir),
         trace: |c, actions| ddpg_her::trace(&c.typed()?, actions),
+        files: fetch_files,
+        length_key: Some("n_epochs"),
+        envs: &["fetch_reach", "fetch_push"],
     },
     Job {
         name: "mpc",
@@ -147,6 +208,9 @@ pub const JOBS: &[Job] = &[
         run: |c, run| mpc::job::run(&c.typed()?, run),
         eval: no_checkpoint,
         trace: no_env,
+        files: mpc_files,
+        length_key: None,
+        envs: &[],
     },
 ];
 
@@ -158,6 +222,10 @@ pub fn of(composed: &Composed) -> Result<&'static Job, ConfigError> {
             return Err(ConfigError::new(format!("config '{}' has no 'job:' key naming what to run", composed.name)));
         }
     };
+    if name == "demos" || name == "render" {
+        let msg = format!("config '{}' is the `hammerlab {name}` subcommand's, not a run: use `hammerlab {name}`", composed.name);
+        return Err(ConfigError::at("job", msg));
+    }
     JOBS.iter().find(|j| j.name == name).ok_or_else(|| {
         let names: Vec<&str> = JOBS.iter().map(|j| j.name).collect();
         ConfigError::at(
@@ -179,4 +247,116 @@ pub fn ranges(composed: &Composed) -> Result<Vec<(String, String)>, ConfigError>
     let (checked, ranges) = crate::error::recorded_ranges(|| validate(composed));
     checked?;
     Ok(ranges)
+}
+
+/// An `env=` choice that is not one of the job's own envs, refused before the
+/// config is composed (it would fail on the first key the job does not know,
+/// or list the options of every job).
+pub fn check_env_choice(cfgs: &Path, name: &str, overrides: &[String]) -> Result<(), ConfigError> {
+    let Some(choice) = overrides.iter().find_map(|o| o.strip_prefix("env=")) else { return Ok(()) };
+    let Ok(base) = config::compose(cfgs, name, &[]) else { return Ok(()) };
+    let Ok(job) = of(&base) else { return Ok(()) };
+    if job.envs.is_empty() || job.envs.contains(&choice) {
+        return Ok(());
+    }
+    let hint = config::did_you_mean(choice, job.envs.iter().copied())
+        .map(|e| format!("; did you mean env={e}?"))
+        .unwrap_or_default();
+    let message = format!("env={choice}: the {} job takes env={}{hint}", job.name, job.envs.join(" or env="));
+    Err(ConfigError { key: Some("env".into()), message })
+}
+
+/// A measured wall time of a job on this kind of 2-core machine: `amount`
+/// units (frames, env steps, ...) took `seconds`.
+pub struct Rate {
+    pub job: &'static str,
+    /// The `env.name` / `task.name` it was measured on (None: any).
+    pub variant: Option<&'static str>,
+    pub amount: f64,
+    pub seconds: f64,
+    /// What was measured, as the expected-duration line says it.
+    pub measured: &'static str,
+}
+
+/// The measured rates behind each run's `expected:` line. Jobs without one
+/// (gridworld, policy_iteration, tabular: seconds) print nothing.
+pub const RATES: &[Rate] = &[
+    // results/README.md, off-policy table: agent.num_critics=2, utd=1, 100k frames, 1635 s (mean of 3 seeds).
+    Rate { job: "off_policy", variant: None, amount: 100_000.0, seconds: 1635.0, measured: "100k frames in 1635 s" },
+    // results/README.md, PPO table: the defaults, 1M frames, 525 s (mean of 5 seeds).
+    Rate { job: "on_policy", variant: None, amount: 1_000_000.0, seconds: 525.0, measured: "1M frames in 525 s" },
+    // README.md, DQN: "108–115 s per 60k-step run, two runs side by side on 2 cores".
+    Rate { job: "dqn", variant: None, amount: 60_000.0, seconds: 111.0, measured: "60k env steps in 108-115 s" },
+    // README.md, A2C: "median 1.9 s with the defaults" (90 episodes).
+    Rate { job: "a2c", variant: None, amount: 90.0, seconds: 1.9, measured: "90 episodes in 1.9 s" },
+    // README.md, HER: a default FetchReach run, 10k env steps, "46 s with a build alongside".
+    Rate {
+        job: "her",
+        variant: Some("fetch_reach"),
+        amount: 10_000.0,
+        seconds: 46.0,
+        measured: "10k env steps in 46 s",
+    },
+    // README.md, HER on FetchPush: "1M env steps ≈ 57 min" on the idle machine.
+    Rate {
+        job: "her",
+        variant: Some("fetch_push"),
+        amount: 1_000_000.0,
+        seconds: 3420.0,
+        measured: "1M env steps in ~57 min",
+    },
+    // README.md, MPC: the committed quadruped run, "20 s in 158 s".
+    Rate { job: "mpc", variant: Some("quadruped"), amount: 20.0, seconds: 158.0, measured: "20 simulated s in 158 s" },
+    // README.md, MPC: "the real-time factor on 2 cores is 0.11 (hand ...)": 1 simulated s in 1/0.11 s.
+    Rate {
+        job: "mpc",
+        variant: Some("hand"),
+        amount: 0.11,
+        seconds: 1.0,
+        measured: "real-time factor 0.11",
+    },
+];
+
+/// `~N s`, `~N min` or `~N.N h` for `amount` units at `rate`'s pace.
+pub fn expected_time(amount: f64, rate: &Rate) -> String {
+    let s = amount * rate.seconds / rate.amount;
+    if s < 90.0 {
+        format!("~{} s", s.round().max(1.0))
+    } else if s < 90.0 * 60.0 {
+        format!("~{} min", (s / 60.0).round())
+    } else {
+        format!("~{:.1} h", s / 3600.0)
+    }
+}
+
+/// The run's length in its rate's units, and the variant its rate is keyed by.
+fn run_amount(c: &Composed) -> Option<(f64, Option<String>)> {
+    let num = |k: &str| config::lookup(&c.tree, k).and_then(serde_yaml::Value::as_f64);
+    let text = |k: &str| config::lookup(&c.tree, k).map(config::scalar_text);
+    let job = match config::lookup(&c.tree, "job") {
+        Some(serde_yaml::Value::String(j)) => j.as_str(),
+        _ => return None,
+    };
+    Some(match job {
+        "off_policy" | "on_policy" => (num("num_train_frames")?, None),
+        "dqn" => (num("num_train_steps")?, None),
+        "a2c" => (num("episodes")?, None),
+        "her" => {
+            let steps = num("n_epochs")? * num("n_cycles")? * num("rollouts_per_cycle")? * num("env.max_episode_steps")?;
+            (steps, text("env.name"))
+        }
+        "mpc" => (num("duration").or_else(|| num("task.duration"))?, text("task.name")),
+        _ => return None,
+    })
+}
+
+/// The run's `expected:` line, from [`RATES`]; None for a job without a measurement.
+pub fn expected_line(c: &Composed) -> Option<String> {
+    let (amount, variant) = run_amount(c)?;
+    let job = match config::lookup(&c.tree, "job") {
+        Some(serde_yaml::Value::String(j)) => j.clone(),
+        _ => return None,
+    };
+    let rate = RATES.iter().find(|r| r.job == job && r.variant.is_none_or(|v| variant.as_deref() == Some(v)))?;
+    Some(format!("expected: {} on 2 cores (measured {})", expected_time(amount, rate), rate.measured))
 }

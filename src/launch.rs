@@ -142,7 +142,10 @@ fn check_resume(job: &Job, composed: &Composed, dir: &Path) -> Result<ResumeChec
         let new: serde_yaml::Value = serde_yaml::from_str(&composed.to_yaml())
             .map_err(|e| ConfigError::new(format!("resolved config is not YAML ({e})")))?;
         // Keys added since the run started read as their defaults on both sides.
-        let (old, new) = ((job.filled)(&old).unwrap_or(old), (job.filled)(&new).unwrap_or(new));
+        let (mut old, new) = ((job.filled)(&old).unwrap_or(old), (job.filled)(&new).unwrap_or(new));
+        if let Some(k) = job.length_key {
+            lengthen(&mut old, &new, k, done, dir)?;
+        }
         if let Some(key) = first_difference(&old, &new) {
             let what = if done { "a finished run" } else { "a snapshot" };
             let val =
@@ -161,11 +164,42 @@ fn check_resume(job: &Job, composed: &Composed, dir: &Path) -> Result<ResumeChec
     Ok(if done { ResumeCheck::Done } else { ResumeCheck::Go })
 }
 
+/// A run's length key may be raised on resume (nothing else): a stopped run
+/// continues further. `old` takes the new length when it is raised; a lower
+/// one, or a raised one for a finished run (it keeps no snapshot), is refused.
+fn lengthen(old: &mut serde_yaml::Value, new: &serde_yaml::Value, key: &str, done: bool, dir: &Path) -> Result<(), ConfigError> {
+    let (Some(was), Some(now)) = (
+        config::lookup(old, key).and_then(serde_yaml::Value::as_u64),
+        config::lookup(new, key).and_then(serde_yaml::Value::as_u64),
+    ) else {
+        return Ok(());
+    };
+    if now < was {
+        return Err(ConfigError::at(
+            key,
+            format!("resume=true: {key}={now} is below the run's {key}={was}; a resume can raise a run's length, not lower it"),
+        ));
+    }
+    if now > was && done {
+        return Err(ConfigError::at(
+            key,
+            format!(
+                "resume=true: {} finished at {key}={was} and keeps no snapshot to continue from; run {key}={now} \
+                 in another run_dir",
+                dir.display()
+            ),
+        ));
+    }
+    config::set(old, key, serde_yaml::Value::from(now))
+}
+
 /// Run `job` on `composed` (validated already) in its run directory: refuse
 /// or skip a resume that cannot continue, write `done` when it finishes, a
 /// stop line when it does not.
 pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
     opts.check()?;
+    // The files the config names, before anything is written.
+    (job.files)(composed)?;
     if let (true, Some(d)) = (opts.resume, &opts.run_dir) {
         if let ResumeCheck::Done = check_resume(job, composed, d)? {
             println!("{}: finished before ('done' is there); nothing to resume", d.display());
@@ -247,5 +281,8 @@ pub fn open_run_dir(composed: &Composed, explicit: Option<PathBuf>) -> Result<Ru
     let mut run = RunDir::create(path, &composed.to_yaml())?;
     run.say(&format!("run directory: {}", run.path.display()))?;
     run.log(&format!("command: {}", std::env::args().collect::<Vec<_>>().join(" ")))?;
+    if let Some(line) = crate::jobs::expected_line(composed) {
+        run.say(&line)?;
+    }
     Ok(run)
 }

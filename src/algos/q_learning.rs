@@ -218,6 +218,13 @@ impl crate::harness::JobConfig for QLearningConfig {
         within("seed", self.seed as f64, "[0, inf)")?;
         at_least("grid.width", self.grid.width, 1)?;
         at_least("grid.height", self.grid.height, 1)?;
+        // The cells lie inside the grid and the start is no goal.
+        let rewards = crate::envs::gridworld::Rewards { r_step: 0.0, r_goal_1: 0.0, r_goal_2: 0.0 };
+        crate::envs::gridworld::Gridworld::new(self.grid.clone(), rewards).map_err(|e| {
+            let msg = e.to_string();
+            let key = msg.split([' ', ',']).next().filter(|k| k.starts_with("grid.")).unwrap_or("grid").to_string();
+            crate::error::ConfigError { key: Some(key), message: msg }
+        })?;
         for (name, r) in &self.scenarios {
             for (k, v) in [("r_step", r.r_step), ("r_goal_1", r.r_goal_1), ("r_goal_2", r.r_goal_2)] {
                 within(&format!("scenarios.{name}.{k}"), v, "(-inf, inf)")?;

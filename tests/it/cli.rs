@@ -75,11 +75,101 @@ fn a_config_named_like_its_file_suggests_the_name() {
 }
 
 #[test]
-fn help_lists_configs() {
+fn help_lists_the_runnable_configs_with_their_purpose() {
     let out = bin().arg("--help").output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("gridworld"), "{text}");
+    // The config table: from its heading to the blank line after it.
+    let table: Vec<&str> = text.lines().skip_while(|l| !l.starts_with("Configs (")).take_while(|l| !l.is_empty()).collect();
+    let line = |name: &str| table.iter().find(|l| l.trim_start().starts_with(&format!("{name} "))).map(|l| l.to_string());
+    let off = line("off_policy").unwrap_or_else(|| panic!("{text}"));
+    assert!(off.contains("BC + N-critic off-policy actor-critic on the hammer (CS224R HW2 2026 P3)"), "{off}");
+    for name in ["gridworld", "policy_iteration", "on_policy", "dqn", "tabular", "a2c", "her", "her_report", "mpc"] {
+        let l = line(name).unwrap_or_else(|| panic!("{name} not listed:\n{text}"));
+        assert!(l.contains(" HW2") || l.contains("AI61009"), "{name}: no handout problem: {l}");
+    }
+    // The subcommands' configs are not listed as runs.
+    assert!(line("demos").is_none() && line("render").is_none(), "{text}");
+    let (code, err) = stderr_of(&["--config", "render"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("`hammerlab render`"), "{err}");
+}
+
+#[test]
+fn a_misspelt_or_bare_config_name_suggests_the_config() {
+    let (code, err) = stderr_of(&["--config", "offpolicy"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("did you mean --config off_policy?"), "{err}");
+    // Nothing close: the list, no guess.
+    let (code, err) = stderr_of(&["--config", "zzzzzzzz"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(!err.contains("did you mean") && err.contains("off_policy"), "{err}");
+    // `hammerlab off_policy`: a config name given as an override.
+    for word in ["off_policy", "offpolicy"] {
+        let (code, err) = stderr_of(&[word]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("--config off_policy"), "{word}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+}
+
+#[test]
+fn an_env_of_another_job_names_the_jobs_own_envs() {
+    for env in ["env=hammer", "env=fetch_pick", "env=gridworld_mines"] {
+        let (code, err) = stderr_of(&["--config", "her", env]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("env=fetch_reach") && err.contains("env=fetch_push"), "{env}: {err}");
+        assert!(!err.contains("unknown field") && !err.contains("gridworld_apple"), "{env}: {err}");
+        assert!(!err.contains("env=hammer") || env == "env=hammer", "{env}: {err}");
+    }
+    // A typo of the job's own env: the one meant.
+    let (_, err) = stderr_of(&["--config", "off_policy", "env=metawrld"]);
+    assert!(err.contains("did you mean env=metaworld?"), "{err}");
+    // The job's own envs still compose.
+    let out = bin().args(["--config", "her", "env=fetch_push", "--print-config"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn expected_duration_follows_the_measured_rate() {
+    use hammerlab::config::{cfgs_dir, compose};
+    use hammerlab::jobs::{expected_line, expected_time, RATES};
+    let rate = |job: &str, variant: Option<&str>| RATES.iter().find(|r| r.job == job && r.variant == variant).unwrap();
+    // off_policy: 100k frames in 1635 s.
+    let off = rate("off_policy", None);
+    assert_eq!(expected_time(100_000.0, off), "~27 min");
+    assert_eq!(expected_time(50_000.0, off), "~14 min");
+    assert_eq!(expected_time(3_000.0, off), "~49 s");
+    assert_eq!(expected_time(1_000_000.0, off), "~4.5 h");
+    let line = |name: &str, o: &[&str]| {
+        let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+        expected_line(&compose(&cfgs_dir(), name, &o).unwrap())
+    };
+    assert_eq!(
+        line("off_policy", &["num_train_frames=100000"]).as_deref(),
+        Some("expected: ~27 min on 2 cores (measured 100k frames in 1635 s)")
+    );
+    // her: env steps = n_epochs × n_cycles × rollouts_per_cycle × max_episode_steps, at the env's own rate.
+    let reach = line("her", &[]).unwrap();
+    assert!(reach.starts_with("expected: ~46 s ") && reach.contains("10k env steps in 46 s"), "{reach}");
+    let push = line("her", &["env=fetch_push", "n_cycles=50", "n_epochs=200"]).unwrap();
+    assert!(push.starts_with("expected: ~57 min ") && push.contains("1M env steps"), "{push}");
+    let quad = line("mpc", &["task=quadruped", "duration=20"]).unwrap();
+    assert!(quad.starts_with("expected: ~3 min ") && quad.contains("20 simulated s in 158 s"), "{quad}");
+    // Jobs without a measurement print nothing.
+    assert_eq!(line("gridworld", &[]), None);
+    assert_eq!(line("tabular", &[]), None);
+    // A run says it in its first lines.
+    let dir = tmp("expected");
+    let out = bin()
+        .args(["--config", "a2c", "episodes=2", "test_episodes=1", &format!("run_dir={}", dir.display())])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let first: Vec<&str> = stdout.lines().take(3).collect();
+    assert!(first.iter().any(|l| l.starts_with("expected: ~") && l.contains("90 episodes in 1.9 s")), "{stdout}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

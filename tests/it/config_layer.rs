@@ -183,3 +183,48 @@ fn composed_keys_keep_the_files_order() {
         assert_eq!(keys, own, "{name}");
     }
 }
+
+/// A `cfgs/` in the working directory lies over the shipped one: its names
+/// win (a top-level config, a group option), the rest is read from the
+/// shipped `cfgs/`, defaults lists included; `--print-config` names the file.
+#[test]
+fn a_local_cfgs_folder_adds_to_and_overrides_the_shipped_one() {
+    use crate::common::bin;
+    let cwd = std::env::temp_dir().join(format!("hl-config_layer-{}-local-cfgs", std::process::id()));
+    let _ = std::fs::remove_dir_all(&cwd);
+    std::fs::create_dir_all(cwd.join("cfgs/env")).unwrap();
+    // A new config extending a shipped one.
+    std::fs::write(cwd.join("cfgs/mygrid.yaml"), "# my grid\ndefaults:\n  - gridworld\n  - _self_\nalpha: 0.3\n").unwrap();
+    // A shipped name: this one wins.
+    let grid = std::fs::read_to_string(repo_cfgs().join("gridworld.yaml")).unwrap();
+    assert!(grid.contains("gamma: 0.98"));
+    std::fs::write(cwd.join("cfgs/gridworld.yaml"), grid.replace("gamma: 0.98", "gamma: 0.5")).unwrap();
+    // A group option of the shipped off_policy's defaults list.
+    let hammer = std::fs::read_to_string(repo_cfgs().join("env/hammer.yaml")).unwrap();
+    std::fs::write(cwd.join("cfgs/env/hammer.yaml"), hammer.replace("action_repeat: 2", "action_repeat: 3")).unwrap();
+    let print = |name: &str| {
+        let out = bin().current_dir(&cwd).args(["--config", name, "--print-config"]).output().unwrap();
+        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8(out.stdout).unwrap();
+        let v: serde_yaml::Value = serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{name}: not YAML ({e}):\n{text}"));
+        (text.lines().next().unwrap_or("").to_string(), v)
+    };
+    let local = std::fs::canonicalize(cwd.join("cfgs")).unwrap();
+    let shipped = repo_cfgs();
+    let (from, v) = print("mygrid");
+    assert_eq!(from, format!("# from {}", local.join("mygrid.yaml").display()));
+    // Its defaults' `gridworld` is the local one (found in ./cfgs first).
+    assert_eq!(v["gamma"], serde_yaml::Value::from(0.5));
+    assert_eq!(v["alpha"], serde_yaml::Value::from(0.3));
+    let (from, v) = print("off_policy");
+    assert_eq!(from, format!("# from {}", shipped.join("off_policy.yaml").display()));
+    assert_eq!(v["env"]["action_repeat"], serde_yaml::Value::from(3));
+    assert_eq!(v["agent"]["num_critics"], serde_yaml::Value::from(2));
+    let (_, v) = print("her");
+    assert_eq!(v["env"]["name"], serde_yaml::Value::from("fetch_reach"));
+    // Names from both are listed.
+    let out = bin().current_dir(&cwd).arg("--help").output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("mygrid") && text.contains("off_policy"), "{text}");
+    let _ = std::fs::remove_dir_all(&cwd);
+}

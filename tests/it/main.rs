@@ -22,6 +22,7 @@ mod her;
 mod learning;
 mod mpc;
 mod policy_iteration;
+mod prerun;
 mod profile;
 mod render;
 mod resume;

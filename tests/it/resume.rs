@@ -624,3 +624,56 @@ fn a_full_disk_stops_the_run_with_its_cause_and_loses_nothing() {
     assert_same_csvs(&whole, &cut, &["train.csv", "eval.csv", "learner.csv", "pretrain.csv"]);
     let _ = std::fs::remove_dir_all(&whole);
 }
+
+/// A stopped run continued further: `resume=true` with a larger length key
+/// (here HER's `n_epochs`) goes on from the snapshot to the new length, and
+/// its CSVs are those of an uninterrupted run of that length. Lowering the
+/// length, raising it for a finished run (no snapshot kept), or changing any
+/// other key is refused.
+#[test]
+fn a_stopped_run_resumed_with_a_larger_length_continues_to_it() {
+    let small = [
+        "seed=5",
+        "n_cycles=2",
+        "batches_per_cycle=4",
+        "batch_size=32",
+        "actor_hidden=[16,16]",
+        "critic_hidden=[16,16]",
+        "num_eval_episodes=2",
+    ];
+    let args = |dir: &Path, extra: &[&str]| {
+        let mut v: Vec<String> = vec!["--config".into(), "her".into()];
+        v.extend(small.iter().chain(extra).map(|s| s.to_string()));
+        v.push(format!("run_dir={}", dir.display()));
+        v
+    };
+    let whole = tmp("longer-whole");
+    run_ok(&args(&whole, &["n_epochs=5"]));
+    // 200 env steps an epoch; snapshots after epochs 1 and 2; killed mid-epoch 3 of 3.
+    let cut = tmp("longer-cut");
+    run_and_kill(&args(&cut, &["n_epochs=3"]), 500);
+    assert!(cut.join("resume.safetensors").is_file(), "no snapshot before the kill");
+    let refused = |extra: &[&str], want: &str| {
+        let mut a = args(&cut, extra);
+        a.push("resume=true".into());
+        let out = bin().args(&a).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(want), "{extra:?}: {err}");
+    };
+    refused(&["n_epochs=2"], "n_epochs=2 is below the run's n_epochs=3");
+    refused(&["n_epochs=5", "gamma=0.9"], "differs");
+    let mut resume = args(&cut, &["n_epochs=5"]);
+    resume.push("resume=true".into());
+    let out = run_ok(&resume);
+    assert!(out.contains("resuming at frame 400 "), "{out}");
+    assert!(cut.join("done").is_file());
+    assert_same_csvs(&whole, &cut, &["train.csv", "eval.csv", "learner.csv"]);
+    // The run's config.yaml now says the new length (`hammerlab resume` reads it).
+    let cfg = std::fs::read_to_string(cut.join("config.yaml")).unwrap();
+    assert!(cfg.contains("n_epochs: 5"), "{cfg}");
+    // Finished: nothing to continue from.
+    refused(&["n_epochs=6"], "keeps no snapshot");
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&cut);
+}
