@@ -209,11 +209,7 @@ fn run(cli: Cli, dir: &Path) -> Result<()> {
                 return Err(ConfigError::new(format!("'{word}' is not an override; did you mean --config {c}?")).into());
             }
         }
-        return Err(ConfigError::new(format!(
-            "no --config given; configs: {} (see --help)",
-            configs.join(", ")
-        ))
-        .into());
+        return Err(ConfigError::new(format!("no --config given; configs: {} (see --help)", configs.join(", "))).into());
     };
     if cli.sweep.multirun {
         return crate::sweep::multirun(dir, &name, &cli.overrides, &cli.sweep, cli.print_config);

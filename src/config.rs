@@ -89,7 +89,7 @@ pub fn did_you_mean<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str
     candidates
         .into_iter()
         .map(|c| (strsim::levenshtein(word, c), c))
-        .filter(|(d, _)| *d <= limit)
+        .filter(|(d, _)| (1..=limit).contains(d))
         .min()
         .map(|(_, c)| c)
 }
@@ -210,7 +210,9 @@ fn resolve_name(dir: &Path, name: &str) -> Result<(PathBuf, String), ConfigError
 
 /// ` and the shipped one` when `dir` lies over the shipped `cfgs/`.
 pub fn shipped_note(dir: &Path) -> String {
-    let same = |a: &Path, b: &Path| std::fs::canonicalize(a).ok().zip(std::fs::canonicalize(b).ok()).is_some_and(|(a, b)| a == b);
+    let same = |a: &Path, b: &Path| {
+        std::fs::canonicalize(a).ok().zip(std::fs::canonicalize(b).ok()).is_some_and(|(a, b)| a == b)
+    };
     if same(dir, &shipped_cfgs()) {
         String::new()
     } else {

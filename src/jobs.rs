@@ -223,7 +223,10 @@ pub fn of(composed: &Composed) -> Result<&'static Job, ConfigError> {
         }
     };
     if name == "demos" || name == "render" {
-        let msg = format!("config '{}' is the `hammerlab {name}` subcommand's, not a run: use `hammerlab {name}`", composed.name);
+        let msg = format!(
+            "config '{}' is the `hammerlab {name}` subcommand's, not a run: use `hammerlab {name}`",
+            composed.name
+        );
         return Err(ConfigError::at("job", msg));
     }
     JOBS.iter().find(|j| j.name == name).ok_or_else(|| {
@@ -308,13 +311,7 @@ pub const RATES: &[Rate] = &[
     // README.md, MPC: the committed quadruped run, "20 s in 158 s".
     Rate { job: "mpc", variant: Some("quadruped"), amount: 20.0, seconds: 158.0, measured: "20 simulated s in 158 s" },
     // README.md, MPC: "the real-time factor on 2 cores is 0.11 (hand ...)": 1 simulated s in 1/0.11 s.
-    Rate {
-        job: "mpc",
-        variant: Some("hand"),
-        amount: 0.11,
-        seconds: 1.0,
-        measured: "real-time factor 0.11",
-    },
+    Rate { job: "mpc", variant: Some("hand"), amount: 0.11, seconds: 1.0, measured: "real-time factor 0.11" },
 ];
 
 /// `~N s`, `~N min` or `~N.N h` for `amount` units at `rate`'s pace.
@@ -342,7 +339,8 @@ fn run_amount(c: &Composed) -> Option<(f64, Option<String>)> {
         "dqn" => (num("num_train_steps")?, None),
         "a2c" => (num("episodes")?, None),
         "her" => {
-            let steps = num("n_epochs")? * num("n_cycles")? * num("rollouts_per_cycle")? * num("env.max_episode_steps")?;
+            let steps =
+                num("n_epochs")? * num("n_cycles")? * num("rollouts_per_cycle")? * num("env.max_episode_steps")?;
             (steps, text("env.name"))
         }
         "mpc" => (num("duration").or_else(|| num("task.duration"))?, text("task.name")),

@@ -167,7 +167,13 @@ fn check_resume(job: &Job, composed: &Composed, dir: &Path) -> Result<ResumeChec
 /// A run's length key may be raised on resume (nothing else): a stopped run
 /// continues further. `old` takes the new length when it is raised; a lower
 /// one, or a raised one for a finished run (it keeps no snapshot), is refused.
-fn lengthen(old: &mut serde_yaml::Value, new: &serde_yaml::Value, key: &str, done: bool, dir: &Path) -> Result<(), ConfigError> {
+fn lengthen(
+    old: &mut serde_yaml::Value,
+    new: &serde_yaml::Value,
+    key: &str,
+    done: bool,
+    dir: &Path,
+) -> Result<(), ConfigError> {
     let (Some(was), Some(now)) = (
         config::lookup(old, key).and_then(serde_yaml::Value::as_u64),
         config::lookup(new, key).and_then(serde_yaml::Value::as_u64),

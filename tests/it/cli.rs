@@ -80,8 +80,10 @@ fn help_lists_the_runnable_configs_with_their_purpose() {
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     // The config table: from its heading to the blank line after it.
-    let table: Vec<&str> = text.lines().skip_while(|l| !l.starts_with("Configs (")).take_while(|l| !l.is_empty()).collect();
-    let line = |name: &str| table.iter().find(|l| l.trim_start().starts_with(&format!("{name} "))).map(|l| l.to_string());
+    let table: Vec<&str> =
+        text.lines().skip_while(|l| !l.starts_with("Configs (")).take_while(|l| !l.is_empty()).collect();
+    let line =
+        |name: &str| table.iter().find(|l| l.trim_start().starts_with(&format!("{name} "))).map(|l| l.to_string());
     let off = line("off_policy").unwrap_or_else(|| panic!("{text}"));
     assert!(off.contains("BC + N-critic off-policy actor-critic on the hammer (CS224R HW2 2026 P3)"), "{off}");
     for name in ["gridworld", "policy_iteration", "on_policy", "dqn", "tabular", "a2c", "her", "her_report", "mpc"] {

@@ -194,7 +194,8 @@ fn a_local_cfgs_folder_adds_to_and_overrides_the_shipped_one() {
     let _ = std::fs::remove_dir_all(&cwd);
     std::fs::create_dir_all(cwd.join("cfgs/env")).unwrap();
     // A new config extending a shipped one.
-    std::fs::write(cwd.join("cfgs/mygrid.yaml"), "# my grid\ndefaults:\n  - gridworld\n  - _self_\nalpha: 0.3\n").unwrap();
+    std::fs::write(cwd.join("cfgs/mygrid.yaml"), "# my grid\ndefaults:\n  - gridworld\n  - _self_\nalpha: 0.3\n")
+        .unwrap();
     // A shipped name: this one wins.
     let grid = std::fs::read_to_string(repo_cfgs().join("gridworld.yaml")).unwrap();
     assert!(grid.contains("gamma: 0.98"));
@@ -206,7 +207,8 @@ fn a_local_cfgs_folder_adds_to_and_overrides_the_shipped_one() {
         let out = bin().current_dir(&cwd).args(["--config", name, "--print-config"]).output().unwrap();
         assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
         let text = String::from_utf8(out.stdout).unwrap();
-        let v: serde_yaml::Value = serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{name}: not YAML ({e}):\n{text}"));
+        let v: serde_yaml::Value =
+            serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{name}: not YAML ({e}):\n{text}"));
         (text.lines().next().unwrap_or("").to_string(), v)
     };
     let local = std::fs::canonicalize(cwd.join("cfgs")).unwrap();

@@ -73,6 +73,12 @@ fn rows(path: &Path) -> (String, Vec<Vec<String>>) {
 }
 
 fn assert_same_csvs(a: &Path, b: &Path, files: &[&str]) {
+    assert_same_rows(a, b, files);
+    assert_same_events(a, b);
+}
+
+/// [`assert_same_csvs`] without the event files.
+fn assert_same_rows(a: &Path, b: &Path, files: &[&str]) {
     for f in files {
         let (ha, ra) = rows(&a.join(f));
         let (hb, rb) = rows(&b.join(f));
@@ -83,7 +89,6 @@ fn assert_same_csvs(a: &Path, b: &Path, files: &[&str]) {
         }
         assert_eq!(ra.len(), rb.len(), "{f}: {} rows uninterrupted, {} resumed", ra.len(), rb.len());
     }
-    assert_same_events(a, b);
 }
 
 /// The TensorBoard event file of a resumed run holds what an uninterrupted
@@ -668,12 +673,44 @@ fn a_stopped_run_resumed_with_a_larger_length_continues_to_it() {
     let out = run_ok(&resume);
     assert!(out.contains("resuming at frame 400 "), "{out}");
     assert!(cut.join("done").is_file());
-    assert_same_csvs(&whole, &cut, &["train.csv", "eval.csv", "learner.csv"]);
+    // The CSVs (the event file's config text is the first segment's: n_epochs=3).
+    assert_same_rows(&whole, &cut, &["train.csv", "eval.csv", "learner.csv"]);
     // The run's config.yaml now says the new length (`hammerlab resume` reads it).
     let cfg = std::fs::read_to_string(cut.join("config.yaml")).unwrap();
     assert!(cfg.contains("n_epochs: 5"), "{cfg}");
     // Finished: nothing to continue from.
     refused(&["n_epochs=6"], "keeps no snapshot");
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&cut);
+}
+
+/// [`a_stopped_run_resumed_with_a_larger_length_continues_to_it`] for the
+/// off-policy job's `num_train_frames`: killed at frame 650 of 800 (snapshot
+/// at 520), resumed to 1000, it ends as an uninterrupted 1000-frame run.
+#[test]
+fn an_off_policy_run_resumed_with_more_frames_continues_to_them() {
+    let args = |dir: &Path, frames: &str| {
+        let mut v: Vec<String> = vec!["--config".into(), "off_policy".into()];
+        v.extend(SMALL_OFF_POLICY.iter().filter(|s| !s.starts_with("num_train_frames=")).map(|s| s.to_string()));
+        v.push(format!("num_train_frames={frames}"));
+        v.push(format!("run_dir={}", dir.display()));
+        v
+    };
+    let whole = tmp("more-frames-whole");
+    run_ok(&args(&whole, "1000"));
+    let cut = tmp("more-frames-cut");
+    run_and_kill(&args(&cut, "800"), 650);
+    let mut resume = args(&cut, "1000");
+    resume.push("resume=true".into());
+    let out = run_ok(&resume);
+    assert!(out.contains("resuming at frame 520 "), "{out}");
+    // No frame twice, the last evaluation at the new length.
+    let (header, eval) = rows(&cut.join("eval.csv"));
+    let col = header.split(',').position(|c| c == "frame").unwrap();
+    let frames: Vec<u64> = eval.iter().map(|r| r[col].parse().unwrap()).collect();
+    assert!(frames.windows(2).all(|w| w[0] < w[1]), "{frames:?}");
+    assert_eq!(frames.last(), Some(&1000), "{frames:?}");
+    assert_same_rows(&whole, &cut, &["train.csv", "eval.csv", "learner.csv", "pretrain.csv"]);
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&cut);
 }
