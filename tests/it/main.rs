@@ -23,6 +23,7 @@ mod her_update;
 mod learning;
 mod mpc;
 mod policy_iteration;
+mod prerun;
 mod profile;
 mod render;
 mod resume;
