@@ -161,16 +161,16 @@ fn bad_override_in_one_job_exits_2_before_any_job_starts() {
 fn a_failing_job_fails_the_sweep_and_the_others_still_run() {
     let dir = tmp("fail");
     let rd = format!("run_dir={}", dir.display());
-    // A demos folder that does not exist passes the config check but the run
-    // fails on it (exit 1); the other job (the real demos, no training frames)
-    // finishes.
+    // A demos folder that does not exist fails that job's pre-run check
+    // (exit 2, before its run directory is made); the other job (the real
+    // demos, no training frames) finishes, and the sweep exits 1.
     let args = ["num_train_frames=0", "pretrain_steps=0", "num_eval_episodes=1", "eval_workers=1"];
     let out = run(&[&["--config", "off_policy", "-m", "demos=no_such_demos,demos", &rd][..], &args[..]].concat());
     assert_eq!(out.status.code(), Some(1), "{}", text(&out.stdout));
     assert!(text(&out.stderr).contains("1 of 2 jobs failed"), "{}", text(&out.stderr));
     let y = sweep_yaml(&dir);
     assert_eq!(y["jobs"][0]["status"], Value::from("failed"));
-    assert_eq!(y["jobs"][0]["exit_code"], Value::from(1));
+    assert_eq!(y["jobs"][0]["exit_code"], Value::from(2));
     assert_eq!(y["jobs"][1]["status"], Value::from("done"));
     let job0 = y["jobs"][0]["run_dir"].as_str().unwrap().to_string();
     let err = std::fs::read_to_string(dir.join(job0).join("stderr.txt")).unwrap();
