@@ -20,6 +20,7 @@ mod gridworld;
 mod gridworlds;
 mod her;
 mod learning;
+mod links;
 mod mpc;
 mod policy_iteration;
 mod profile;
