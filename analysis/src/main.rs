@@ -18,12 +18,13 @@ enum Command {
     /// Table per setting: seeds, final metric mean ± std, IQM and a 95 %
     /// bootstrap interval over seeds, frames to first reach the threshold, wall time.
     Summary {
-        /// Folder searched recursively for runs (directories with config.yaml and eval.csv).
+        /// Folder searched recursively for runs (directories with config.yaml and
+        /// eval.csv; any of a run's CSVs may be gzipped instead, eval.csv.gz).
         dir: PathBuf,
         /// Also write the table as CSV to this file.
         #[arg(long)]
         csv: Option<PathBuf>,
-        /// The run's CSV to read (e.g. `train.csv` for per-episode returns).
+        /// The run's CSV to read (e.g. `train.csv` for per-episode returns; FILE.gz where FILE is absent).
         #[arg(long, default_value = "eval.csv")]
         file: String,
         /// Its column for the x axis (e.g. `episode`).
@@ -60,7 +61,7 @@ enum Command {
         /// Output PNG (default DIR/curves.png).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// The run's CSV to read (e.g. `train.csv` for per-episode returns).
+        /// The run's CSV to read (e.g. `train.csv` for per-episode returns; FILE.gz where FILE is absent).
         #[arg(long, default_value = "eval.csv")]
         file: String,
         /// Its column for the x axis (e.g. `episode`).

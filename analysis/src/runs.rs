@@ -3,7 +3,9 @@
 //!
 //! A run directory is any folder below the root holding both `config.yaml`
 //! and `eval.csv` (`results/<config>/<time>_<overrides>/` and
-//! `results/<config>/multirun/<time>/<job>_<overrides>/` alike). Runs are
+//! `results/<config>/multirun/<time>/<job>_<overrides>/` alike). Each CSV may
+//! be stored gzipped instead (`eval.csv.gz`, `train.csv.gz`: how long
+//! reference runs are committed); the plain file wins where both exist. Runs are
 //! grouped by the flattened config keys whose values differ between them
 //! (within each `job`), except keys named `seed`, so the seeds of one
 //! setting fall together.
@@ -11,6 +13,7 @@
 use anyhow::{bail, Context, Result};
 use polars::prelude::{CsvReadOptions, DataFrame, DataType, SerReader};
 use std::collections::{BTreeMap, BTreeSet};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 /// One finished or running run, with its eval curve for one metric (one
@@ -88,17 +91,18 @@ pub fn default_metric(columns: &[String]) -> Option<&'static str> {
 }
 
 /// Every directory below `root` (itself included) with `config.yaml` and
-/// `eval.csv`, sorted by path.
+/// `eval.csv` (or `eval.csv.gz`), sorted by path.
 pub fn find_run_dirs(root: &Path) -> Result<Vec<PathBuf>> {
     find_run_dirs_with(root, "eval.csv")
 }
 
-/// Every directory below `root` (itself included) with `config.yaml` and `file`.
+/// Every directory below `root` (itself included) with `config.yaml` and
+/// `file` (or `file.gz`: [`locate`]).
 pub fn find_run_dirs_with(root: &Path, file: &str) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
-        if dir.join("config.yaml").is_file() && dir.join(file).is_file() {
+        if dir.join("config.yaml").is_file() && locate(&dir, file).is_some() {
             out.push(dir.clone());
         }
         let entries = std::fs::read_dir(&dir).with_context(|| format!("cannot read {}", dir.display()))?;
@@ -162,6 +166,16 @@ pub fn closest<'a>(want: &str, names: &'a [String]) -> Option<&'a str> {
     names.iter().find(|n| n.contains(want) || want.contains(n.as_str())).map(|n| n.as_str())
 }
 
+/// `dir/file` where it is a file, else `dir/file.gz` where that is one.
+pub fn locate(dir: &Path, file: &str) -> Option<PathBuf> {
+    let plain = dir.join(file);
+    if plain.is_file() {
+        return Some(plain);
+    }
+    let gz = dir.join(format!("{file}.gz"));
+    gz.is_file().then_some(gz)
+}
+
 /// `Ok(Err(why))` for a run directory to pass over, `Err` for an unreadable file.
 fn load_run(dir: &Path, metric: Option<&str>, source: &Source) -> Result<std::result::Result<Vec<Run>, String>> {
     let cfg_path = dir.join("config.yaml");
@@ -171,7 +185,8 @@ fn load_run(dir: &Path, metric: Option<&str>, source: &Source) -> Result<std::re
     let config = flatten(&yaml);
 
     let (file, x) = (&source.file, &source.x);
-    let eval = read_csv(&dir.join(file))?;
+    let path = locate(dir, file).with_context(|| format!("{} has no {file} (nor {file}.gz)", dir.display()))?;
+    let eval = read_csv(&path)?;
     let names = column_names(&eval);
     let Some(metric) = metric.or_else(|| default_metric(&names)) else {
         return Ok(Err(format!(
@@ -193,7 +208,8 @@ fn load_run(dir: &Path, metric: Option<&str>, source: &Source) -> Result<std::re
     }
     let frames = f64_column(&eval, x)?;
     let values = f64_column(&eval, metric)?;
-    let stem = file.strip_suffix(".csv").unwrap_or(file);
+    let stem = file.strip_suffix(".gz").unwrap_or(file);
+    let stem = stem.strip_suffix(".csv").unwrap_or(stem);
     let labels: Vec<(String, Vec<String>)> = LABELS
         .iter()
         .filter(|l| names.iter().any(|n| n == *l))
@@ -206,8 +222,7 @@ fn load_run(dir: &Path, metric: Option<&str>, source: &Source) -> Result<std::re
     } else {
         // `eval_total_time`: the same column in runs written before 2026-12-16.
         let mut last = last_value(&eval, "total_time")?.or(last_value(&eval, "eval_total_time")?);
-        let train = dir.join("train.csv");
-        if train.is_file() {
+        if let Some(train) = locate(dir, "train.csv") {
             let t = last_value(&read_csv(&train)?, "total_time")?;
             last = match (last, t) {
                 (Some(a), Some(b)) => Some(a.max(b)),
@@ -267,13 +282,21 @@ fn text_column(df: &DataFrame, name: &str) -> Result<Vec<String>> {
     Ok(col.str()?.iter().map(|v| v.unwrap_or("").to_string()).collect())
 }
 
-/// A CSV with a header row, read by polars.
+/// A CSV with a header row, read by polars; a `.gz` one is decompressed in
+/// memory first (polars' own decompression would need its `decompress`
+/// feature, and with it a rebuild of polars).
 pub fn read_csv(path: &Path) -> Result<DataFrame> {
-    CsvReadOptions::default()
-        .with_has_header(true)
-        .try_into_reader_with_file_path(Some(path.to_path_buf()))
-        .and_then(|r| r.finish())
-        .with_context(|| format!("cannot read {}", path.display()))
+    let context = || format!("cannot read {}", path.display());
+    let options = CsvReadOptions::default().with_has_header(true);
+    if path.extension().is_some_and(|e| e == "gz") {
+        let file = std::fs::File::open(path).with_context(context)?;
+        let mut bytes = Vec::new();
+        flate2::read::MultiGzDecoder::new(file)
+            .read_to_end(&mut bytes)
+            .with_context(|| format!("{} is not a valid gzip file", path.display()))?;
+        return options.into_reader_with_file_handle(std::io::Cursor::new(bytes)).finish().with_context(context);
+    }
+    options.try_into_reader_with_file_path(Some(path.to_path_buf())).and_then(|r| r.finish()).with_context(context)
 }
 
 /// The column names of a frame.

@@ -399,3 +399,122 @@ fn compute_only_keys_are_not_settings_and_repeated_seeds_are_named() {
     let (_, stderr) = run(&["--group-by", "eval_workers", "--ignore", "eval_workers"]);
     assert!(stderr.contains("contradict"), "{stderr}");
 }
+
+/// Each CSV of `root`'s runs replaced by its gzipped copy (`X.csv` -> `X.csv.gz`).
+fn gzip_csvs(dir: &Path) {
+    use std::io::Write;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            gzip_csvs(&path);
+        } else if path.extension().is_some_and(|e| e == "csv") {
+            let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+            gz.write_all(&std::fs::read(&path).unwrap()).unwrap();
+            std::fs::write(format!("{}.gz", path.display()), gz.finish().unwrap()).unwrap();
+            std::fs::remove_file(&path).unwrap();
+        }
+    }
+}
+
+/// A run's fields, its path relative to `root`.
+fn comparable(root: &Path, runs: &[runs::Run]) -> Vec<String> {
+    runs.iter()
+        .map(|r| {
+            let rel = r.path.strip_prefix(root).unwrap();
+            format!("{rel:?} {} {:?} {:?} {:?} {:?} {}", r.metric, r.config, r.frames, r.values, r.wall_time_s, r.finished)
+        })
+        .collect()
+}
+
+/// `summary` on `dir` with `args`: (exit code, stdout with `dir` written as DIR, stderr).
+fn summary_cli(dir: &Path, args: &[&str]) -> (Option<i32>, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_hammerlab-analysis")).arg("summary").arg(dir).args(args).output().unwrap();
+    let d = dir.display().to_string();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).replace(&d, "DIR"),
+        String::from_utf8_lossy(&out.stderr).replace(&d, "DIR"),
+    )
+}
+
+/// Committed reference runs keep their CSVs gzipped (`gzip -9n`): every run
+/// directory reads the same from `eval.csv.gz` and `train.csv.gz` (the
+/// unfinished run's wall time comes from train.csv's total_time) as from the
+/// plain files.
+#[test]
+fn gzipped_csvs_read_as_the_plain_ones() {
+    let plain = fixture("gz-plain");
+    let gz = fixture("gz");
+    gzip_csvs(gz.path());
+    assert!(!gz.path().join("gridworld/20260101-000000/eval.csv").exists());
+    assert!(gz.path().join("gridworld/20260101-000000/eval.csv.gz").is_file());
+
+    let dirs = |root: &Path| -> Vec<PathBuf> {
+        runs::find_run_dirs(root).unwrap().iter().map(|d| d.strip_prefix(root).unwrap().to_path_buf()).collect()
+    };
+    assert_eq!(dirs(gz.path()).len(), 8);
+    assert_eq!(dirs(gz.path()), dirs(plain.path()));
+
+    for metric in [Some("episode_success"), None] {
+        let a = runs::load_with(plain.path(), metric, &runs::Source::default()).unwrap();
+        let b = runs::load_with(gz.path(), metric, &runs::Source::default()).unwrap();
+        assert_eq!(a.runs.len(), if metric.is_some() { 7 } else { 8 });
+        assert_eq!(comparable(gz.path(), &b.runs), comparable(plain.path(), &a.runs));
+        assert_eq!(b.skipped.len(), a.skipped.len());
+    }
+    // Named with its .gz (--file eval.csv.gz): label keys still say `eval.` (eval.scenario).
+    let named = runs::Source { file: "eval.csv.gz".into(), x: "frame".into() };
+    let b = runs::load_with(gz.path(), None, &named).unwrap();
+    let a = runs::load_with(plain.path(), None, &runs::Source::default()).unwrap();
+    assert!(b.runs.iter().any(|r| r.config.contains_key("eval.scenario")));
+    assert_eq!(comparable(gz.path(), &b.runs), comparable(plain.path(), &a.runs));
+    // train.csv as the source (--file train.csv) finds train.csv.gz.
+    let train = runs::Source { file: "train.csv".into(), x: "episode".into() };
+    let a = runs::load_from(plain.path(), "episode_reward", &train).unwrap();
+    let b = runs::load_from(gz.path(), "episode_reward", &train).unwrap();
+    assert_eq!(b.runs.len(), 7);
+    assert_eq!(comparable(gz.path(), &b.runs), comparable(plain.path(), &a.runs));
+
+    // The command's table, and its --csv, are the same.
+    for args in [&["--metric", "episode_success"][..], &[], &["--file", "train.csv", "--x", "episode"]] {
+        let want = summary_cli(plain.path(), args);
+        assert_eq!(want.0, Some(0), "{args:?}: {}", want.2);
+        assert_eq!(summary_cli(gz.path(), args), want, "{args:?}");
+    }
+    let (a, b) = (plain.path().join("table.csv"), gz.path().join("table.csv"));
+    assert_eq!(summary_cli(plain.path(), &["--metric", "episode_success", "--csv", a.to_str().unwrap()]).0, Some(0));
+    assert_eq!(summary_cli(gz.path(), &["--metric", "episode_success", "--csv", b.to_str().unwrap()]).0, Some(0));
+    assert_eq!(std::fs::read(&b).unwrap(), std::fs::read(&a).unwrap());
+    assert!(String::from_utf8_lossy(&std::fs::read(&a).unwrap()).contains("171.375"), "the unfinished run's wall time is read");
+}
+
+/// Where both exist the plain CSV is read; a corrupt or truncated `.gz` is a
+/// one-line error naming it.
+#[test]
+fn a_plain_csv_wins_over_its_gz_and_a_corrupt_gz_is_named() {
+    let tmp = TempDir::new("gz-corrupt");
+    let dir = tmp.path().join("run");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("config.yaml"), "job: off_policy\nseed: 0\n").unwrap();
+    std::fs::write(dir.join("eval.csv"), format!("{EVAL_HEADER}\n0,0,0,0.0,0.25,100,1.0\n")).unwrap();
+    let other = TempDir::new("gz-other");
+    std::fs::create_dir_all(other.path().join("run")).unwrap();
+    std::fs::write(other.path().join("run/eval.csv"), format!("{EVAL_HEADER}\n0,0,0,0.0,0.75,100,1.0\n")).unwrap();
+    gzip_csvs(other.path());
+    let gz = std::fs::read(other.path().join("run/eval.csv.gz")).unwrap();
+    std::fs::write(dir.join("eval.csv.gz"), &gz).unwrap();
+    let loaded = runs::load(tmp.path(), "episode_success").unwrap();
+    assert_eq!(loaded.runs.len(), 1);
+    assert_eq!(loaded.runs[0].values, vec![0.25], "eval.csv, not eval.csv.gz");
+    std::fs::remove_file(dir.join("eval.csv")).unwrap();
+    assert_eq!(runs::load(tmp.path(), "episode_success").unwrap().runs[0].values, vec![0.75], "eval.csv.gz");
+
+    let path = "DIR/run/eval.csv.gz";
+    for (what, bytes) in [("not gzip", b"frame,step\n1,2\n".to_vec()), ("truncated", gz[..gz.len() - 6].to_vec())] {
+        std::fs::write(dir.join("eval.csv.gz"), bytes).unwrap();
+        let (code, _, stderr) = summary_cli(tmp.path(), &[]);
+        assert_eq!(code, Some(1), "{what}");
+        assert_eq!(stderr.lines().count(), 1, "{what}: {stderr}");
+        assert!(stderr.starts_with("hammerlab: ") && stderr.contains(path) && stderr.contains("not a valid gzip file"), "{what}: {stderr}");
+    }
+}
