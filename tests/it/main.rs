@@ -21,6 +21,7 @@ mod gridworlds;
 mod her;
 mod her_update;
 mod learning;
+mod links;
 mod mpc;
 mod policy_iteration;
 mod prerun;
