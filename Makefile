@@ -7,7 +7,7 @@ BIN := target/release/hammerlab
 APT_PKGS := libmujoco-dev libmujoco2.2.2 libosmesa6-dev ffmpeg fonts-dejavu-core
 ARGS ?=
 
-.PHONY: deps apt assets build analysis test gridworld off_policy ppo policy_iteration a2c her demos render bench clean-results mpc
+.PHONY: deps apt assets build analysis test gridworld off_policy ppo policy_iteration a2c her demos render bench mpc mutants
 
 deps: apt assets
 
@@ -86,6 +86,13 @@ CONFIG ?= off_policy
 
 sweep: build
 	$(BIN) --config $(CONFIG) -m $(ARGS)
+
+# Mutation testing of the learning code (cargo-mutants; not part of `test`:
+# about an hour per group on 2 cores): make mutants GROUP="a2c mpc"
+# (docs/testing.md, "Mutation testing"; tests/mutants.sh --list for the groups).
+GROUP ?=
+mutants: deps
+	@bash tests/mutants.sh $(GROUP)
 
 # A single-node SLURM cluster on this machine (for `--launcher slurm` and its test; root or sudo).
 slurm:
