@@ -96,16 +96,21 @@ pub fn analysis(sub: &str, args: &[String]) -> Result<()> {
     Err(err).with_context(|| format!("cannot run {}", exe.display()))
 }
 
-/// `hammerlab eval RUN_DIR`: re-evaluate a run's checkpoint with its own config.
+/// `hammerlab eval RUN_DIR`: re-evaluate a run's checkpoint with its own
+/// config, print the means and write the episodes to a new `reeval_N.csv` in
+/// the run directory (lengths in frames, as `eval.csv`). Videos only when
+/// this command line asks (`save_video=true`), whatever the run was trained with.
 pub fn eval(run_dir: &Path, dir: &Path, overrides: &[String]) -> Result<()> {
-    let (job, composed) = crate::launch::run_config(run_dir, dir, overrides)?;
+    let (job, mut composed) = crate::launch::run_config(run_dir, dir, overrides)?;
+    videos_only_if_asked(&mut composed.tree, overrides);
     let r = (job.eval)(&composed, run_dir).map_err(|e| {
         // A checkpoint that does not load after overrides: name the override that reshaped the networks.
         let text = format!("{e:#}");
         if !text.contains("checkpoint") {
             return e;
         }
-        let Ok((_, own)) = crate::launch::run_config(run_dir, dir, &[]) else { return e };
+        let Ok((_, mut own)) = crate::launch::run_config(run_dir, dir, &[]) else { return e };
+        videos_only_if_asked(&mut own.tree, overrides);
         let leaf = |v: Option<&serde_yaml::Value>| !matches!(v, Some(serde_yaml::Value::Mapping(_)));
         let changed = config::all_keys(&composed.tree).into_iter().find(|k| {
             let (new, old) = (config::lookup(&composed.tree, k), config::lookup(&own.tree, k));
@@ -126,19 +131,60 @@ pub fn eval(run_dir: &Path, dir: &Path, overrides: &[String]) -> Result<()> {
             None => e,
         }
     })?;
+    let csv = write_reeval_csv(run_dir, &r)?;
     println!(
-        "{}: {} episodes, success {:.3}, mean reward {:.3}, mean length {:.1}",
+        "{}: {} episodes, success {:.3}, mean reward {:.3}, mean length {:.1} frames; wrote {}",
         run_dir.display(),
         r.episodes.len(),
         r.success_rate,
         r.mean_reward,
-        r.mean_length
+        r.mean_length,
+        csv.display()
     );
     Ok(())
 }
 
+/// `save_video` off in a run's config tree unless `overrides` set it: a run
+/// trained with videos does not film every re-evaluation.
+fn videos_only_if_asked(tree: &mut serde_yaml::Value, overrides: &[String]) {
+    let asked = overrides.iter().any(|o| o.trim_start_matches('+').split('=').next() == Some("save_video"));
+    if let (false, serde_yaml::Value::Mapping(m)) = (asked, tree) {
+        if let Some(v) = m.get_mut("save_video") {
+            *v = serde_yaml::Value::Bool(false);
+        }
+    }
+}
+
+/// Columns of `reeval_N.csv`: one row per episode.
+pub const REEVAL_COLUMNS: &[&str] = &["episode", "episode_reward", "episode_success", "episode_length"];
+
+/// Write `r`'s episodes to the first free `reeval_N.csv` (N from 1) in
+/// `run_dir`; an earlier one is never overwritten.
+pub fn write_reeval_csv(run_dir: &Path, r: &crate::evaluate::EvalResult) -> Result<PathBuf> {
+    use std::io::Write;
+    let mut text = REEVAL_COLUMNS.join(",");
+    text.push('\n');
+    for (k, e) in r.episodes.iter().enumerate() {
+        text.push_str(&format!("{k},{:?},{},{}\n", e.reward, u8::from(e.success), e.length));
+    }
+    for n in 1.. {
+        let path = run_dir.join(format!("reeval_{n}.csv"));
+        match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
+            Ok(mut f) => {
+                f.write_all(text.as_bytes()).with_context(|| format!("cannot write {}", path.display()))?;
+                return Ok(path);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(anyhow::Error::from(e).context(format!("cannot create {}", path.display()))),
+        }
+    }
+    unreachable!("some reeval_N.csv is free")
+}
+
 /// `hammerlab trace --config NAME --actions FILE`: the job's env stepped with
-/// the file's actions (see [`crate::jobs::Job::trace`]).
+/// the file's actions (see [`crate::jobs::Job::trace`]), as CSV on stdout. A
+/// reader that closes stdout early (`| head`) ends the trace normally: exit 0,
+/// nothing on stderr.
 pub fn trace(dir: &Path, name: &str, actions: &Path, overrides: &[String]) -> Result<()> {
     let composed = config::compose(dir, name, overrides)?;
     let job = crate::jobs::of(&composed)?;
@@ -160,5 +206,5 @@ pub fn trace(dir: &Path, name: &str, actions: &Path, overrides: &[String]) -> Re
             Err(_) => return Err(ConfigError::new(format!("actions line {}: '{line}' is not numbers", i + 1)).into()),
         }
     }
-    (job.trace)(&composed, &parsed)
+    crate::logging::ended_by_reader((job.trace)(&composed, &parsed))
 }

@@ -72,10 +72,14 @@ pub fn run_episode<P>(model: &Arc<Model>, cfg: &HammerConfig, seed: u64, policy:
 where
     P: Fn(&[f32; 39]) -> Result<[f32; 4]>,
 {
+    // Ctrl-C answers within an episode's reset or step, not at the end of
+    // the evaluation (the reset is most of an episode's time).
+    crate::logging::check_interrupt()?;
     let mut env = HammerEnv::with_model(model.clone(), cfg, seed)?;
     let mut obs = env.reset()?;
     let (mut reward, mut length) = (0.0f64, 0usize);
     loop {
+        crate::logging::check_interrupt()?;
         let a = policy(&obs)?;
         let out = env.step(&a)?;
         reward += f64::from(out.reward);
@@ -133,6 +137,7 @@ where
     video.push(&renderer.render(env.data_mut())?.rgb)?;
     let (mut reward, mut length) = (0.0f64, 0usize);
     loop {
+        crate::logging::check_interrupt()?;
         let out = env.step(&policy(&obs)?)?;
         video.push(&renderer.render(env.data_mut())?.rgb)?;
         reward += f64::from(out.reward);

@@ -91,6 +91,55 @@ const COLORS: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
+/// Dash patterns (dash, gap in px) taken in turn once the colours are used up:
+/// solid, dashed, dotted, long dashes.
+const DASHES: [Option<(u32, u32)>; 4] = [None, Some((10, 6)), Some((3, 4)), Some((20, 6))];
+
+/// The colour and dash pattern of series `k`: the first ten solid in the
+/// palette's colours, the next ten dashed, and so on; 40 series are all
+/// told apart.
+pub fn series_style(k: usize) -> (RGBColor, Option<(u32, u32)>) {
+    (COLORS[k % COLORS.len()], DASHES[(k / COLORS.len()) % DASHES.len()])
+}
+
+/// The legend's labels: each setting by the parts of its name that tell it
+/// apart from the others ([`crate::summary::distinguishing`]), and its seeds.
+pub fn legend_labels(curves: &[Curve]) -> Vec<String> {
+    let names: Vec<String> = curves.iter().map(|c| c.setting.clone()).collect();
+    let (_, short) = crate::summary::distinguishing(&names);
+    short.iter().zip(curves).map(|(n, c)| format!("{n} (n={})", c.seeds)).collect()
+}
+
+/// `label` in lines no wider than `max` (as `width` measures them), broken
+/// after the commas between a setting's parts, a part too wide cut where it
+/// must be: a legend entry wraps instead of running off the image.
+pub fn wrap_label(label: &str, max: u32, width: &dyn Fn(&str) -> u32) -> Vec<String> {
+    let parts = crate::summary::setting_parts(label);
+    let mut lines: Vec<String> = Vec::new();
+    let mut cur = String::new();
+    for (i, part) in parts.iter().enumerate() {
+        let piece = if i + 1 < parts.len() { format!("{part},") } else { part.clone() };
+        let joined = format!("{cur}{piece}");
+        if cur.is_empty() || width(&joined) <= max {
+            cur = joined;
+        } else {
+            lines.push(std::mem::replace(&mut cur, piece));
+        }
+        // A line still too wide: cut it at the last character that fits.
+        while width(&cur) > max && cur.chars().count() > 1 {
+            let chars: Vec<char> = cur.chars().collect();
+            let mut n = chars.len() - 1;
+            while n > 1 && width(&chars[..n].iter().collect::<String>()) > max {
+                n -= 1;
+            }
+            lines.push(chars[..n].iter().collect());
+            cur = chars[n..].iter().collect();
+        }
+    }
+    lines.push(cur);
+    lines
+}
+
 /// `1500000` → `1.5M`, `20000` → `20k`.
 pub fn frames_label(x: f64) -> String {
     let a = x.abs();
@@ -128,37 +177,40 @@ pub fn draw(curves: &[Curve], opts: &PlotOptions) -> Result<()> {
     };
     let x_hi = if x_max > 0.0 { x_max * 1.02 } else { 1.0 };
 
-    let root = BitMapBackend::new(&opts.out, opts.size).into_drawing_area();
+    // The legend goes below the chart, never over a curve: entries in as many
+    // columns as the widest line allows, a row of 24 px plus 20 px for each
+    // line a long label wraps onto. The image grows when the legend needs more
+    // than half of it.
+    let (w, h) = opts.size;
+    let measure = BitMapBackend::new(&opts.out, (w, h)).into_drawing_area();
+    let label_style = ("sans-serif", 16).into_text_style(&measure);
+    let width = |t: &str| measure.estimate_text_size(t, &label_style).map(|(w, _)| w).unwrap_or(0);
+    let room = w.saturating_sub(40 + 44).max(40);
+    let labels: Vec<Vec<String>> = legend_labels(curves).iter().map(|l| wrap_label(l, room, &width)).collect();
+    let widest = labels.iter().flatten().map(|l| width(l)).max().unwrap_or(0) + 44;
+    let columns = ((w.saturating_sub(40)) / widest.max(1)).clamp(1, labels.len().max(1) as u32) as usize;
+    let row_h: Vec<u32> =
+        labels.chunks(columns).map(|r| 24 + 20 * (r.iter().map(Vec::len).max().unwrap_or(1) as u32 - 1)).collect();
+    let legend_h = row_h.iter().sum::<u32>() + 16;
+    let h = h.max(h / 2 + legend_h);
+    drop(measure);
+
+    let root = BitMapBackend::new(&opts.out, (w, h)).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| anyhow!("cannot draw {}: {e}", opts.out.display());
     root.fill(&WHITE).map_err(|e| err(&e))?;
     // The largest title size (26 px down to 12) that fits the width.
     let mut title_size = 26.0;
     while title_size > 12.0 {
-        let (w, _) = root
+        let (tw, _) = root
             .estimate_text_size(&opts.title, &("sans-serif", title_size).into_text_style(&root))
             .map_err(|e| err(&e))?;
-        if w + 40 <= opts.size.0 {
+        if tw + 40 <= w {
             break;
         }
         title_size -= 1.0;
     }
-    // The legend goes below the chart, never over a curve: entries in as many
-    // columns as the widest label allows, one row of 24 px each.
-    let labels: Vec<String> = curves.iter().map(|c| format!("{} (n={})", c.setting, c.seeds)).collect();
     let label_style = ("sans-serif", 16).into_text_style(&root);
-    let widest = labels
-        .iter()
-        .map(|l| root.estimate_text_size(l, &label_style).map(|(w, _)| w))
-        .collect::<Result<Vec<u32>, _>>()
-        .map_err(|e| err(&e))?
-        .into_iter()
-        .max()
-        .unwrap_or(0)
-        + 44;
-    let columns = ((opts.size.0.saturating_sub(40)) / widest.max(1)).clamp(1, labels.len().max(1) as u32) as usize;
-    let rows = labels.len().div_ceil(columns);
-    let legend_h = (rows as u32 * 24 + 16).min(opts.size.1 / 2);
-    let (plot_area, legend_area) = root.split_vertically(opts.size.1 - legend_h);
+    let (plot_area, legend_area) = root.split_vertically(h - legend_h);
     let mut chart = ChartBuilder::on(&plot_area)
         .caption(&opts.title, ("sans-serif", title_size))
         .margin(20)
@@ -182,15 +234,19 @@ pub fn draw(curves: &[Curve], opts: &PlotOptions) -> Result<()> {
 
     // Bands first, so that no band covers another setting's line.
     for (k, c) in curves.iter().enumerate() {
-        let color = COLORS[k % COLORS.len()];
+        let (color, _) = series_style(k);
         let mut band: Vec<(f64, f64)> = c.points.iter().map(|p| (p.frame, p.hi)).collect();
         band.extend(c.points.iter().rev().map(|p| (p.frame, p.lo)));
         chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.18).filled()))).map_err(|e| err(&e))?;
     }
     for (k, c) in curves.iter().enumerate() {
-        let color = COLORS[k % COLORS.len()];
+        let (color, dash) = series_style(k);
         let line = c.points.iter().map(|p| (p.frame, p.mean));
-        chart.draw_series(LineSeries::new(line, color.stroke_width(2))).map_err(|e| err(&e))?;
+        match dash {
+            None => chart.draw_series(LineSeries::new(line, color.stroke_width(2))),
+            Some((d, g)) => chart.draw_series(DashedLineSeries::new(line, d, g, color.stroke_width(2))),
+        }
+        .map_err(|e| err(&e))?;
         // Markers at the eval points while they are few enough to tell apart
         // (a curve of one eval is only its marker).
         if c.points.len() <= 40 {
@@ -198,16 +254,25 @@ pub fn draw(curves: &[Curve], opts: &PlotOptions) -> Result<()> {
             chart.draw_series(marks).map_err(|e| err(&e))?;
         }
     }
-    let col_w = (opts.size.0.saturating_sub(40) / columns as u32) as i32;
-    for (k, label) in labels.iter().enumerate() {
-        let color = COLORS[k % COLORS.len()];
-        let (x, y) = (20 + (k % columns) as i32 * col_w, 8 + (k / columns) as i32 * 24 + 12);
-        legend_area
-            .draw(&PathElement::new(vec![(x, y), (x + 30, y)], color.stroke_width(3)))
+    let col_w = (w.saturating_sub(40) / columns as u32) as i32;
+    let mut top = 8i32;
+    for (r, entries) in labels.chunks(columns).enumerate() {
+        for (c, lines) in entries.iter().enumerate() {
+            let k = r * columns + c;
+            let (color, dash) = series_style(k);
+            let (x, y) = (20 + c as i32 * col_w, top + 12);
+            let swatch = vec![(x, y), (x + 30, y)];
+            match dash {
+                None => legend_area.draw(&PathElement::new(swatch, color.stroke_width(3))),
+                Some((d, g)) => legend_area.draw(&DashedPathElement::new(swatch, d, g, color.stroke_width(3))),
+            }
             .map_err(|e| err(&e))?;
-        legend_area
-            .draw(&Text::new(label.clone(), (x + 38, y - 9), label_style.clone()))
-            .map_err(|e| err(&e))?;
+            for (i, line) in lines.iter().enumerate() {
+                let at = (x + 38, y - 9 + 20 * i as i32);
+                legend_area.draw(&Text::new(line.clone(), at, label_style.clone())).map_err(|e| err(&e))?;
+            }
+        }
+        top += row_h[r] as i32;
     }
     root.present().with_context(|| format!("cannot write {}", opts.out.display()))?;
     Ok(())
@@ -215,7 +280,28 @@ pub fn draw(curves: &[Curve], opts: &PlotOptions) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::frames_label;
+    use super::{frames_label, legend_labels, series_style, wrap_label, Curve};
+
+    #[test]
+    fn every_series_of_forty_has_its_own_colour_and_dash() {
+        let styles: Vec<_> = (0..40).map(series_style).collect();
+        for (i, a) in styles.iter().enumerate() {
+            assert!(styles[i + 1..].iter().all(|b| b != a), "series {i} shares its style");
+        }
+    }
+
+    #[test]
+    fn legend_labels_are_the_distinguishing_keys_and_wrap_without_cutting() {
+        let curve = |s: &str| Curve { setting: s.into(), seeds: 5, points: Vec::new() };
+        let curves = [curve("job=dqn,env=apple,reward=sparse"), curve("job=dqn,env=apple,reward=shaped")];
+        assert_eq!(legend_labels(&curves), ["reward=sparse (n=5)", "reward=shaped (n=5)"]);
+        // 10 px a character, 150 px a line.
+        let width = |t: &str| 10 * t.chars().count() as u32;
+        let lines = wrap_label("job=mpc,cost.w=[20,3,10,1],planner.horizon=2.5 (n=1)", 150, &width);
+        assert_eq!(lines, ["job=mpc,", "cost.w=[20,3,10", ",1],", "planner.horizon", "=2.5 (n=1)"]);
+        assert!(lines.iter().all(|l| width(l) <= 150), "{lines:?}");
+        assert_eq!(lines.concat(), "job=mpc,cost.w=[20,3,10,1],planner.horizon=2.5 (n=1)");
+    }
 
     #[test]
     fn labels() {

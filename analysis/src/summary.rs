@@ -128,9 +128,120 @@ pub fn format_table_by(rows: &[SummaryRow], metric: &str, threshold: f64, x: &st
     format_table_with(rows, metric, Some(threshold), x)
 }
 
+/// The widest line [`format_table_with`] prints (characters).
+pub const MAX_WIDTH: usize = 160;
+
 /// [`format_table_by`]; without a threshold (a metric that is not a rate) the
-/// "frames to ≥" column is left out.
+/// "frames to ≥" column is left out. No line is wider than [`MAX_WIDTH`]: when
+/// the settings' full names would make it so, the table names them by the
+/// parts that tell them apart (the shared ones are listed once below), and
+/// when even those are too wide, by labels S1, S2, … with a key below.
 pub fn format_table_with(rows: &[SummaryRow], metric: &str, threshold: Option<f64>, x: &str) -> String {
+    let full = table_text(rows, metric, threshold, x);
+    if widest(&full) <= MAX_WIDTH {
+        return full;
+    }
+    let names: Vec<String> = rows.iter().map(|r| r.setting.clone()).collect();
+    let (shared, short) = distinguishing(&names);
+    let renamed = |names: &[String]| -> Vec<SummaryRow> {
+        rows.iter().zip(names).map(|(r, n)| SummaryRow { setting: n.clone(), ..r.clone() }).collect()
+    };
+    let mut out = table_text(&renamed(&short), metric, threshold, x);
+    if widest(&out) > MAX_WIDTH {
+        let labels: Vec<String> = (1..=rows.len()).map(|k| format!("S{k}")).collect();
+        out = table_text(&renamed(&labels), metric, threshold, x);
+        let pad = labels.last().map_or(0, |l| l.len()) + 2;
+        for (label, name) in labels.iter().zip(&short) {
+            let lines = wrap_parts(&setting_parts(name), MAX_WIDTH - pad);
+            for (i, line) in lines.iter().enumerate() {
+                let head = if i == 0 { label.as_str() } else { "" };
+                out.push_str(&format!("{head:<pad$}{line}\n"));
+            }
+        }
+    }
+    if !shared.is_empty() {
+        let lines = wrap_parts(&shared, MAX_WIDTH - 16);
+        for (i, line) in lines.iter().enumerate() {
+            let head = if i == 0 { "every setting: " } else { "" };
+            out.push_str(&format!("{head:<16}{line}\n"));
+        }
+    }
+    out
+}
+
+fn widest(text: &str) -> usize {
+    text.lines().map(|l| l.chars().count()).max().unwrap_or(0)
+}
+
+/// The `key=value` parts of a setting name (`job=mpc,cost.w=[20,3],task=hand`):
+/// split at the commas outside brackets.
+pub fn setting_parts(name: &str) -> Vec<String> {
+    let (mut parts, mut depth, mut cur) = (Vec::new(), 0i32, String::new());
+    for c in name.chars() {
+        match c {
+            '[' | '{' | '(' => depth += 1,
+            ']' | '}' | ')' => depth -= 1,
+            ',' if depth <= 0 => {
+                parts.push(std::mem::take(&mut cur));
+                continue;
+            }
+            _ => {}
+        }
+        cur.push(c);
+    }
+    parts.push(cur);
+    parts
+}
+
+/// The parts every setting's name has (in the first name's order), and each
+/// name without them; a name left with nothing keeps its parts. One setting:
+/// nothing is shared.
+pub fn distinguishing(names: &[String]) -> (Vec<String>, Vec<String>) {
+    let parts: Vec<Vec<String>> = names.iter().map(|n| setting_parts(n)).collect();
+    if names.len() < 2 {
+        return (Vec::new(), names.to_vec());
+    }
+    let shared: Vec<String> = parts[0].iter().filter(|p| parts.iter().all(|q| q.contains(p))).cloned().collect();
+    let short = parts
+        .iter()
+        .map(|ps| {
+            let own: Vec<&str> = ps.iter().filter(|p| !shared.contains(p)).map(String::as_str).collect();
+            if own.is_empty() {
+                ps.join(",")
+            } else {
+                own.join(",")
+            }
+        })
+        .collect();
+    (shared, short)
+}
+
+/// `parts` joined by commas into lines of at most `width` characters, broken
+/// after a comma (a part longer than a line is cut into pieces).
+pub fn wrap_parts(parts: &[String], width: usize) -> Vec<String> {
+    let width = width.max(8);
+    let mut lines: Vec<String> = Vec::new();
+    let mut cur = String::new();
+    for (i, part) in parts.iter().enumerate() {
+        let piece = if i + 1 < parts.len() { format!("{part},") } else { part.clone() };
+        if !cur.is_empty() && cur.chars().count() + piece.chars().count() > width {
+            lines.push(std::mem::take(&mut cur));
+        }
+        cur.push_str(&piece);
+        while cur.chars().count() > width {
+            let head: String = cur.chars().take(width).collect();
+            cur = cur.chars().skip(width).collect();
+            lines.push(head);
+        }
+    }
+    if !cur.is_empty() || lines.is_empty() {
+        lines.push(cur);
+    }
+    lines
+}
+
+/// The aligned table of `rows` as they are named.
+fn table_text(rows: &[SummaryRow], metric: &str, threshold: Option<f64>, x: &str) -> String {
     let xs = if x == "frame" { "frames".to_string() } else { format!("{x}s") };
     let mut header = vec!["setting".to_string(), "seeds".into(), format!("final {x}"), format!("final {metric}"), "IQM".into()];
     header.push("95 % CI".into());
@@ -216,6 +327,22 @@ fn frames_text(f: f64) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn setting_names_split_outside_brackets_and_shared_parts_drop_out() {
+        use super::{distinguishing, setting_parts, wrap_parts};
+        assert_eq!(setting_parts("job=mpc,cost.w=[20,3],task=hand"), ["job=mpc", "cost.w=[20,3]", "task=hand"]);
+        let names: Vec<String> =
+            ["job=dqn,env=apple,reward=sparse", "job=dqn,env=apple,reward=shaped"].iter().map(|s| s.to_string()).collect();
+        let (shared, short) = distinguishing(&names);
+        assert_eq!(shared, ["job=dqn", "env=apple"]);
+        assert_eq!(short, ["reward=sparse", "reward=shaped"]);
+        // One setting: its whole name.
+        assert_eq!(distinguishing(&names[..1]).1, names[..1]);
+        let parts: Vec<String> = ["aaaa=1", "bbbb=2", "cccc=3"].iter().map(|s| s.to_string()).collect();
+        assert_eq!(wrap_parts(&parts, 14), ["aaaa=1,bbbb=2,", "cccc=3"]);
+        assert!(wrap_parts(&["x".repeat(30)], 10).iter().all(|l| l.len() <= 10));
+    }
+
     #[test]
     fn values_keep_three_significant_places_for_rates_and_fewer_for_large_numbers() {
         use super::value_text;

@@ -399,3 +399,42 @@ fn compute_only_keys_are_not_settings_and_repeated_seeds_are_named() {
     let (_, stderr) = run(&["--group-by", "eval_workers", "--ignore", "eval_workers"]);
     assert!(stderr.contains("contradict"), "{stderr}");
 }
+
+/// Runs of 13 settings that differ in six keys with long values (as a folder
+/// of MPC weight sweeps): their full names make a table row of ~300 characters.
+fn long_settings(tmp: &TempDir) {
+    for k in 0..13u32 {
+        let dir = tmp.path().join(format!("mpc/{k}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let w: Vec<String> = (0..12).map(|i| format!("{}.{}", k + i, k)).collect();
+        let config = format!(
+            "job: off_policy\nseed: 1\ncost:\n  weights_of_every_residual_term: [{}]\nplanner:\n  horizon_seconds: {}\n  \
+             number_of_samples: {}\n  noise_standard_deviation: 0.{k}\n  interpolation_kind: spline_{k}\ntask: quadruped_{k}\n",
+            w.join(", "),
+            1.0 + f64::from(k) / 8.0,
+            64 + k
+        );
+        std::fs::write(dir.join("config.yaml"), config).unwrap();
+        let eval = format!("{EVAL_HEADER}\n0,0,0,0.0,0.{k},100,1\n1000,500,5,1.0,0.{k},100,2\n");
+        std::fs::write(dir.join("eval.csv"), eval).unwrap();
+    }
+}
+
+#[test]
+fn the_summary_of_long_settings_stays_within_160_characters_and_loses_no_key() {
+    let tmp = TempDir::new("long-settings");
+    long_settings(&tmp);
+    let res = Command::new(env!("CARGO_BIN_EXE_hammerlab-analysis")).arg("summary").arg(tmp.path()).output().unwrap();
+    let text = String::from_utf8_lossy(&res.stdout);
+    assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
+    for l in text.lines().skip(1) {
+        assert!(l.chars().count() <= summary::MAX_WIDTH, "{} characters: {l}", l.chars().count());
+    }
+    // Rows by label, and the key below names every setting in full (wrapped lines joined).
+    assert!(text.lines().any(|l| l.starts_with("S13 ")), "{text}");
+    let joined: String = text.lines().map(str::trim).collect();
+    for k in 0..13 {
+        assert!(joined.contains(&format!("task=quadruped_{k}")), "setting {k} missing:\n{text}");
+        assert!(joined.contains(&format!("planner.interpolation_kind=spline_{k}")), "setting {k} missing:\n{text}");
+    }
+}

@@ -592,6 +592,7 @@ pub fn evaluate(
 ) -> Result<EvalOutcome> {
     let (mut succ, mut any, mut ret, mut dist) = (0.0, 0.0, 0.0, 0.0);
     for k in 0..n {
+        crate::logging::check_interrupt()?;
         let mut obs = env.reset()?;
         let mut hit = false;
         if k == 0 {

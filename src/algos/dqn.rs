@@ -469,13 +469,20 @@ pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
     ))
 }
 
-/// `hammerlab trace` for the gridworlds: one row per action (an integer).
+/// `hammerlab trace` for the gridworlds: one CSV row per action (an integer)
+/// on stdout, the grid after each step on stderr.
 pub fn trace(cfg: &DqnConfig, actions: &[(usize, Vec<f64>)]) -> Result<()> {
+    use crate::logging::out_line;
     let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, cfg.seed);
     env.reset();
     let (_, num_actions) = cfg.env.dims();
-    println!("step,reward,terminated,truncated,mine");
-    print!("{}", env.render_text());
+    // stdout is the CSV alone; the grid after each step goes to stderr.
+    let picture = |text: String| {
+        use std::io::Write;
+        let _ = std::io::stderr().lock().write_all(text.as_bytes());
+    };
+    out_line("step,reward,terminated,truncated,mine")?;
+    picture(format!("step 0\n{}", env.render_text()));
     for (line, a) in actions {
         let action = match a.as_slice() {
             [v] if v.fract() == 0.0 && *v >= 0.0 && (*v as usize) < num_actions => *v as usize,
@@ -485,15 +492,15 @@ pub fn trace(cfg: &DqnConfig, actions: &[(usize, Vec<f64>)]) -> Result<()> {
             }
         };
         let s = env.step(action)?;
-        println!(
+        out_line(&format!(
             "{},{:?},{},{},{}",
             env.t(),
             s.reward,
             u8::from(s.terminated),
             u8::from(s.truncated),
             u8::from(s.mine)
-        );
-        print!("{}", env.render_text());
+        ))?;
+        picture(format!("step {}\n{}", env.t(), env.render_text()));
         if s.terminated || s.truncated {
             break;
         }

@@ -179,11 +179,12 @@ impl CartPole {
 /// `hammerlab trace` for cart-pole configs: reset (`env.init_state` or the
 /// seeded draw), then one row per action.
 pub fn trace(cfg: &CartPoleConfig, seed: u64, actions: &[(usize, Vec<f64>)]) -> Result<()> {
+    use crate::logging::out_line;
     let mut env = CartPole::new(cfg, seed);
     env.reset();
-    println!("step,x,x_dot,theta,theta_dot,reward,terminated,truncated");
+    out_line("step,x,x_dot,theta,theta_dot,reward,terminated,truncated")?;
     let state = env.state();
-    println!("0,{:?},{:?},{:?},{:?},,0,0", state[0], state[1], state[2], state[3]);
+    out_line(&format!("0,{:?},{:?},{:?},{:?},,0,0", state[0], state[1], state[2], state[3]))?;
     for (line, a) in actions {
         let action = match a.as_slice() {
             [v] if *v == 0.0 || *v == 1.0 => *v as usize,
@@ -196,7 +197,7 @@ pub fn trace(cfg: &CartPoleConfig, seed: u64, actions: &[(usize, Vec<f64>)]) -> 
         };
         let out = env.step(action).map_err(|e| anyhow::anyhow!("actions line {line}: {e}"))?;
         let s = env.state();
-        println!(
+        out_line(&format!(
             "{},{:?},{:?},{:?},{:?},{:?},{},{}",
             env.t(),
             s[0],
@@ -206,7 +207,7 @@ pub fn trace(cfg: &CartPoleConfig, seed: u64, actions: &[(usize, Vec<f64>)]) -> 
             out.reward,
             u8::from(out.terminated),
             u8::from(out.truncated)
-        );
+        ))?;
         if out.terminated || out.truncated {
             break;
         }

@@ -446,19 +446,20 @@ pub fn reach_controller(obs: &GoalObs, gain: f32) -> [f32; ACT_DIM] {
 
 /// `hammerlab trace` for Fetch: one row per action (4 numbers; 3 are padded with 0).
 pub fn trace(cfg: &FetchConfig, seed: u64, actions: &[(usize, Vec<f64>)]) -> Result<()> {
+    use crate::logging::out_line;
     let mut env = FetchEnv::new(cfg, seed)?;
     let obs = env.reset()?;
     let has_obj = cfg.name.has_object();
     let obj_cols = if has_obj { ",obj_x,obj_y,obj_z" } else { "" };
-    println!("step,grip_x,grip_y,grip_z{obj_cols},goal_x,goal_y,goal_z,distance,reward,success,truncated");
+    out_line(&format!("step,grip_x,grip_y,grip_z{obj_cols},goal_x,goal_y,goal_z,distance,reward,success,truncated"))?;
     let row = |t: usize, env: &FetchEnv, obs: &GoalObs, tail: String| {
         let g = env.grip_pos();
         let obj = env.object_pos().map(|p| format!(",{},{},{}", p[0], p[1], p[2])).unwrap_or_default();
         let goal = env.goal();
         let d = goal_distance(&obs.achieved_goal, &obs.desired_goal);
-        println!("{t},{},{},{}{obj},{},{},{},{d}{tail}", g[0], g[1], g[2], goal[0], goal[1], goal[2]);
+        out_line(&format!("{t},{},{},{}{obj},{},{},{},{d}{tail}", g[0], g[1], g[2], goal[0], goal[1], goal[2]))
     };
-    row(0, &env, &obs, ",,,".into());
+    row(0, &env, &obs, ",,,".into())?;
     for (line, a) in actions {
         let mut act = [0f32; ACT_DIM];
         if a.len() != 3 && a.len() != ACT_DIM {
@@ -470,7 +471,7 @@ pub fn trace(cfg: &FetchConfig, seed: u64, actions: &[(usize, Vec<f64>)]) -> Res
             act[i] = *v as f32;
         }
         let s = env.step(&act)?;
-        row(env.t(), &env, &s.obs, format!(",{},{},{}", s.reward, u8::from(s.success), u8::from(s.truncated)));
+        row(env.t(), &env, &s.obs, format!(",{},{},{}", s.reward, u8::from(s.success), u8::from(s.truncated)))?;
         if s.truncated {
             break;
         }

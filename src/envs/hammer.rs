@@ -384,15 +384,16 @@ fn prepare_welds(model: &mut Model) {
 /// CSV row per action (4 numbers in [−1, 1] a line): observation, reward,
 /// success, truncated (the time limit).
 pub fn trace(cfg: &HammerConfig, seed: u64, actions: &[(usize, Vec<f64>)]) -> Result<()> {
+    use crate::logging::out_line;
     let mut env = HammerEnv::new(cfg, seed)?;
     let obs = env.reset()?;
     let head: Vec<String> = (0..39).map(|i| format!("obs_{i}")).collect();
-    println!("step,{},reward,success,terminated,truncated", head.join(","));
+    out_line(&format!("step,{},reward,success,terminated,truncated", head.join(",")))?;
     let row = |t: usize, obs: &[f32; 39], tail: &str| {
         let cells: Vec<String> = obs.iter().map(|v| format!("{v:?}")).collect();
-        println!("{t},{},{tail}", cells.join(","));
+        out_line(&format!("{t},{},{tail}", cells.join(",")))
     };
-    row(0, &obs, ",,0,0");
+    row(0, &obs, ",,0,0")?;
     for (line, a) in actions {
         let action: [f32; 4] = match a.as_slice() {
             [x, y, z, g] if a.iter().all(|v| v.is_finite()) => [*x as f32, *y as f32, *z as f32, *g as f32],
@@ -404,7 +405,7 @@ pub fn trace(cfg: &HammerConfig, seed: u64, actions: &[(usize, Vec<f64>)]) -> Re
             }
         };
         let out = env.step(&action).map_err(|e| anyhow::anyhow!("actions line {line}: {e}"))?;
-        row(env.t(), &out.obs, &format!("{:?},{},0,{}", out.reward, u8::from(out.success), u8::from(out.done)));
+        row(env.t(), &out.obs, &format!("{:?},{},0,{}", out.reward, u8::from(out.success), u8::from(out.done)))?;
         if out.done {
             break;
         }

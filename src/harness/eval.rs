@@ -138,12 +138,16 @@ impl Evaluator {
 
     /// `hammerlab eval RUN_DIR`: the checkpoint's policy on the run's evaluation
     /// episodes (those of frame 0), and with `save_video` MP4s of three of them.
+    /// Lengths are in frames (agent steps × `action_repeat`), as `eval.csv`'s.
     pub fn reevaluate<P>(&self, run_dir: &Path, policy: &P) -> Result<EvalResult>
     where
         P: Fn(&[f32; 39]) -> Result<[f32; 4]> + Sync,
     {
         let seeds = eval_seeds(self.seed, self.episodes, 0, self.fresh_starts);
-        let r = evaluate(&self.model, &self.env, &seeds, &self.pool, self.workers, policy)?;
+        let mut r = evaluate(&self.model, &self.env, &seeds, &self.pool, self.workers, policy)?;
+        let repeat = self.env.action_repeat;
+        r.episodes.iter_mut().for_each(|e| e.length *= repeat);
+        r.mean_length *= repeat as f64;
         if self.save_video {
             for (k, s) in seeds.iter().enumerate().take(3) {
                 let path = run_dir.join(format!("videos/reeval_{k}.mp4"));

@@ -49,6 +49,40 @@ pub fn print_out(text: &str) {
     let _ = out.write_all(text.as_bytes()).and_then(|_| out.flush());
 }
 
+/// stdout was closed by its reader (`hammerlab trace … | head`): the output
+/// ends there, a normal end (see [`out_line`]).
+#[derive(Debug)]
+pub struct ClosedStdout;
+
+impl std::fmt::Display for ClosedStdout {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("stdout was closed")
+    }
+}
+
+impl std::error::Error for ClosedStdout {}
+
+/// Write one line of a command's data to stdout: `Err(ClosedStdout)` once the
+/// reader went away (a broken pipe), for the command to stop on and end
+/// normally, other write errors as they are (println! would panic on both).
+pub fn out_line(line: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{line}") {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(ClosedStdout.into()),
+        Err(e) => Err(anyhow::Error::from(e).context("cannot write to stdout")),
+    }
+}
+
+/// `r`, with a reader's closing of stdout ([`ClosedStdout`]) as a normal end.
+pub fn ended_by_reader(r: anyhow::Result<()>) -> anyhow::Result<()> {
+    match r {
+        Err(e) if e.downcast_ref::<ClosedStdout>().is_some() => Ok(()),
+        r => r,
+    }
+}
+
 /// UTC wall-clock time as `YYYYmmdd-HHMMSS`.
 pub fn timestamp() -> String {
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);

@@ -29,4 +29,5 @@ mod sweep_grid;
 mod sweep_local;
 mod sweep_slurm;
 mod tensorboard;
+mod ux;
 mod vec_env;
