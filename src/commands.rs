@@ -208,3 +208,27 @@ pub fn trace(dir: &Path, name: &str, actions: &Path, overrides: &[String]) -> Re
     }
     crate::logging::ended_by_reader((job.trace)(&composed, &parsed))
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::evaluate::{EpisodeStats, EvalResult};
+
+    #[test]
+    fn a_reevaluation_csv_never_overwrites_an_earlier_one() {
+        let dir = std::env::temp_dir().join(format!("hl-reeval-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let result = |length| EvalResult {
+            episodes: vec![EpisodeStats { reward: 0.5, success: true, length }],
+            mean_reward: 0.5,
+            success_rate: 1.0,
+            mean_length: length as f64,
+        };
+        let first = super::write_reeval_csv(&dir, &result(100)).unwrap();
+        let second = super::write_reeval_csv(&dir, &result(60)).unwrap();
+        assert_eq!((first.file_name().unwrap(), second.file_name().unwrap()), ("reeval_1.csv".as_ref(), "reeval_2.csv".as_ref()));
+        assert_eq!(std::fs::read_to_string(&first).unwrap(), "episode,episode_reward,episode_success,episode_length\n0,0.5,1,100\n");
+        assert!(std::fs::read_to_string(&second).unwrap().ends_with("0,0.5,1,60\n"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
