@@ -264,7 +264,7 @@ pub fn draw(curves: &[Curve], opts: &PlotOptions) -> Result<()> {
             let swatch = vec![(x, y), (x + 30, y)];
             match dash {
                 None => legend_area.draw(&PathElement::new(swatch, color.stroke_width(3))),
-                Some((d, g)) => legend_area.draw(&DashedPathElement::new(swatch, d, g, color.stroke_width(3))),
+                Some((d, g)) => legend_area.draw(&plotters::element::DashedPathElement::new(swatch, d, g, color.stroke_width(3))),
             }
             .map_err(|e| err(&e))?;
             for (i, line) in lines.iter().enumerate() {
