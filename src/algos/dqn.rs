@@ -11,10 +11,11 @@
 //! - Target network: every `target_update_every` steps θ̄ ← τθ + (1 − τ)θ̄
 //!   (`target_tau` 1: a hard copy).
 //! - ε-greedy, ε linear from `epsilon_start` to `epsilon_end` over
-//!   `epsilon_decay_steps`; evaluation is greedy on a fixed set of seeded
-//!   layouts (never the training stream's).
+//!   `epsilon_decay_steps`, then flat; evaluation is greedy on a fixed set of
+//!   seeded layouts (never the training stream's), its tie-breaks drawn from a
+//!   stream of its own, so when and how often it runs leaves training as it is.
 
-use crate::envs::gridworlds::{GridEnv, GridEnvConfig, RewardMode};
+use crate::envs::gridworlds::{GridEnv, GridEnvConfig, GridStep, RewardMode};
 use crate::error::ConfigError;
 use crate::harness::schedule::Every;
 use crate::harness::{require, JobConfig};
@@ -88,7 +89,8 @@ impl JobConfig for DqnConfig {
     }
 }
 
-/// ε at env step `t`.
+/// ε at env step `t` (0-based): `epsilon_start` at 0, `epsilon_end` from
+/// `epsilon_decay_steps` on.
 pub fn epsilon(cfg: &DqnConfig, t: u64) -> f64 {
     let mix = if cfg.epsilon_decay_steps == 0 { 1.0 } else { (t as f64 / cfg.epsilon_decay_steps as f64).min(1.0) };
     cfg.epsilon_start + (cfg.epsilon_end - cfg.epsilon_start) * mix
@@ -121,8 +123,20 @@ pub struct Agent {
     obs_dim: usize,
     gamma: f64,
     double: bool,
+    tau: f64,
+    target_every: u64,
     rng: ChaCha8Rng,
     device: Device,
+}
+
+/// A greedy action of `q`, ties broken by `rng` (drawn from only when there is a tie).
+pub fn argmax_ties(q: &[f32], rng: &mut ChaCha8Rng) -> usize {
+    let best = q.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let ties: Vec<usize> = (0..q.len()).filter(|&a| q[a] == best).collect();
+    match ties.len() {
+        1 => ties[0],
+        n => ties[rng.gen_range(0..n)],
+    }
 }
 
 impl Agent {
@@ -136,7 +150,8 @@ impl Agent {
         let target = q.deep_clone()?;
         let opt = Adam::new(q.vars(), AdamConfig::new(cfg.lr));
         let rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "agent", 0));
-        Ok(Agent { q, target, opt, num_actions, obs_dim, gamma: cfg.gamma, double: cfg.double_dqn, rng, device })
+        let (gamma, double, tau, target_every) = (cfg.gamma, cfg.double_dqn, cfg.target_tau, cfg.target_update_every);
+        Ok(Agent { q, target, opt, num_actions, obs_dim, gamma, double, tau, target_every, rng, device })
     }
 
     /// Q(s, ·) of one observation.
@@ -145,15 +160,17 @@ impl Agent {
         Ok(self.q.forward(&o, Grad::Frozen)?.flatten_all()?.to_vec1::<f32>()?)
     }
 
-    /// ε-greedy (ties of the greedy action broken at random).
+    /// The training policy: ε-greedy on the agent's own stream.
     pub fn act(&mut self, obs: &[f32], eps: f64) -> Result<usize> {
         if eps > 0.0 && self.rng.gen::<f64>() < eps {
             return Ok(self.rng.gen_range(0..self.num_actions));
         }
-        let q = self.q_values(obs)?;
-        let best = q.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        let ties: Vec<usize> = (0..q.len()).filter(|&a| q[a] == best).collect();
-        Ok(ties[self.rng.gen_range(0..ties.len())])
+        Ok(argmax_ties(&self.q_values(obs)?, &mut self.rng))
+    }
+
+    /// A greedy action, ties broken by `rng` (evaluation's: never the training stream).
+    pub fn greedy(&self, obs: &[f32], rng: &mut ChaCha8Rng) -> Result<usize> {
+        Ok(argmax_ties(&self.q_values(obs)?, rng))
     }
 
     /// y = r + γ·(1 − terminal)·Q̄(s′, a*), `[B, 1]`, no gradient.
@@ -187,10 +204,20 @@ impl Agent {
         soft_update(&self.q.vars(), &self.target.vars(), tau)?;
         Ok(())
     }
+
+    /// After `steps_done` env steps: the `target_tau` update when they are a
+    /// multiple of `target_update_every`; whether it ran.
+    pub fn sync_target(&self, steps_done: u64) -> Result<bool> {
+        let due = steps_done % self.target_every == 0;
+        if due {
+            self.update_target(self.tau)?;
+        }
+        Ok(due)
+    }
 }
 
 /// The replay buffer: the newest `capacity` transitions.
-struct Replay {
+pub struct Replay {
     obs_dim: usize,
     capacity: usize,
     obs: Vec<f32>,
@@ -204,7 +231,7 @@ struct Replay {
 }
 
 impl Replay {
-    fn new(obs_dim: usize, capacity: usize, seed: u64) -> Self {
+    pub fn new(obs_dim: usize, capacity: usize, seed: u64) -> Self {
         let z = |k: usize| Vec::with_capacity(k.min(1 << 16));
         Replay {
             obs_dim,
@@ -218,6 +245,12 @@ impl Replay {
             len: 0,
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
+    }
+
+    /// The transition of `act` from `obs`: terminal only where the task ended
+    /// (`terminated`); a time-limit truncation bootstraps.
+    pub fn push_step(&mut self, obs: &[f32], act: usize, out: &GridStep) {
+        self.push(obs, act, out.reward, &out.obs, out.terminated);
     }
 
     fn push(&mut self, obs: &[f32], act: usize, rew: f64, next_obs: &[f32], terminal: bool) {
@@ -238,7 +271,8 @@ impl Replay {
         self.next = (self.next + 1) % self.capacity;
     }
 
-    fn sample(&mut self, n: usize, device: &Device) -> Result<DqnBatch> {
+    /// `n` transitions drawn uniformly, with replacement.
+    pub fn sample(&mut self, n: usize, device: &Device) -> Result<DqnBatch> {
         let d = self.obs_dim;
         let idx: Vec<usize> = (0..n).map(|_| self.rng.gen_range(0..self.len)).collect();
         let rows = |src: &[f32]| idx.iter().flat_map(|&i| src[i * d..(i + 1) * d].iter().copied()).collect::<Vec<_>>();
@@ -348,8 +382,9 @@ pub fn evaluate_policy(
 }
 
 /// A greedy episode on evaluation layout 0, as text frames.
-pub fn greedy_episode_text(agent: &mut Agent, cfg: &DqnConfig) -> Result<String> {
+pub fn greedy_episode_text(agent: &Agent, cfg: &DqnConfig) -> Result<String> {
     let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, derive(cfg.seed, "eval", 0));
+    let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "greedy_episode_ties", 0));
     let mut obs = env.reset();
     let mut out = format!("step 0\n{}", env.render_text());
     let names: &[&str] = match cfg.env {
@@ -357,7 +392,7 @@ pub fn greedy_episode_text(agent: &mut Agent, cfg: &DqnConfig) -> Result<String>
         GridEnvConfig::GridworldMines(_) => &["left", "right", "down", "up"],
     };
     loop {
-        let a = agent.act(&obs, 0.0)?;
+        let a = agent.greedy(&obs, &mut ties)?;
         let s = env.step(a)?;
         let end = if s.terminated {
             " (done)"
@@ -407,7 +442,9 @@ pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
         if eval_every.at(step) || step == cfg.num_train_steps {
             let at = (step, episode, start.elapsed().as_secs_f64());
             let (n, seed) = (cfg.num_eval_episodes, cfg.seed);
-            let row = evaluate_policy(&cfg.env, cfg.reward, cfg.gamma, seed, n, at, |o| agent.act(o, 0.0))?;
+            // Its own stream (per evaluation, as the tabular job's): training never sees it.
+            let mut ties = ChaCha8Rng::seed_from_u64(derive(seed, "eval_ties", step));
+            let row = evaluate_policy(&cfg.env, cfg.reward, cfg.gamma, seed, n, at, |o| agent.greedy(o, &mut ties))?;
             eval.write(&row)?;
             let (s, r, l) = (row.episode_success, row.episode_reward, row.episode_length);
             run.note(&format!("eval step {step}: success {s:.3} return {r:.3} length {l:.1}"))?;
@@ -420,7 +457,7 @@ pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
         let eps = epsilon(cfg, step);
         let a = agent.act(&obs, eps)?;
         let out = env.step(a)?;
-        replay.push(&obs, a, out.reward, &out.obs, out.terminated);
+        replay.push_step(&obs, a, &out);
         ep_ret += out.reward;
         ep_mines += f64::from(u8::from(out.mine));
         obs = out.obs;
@@ -447,9 +484,7 @@ pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
             means.loss.add(loss);
             means.q_mean.add(q);
         }
-        if (step + 1) % cfg.target_update_every == 0 {
-            agent.update_target(cfg.target_tau)?;
-        }
+        agent.sync_target(step + 1)?;
         if log_every.crossed(step, step + 1) {
             let m = std::mem::take(&mut means);
             learner.write(&LearnerRow { frame: step + 1, step: step + 1, ..m })?;
@@ -459,7 +494,7 @@ pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
         }
     }
     bar.finish();
-    let text = greedy_episode_text(&mut agent, cfg)?;
+    let text = greedy_episode_text(&agent, cfg)?;
     std::fs::write(run.file("greedy_episode.txt"), &text)?;
     run.say(&format!(
         "dqn done: {} env steps in {:.1} s, final eval success {last_success:.2}; a greedy episode: {}",
