@@ -261,3 +261,149 @@ fn tabular_q_learning_runs_as_the_comparison_row() {
     assert_eq!(out.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+// Potential-based shaping (Ng et al. 1999): F = γΦ(s′) − Φ(s), Φ(terminal) = 0,
+// so over an episode that terminates at step T, Σ_t γ^t F_t = −Φ(s₀); over one
+// truncated at T it is γ^T Φ(s_T) − Φ(s₀).
+
+fn apple_world(shaping: AppleShaping, max_steps: usize, mode: RewardMode, gamma: f64) -> GridEnv {
+    let cfg = GridEnvConfig::GridworldApple(AppleConfig { size: 6, max_steps, view: View::Absolute, shaping });
+    let mut env = GridEnv::new(&cfg, mode, gamma, 4);
+    env.reset();
+    let GridEnv::Apple(w) = &mut env else { unreachable!() };
+    (w.apple, w.plate) = ((2, 1), (4, 3));
+    env
+}
+
+/// Discounted return and the steps taken, stopping at the episode's end.
+fn discounted(env: &mut GridEnv, path: &[usize], gamma: f64) -> (f64, usize, bool) {
+    let (mut g, mut disc) = (0.0, 1.0);
+    for (t, &a) in path.iter().enumerate() {
+        let s = env.step(a).unwrap();
+        g += disc * s.reward;
+        disc *= gamma;
+        if s.terminated || s.truncated {
+            return (g, t + 1, s.terminated);
+        }
+    }
+    (g, path.len(), false)
+}
+
+const L: usize = 0;
+const R: usize = 1;
+const D: usize = 2;
+const U: usize = 3;
+const USE: usize = 4;
+
+/// Φ of scenario A by its documented formula (6×6: 2N = 12).
+fn apple_phi(s: &AppleShaping, stages_done: f64, agent: (usize, usize), target: (usize, usize)) -> f64 {
+    let d = agent.0.abs_diff(target.0) + agent.1.abs_diff(target.1);
+    s.subtask * stages_done - s.distance * d as f64 / 12.0
+}
+
+#[test]
+fn apple_shaping_telescopes_to_minus_phi0_with_gamma_below_one() {
+    let gamma = 0.9;
+    let shaping = AppleShaping { subtask: 0.3, distance: 0.5, step_penalty: 0.01 };
+    // Φ(s₀): nothing done, 3 cells from the apple at (2, 1).
+    let phi0 = apple_phi(&shaping, 0.0, (0, 0), (2, 1));
+    let direct = vec![R, R, U, USE, USE, R, R, U, U, USE];
+    let detour = vec![U, USE, R, R, D, U, USE, L, R, USE, R, USE, U, R, U, D, U, USE];
+    for path in [direct, detour] {
+        let (sparse, n0, done0) = discounted(&mut apple_world(shaping.clone(), 100, RewardMode::Sparse, gamma), &path, gamma);
+        let (shaped, n, done) = discounted(&mut apple_world(shaping.clone(), 100, RewardMode::Shaped, gamma), &path, gamma);
+        assert!(done && done0 && n == path.len() && n0 == n, "{path:?} places the slices at its last step");
+        assert!((sparse - gamma.powi(n as i32 - 1)).abs() < 1e-12, "{path:?}: the sparse 1 at the end, {sparse}");
+        let penalties: f64 = (0..n).map(|t| shaping.step_penalty * gamma.powi(t as i32)).sum();
+        let want = sparse - phi0 - penalties;
+        assert!((shaped - want).abs() < 1e-12, "{path:?}: shaped {shaped} vs sparse − Φ(s₀) − penalties {want}");
+    }
+}
+
+#[test]
+fn a_truncated_apple_episode_keeps_the_potential_of_its_last_state() {
+    let gamma = 0.9;
+    let shaping = AppleShaping { subtask: 0.3, distance: 0.5, step_penalty: 0.0 };
+    // Cut, carried, then the time limit one cell from the plate at (4, 3).
+    let path = [R, R, U, USE, USE, R, R, U];
+    let mut env = apple_world(shaping.clone(), path.len(), RewardMode::Shaped, gamma);
+    let (g, n, done) = discounted(&mut env, &path, gamma);
+    assert!(!done && n == path.len());
+    let GridEnv::Apple(w) = &env else { unreachable!() };
+    assert_eq!((w.stage, w.agent), (Stage::Carried, (4, 2)));
+    let phi_t = apple_phi(&shaping, 2.0, (4, 2), (4, 3));
+    let phi0 = apple_phi(&shaping, 0.0, (0, 0), (2, 1));
+    let want = gamma.powi(n as i32) * phi_t - phi0;
+    assert!((g - want).abs() < 1e-12, "truncated: {g} vs γ^T Φ(s_T) − Φ(s₀) = {want}");
+}
+
+#[test]
+fn each_apple_step_pays_gamma_phi_next_minus_phi_and_the_stages_advance() {
+    let gamma = 0.9;
+    let sh = AppleShaping { subtask: 0.3, distance: 0.5, step_penalty: 0.0 };
+    let (apple, plate) = ((2, 1), (4, 3));
+    let mut env = apple_world(sh.clone(), 100, RewardMode::Shaped, gamma);
+    // (action, agent after, stage after, stages done before → after, target before → after)
+    let whole = (0.0, apple);
+    let cut = (1.0, apple);
+    let carried = (2.0, plate);
+    let steps = [
+        (R, (1, 0), Stage::Whole, whole, whole),
+        (USE, (1, 0), Stage::Whole, whole, whole), // `use` off the apple: nothing
+        (R, (2, 0), Stage::Whole, whole, whole),
+        (U, (2, 1), Stage::Whole, whole, whole),
+        (USE, (2, 1), Stage::Cut, whole, cut), // the cut: +γ·subtask on the apple's cell
+        (L, (1, 1), Stage::Cut, cut, cut),
+        (USE, (1, 1), Stage::Cut, cut, cut), // off the slices: no pick-up
+        (R, (2, 1), Stage::Cut, cut, cut),
+        (USE, (2, 1), Stage::Carried, cut, carried), // picked up: the target becomes the plate
+        (R, (3, 1), Stage::Carried, carried, carried),
+        (USE, (3, 1), Stage::Carried, carried, carried), // off the plate: nothing
+        (R, (4, 1), Stage::Carried, carried, carried),
+        (U, (4, 2), Stage::Carried, carried, carried),
+        (U, (4, 3), Stage::Carried, carried, carried),
+    ];
+    let (mut agent, mut rewards) = ((0, 0), Vec::new());
+    for (k, &(a, to, stage, (done0, target0), (done1, target1))) in steps.iter().enumerate() {
+        let s = env.step(a).unwrap();
+        rewards.push(s.reward);
+        let GridEnv::Apple(w) = &env else { unreachable!() };
+        assert_eq!((w.agent, w.stage), (to, stage), "step {k}");
+        assert!(!s.terminated && !s.truncated, "step {k}");
+        let want = gamma * apple_phi(&sh, done1, to, target1) - apple_phi(&sh, done0, agent, target0);
+        assert!((s.reward - want).abs() < 1e-12, "step {k}: reward {} vs γΦ(s′) − Φ(s) = {want}", s.reward);
+        agent = to;
+    }
+    // Placing ends the episode: 1 + γ·Φ(terminal) − Φ(s), Φ(terminal) = 0.
+    let s = env.step(USE).unwrap();
+    let GridEnv::Apple(w) = &env else { unreachable!() };
+    assert!(s.terminated && w.stage == Stage::Placed);
+    let want = 1.0 - apple_phi(&sh, 2.0, plate, plate);
+    assert!((s.reward - want).abs() < 1e-12, "placing: {} vs 1 − 2·subtask = {want}", s.reward);
+    // The same in numbers: the cut pays γ·0.3; the pick-up γ·(0.6 − 0.5·4/12) − 0.3, the plate 4 cells off.
+    assert!((rewards[4] - 0.27).abs() < 1e-12, "cut: {}", rewards[4]);
+    assert!((rewards[8] - (0.9 * (0.6 - 0.5 * 4.0 / 12.0) - 0.3)).abs() < 1e-12, "pick-up: {}", rewards[8]);
+}
+
+#[test]
+fn mines_shaping_telescopes_with_gamma_below_one_and_its_penalties() {
+    let gamma = 0.9;
+    let shaping = MinesShaping { distance: 0.5, step_penalty: 0.01, mine_penalty: 0.2 };
+    let path = [1, 3, 1, 2, 3, 1, 3, 1]; // (0,0) → (4, 2) through the mine at (1, 1)
+    let mut env = GridEnv::new(&mines(8, shaping.clone()), RewardMode::Shaped, gamma, 1);
+    env.reset();
+    let GridEnv::Mines(w) = &mut env else { unreachable!() };
+    (w.goal, w.mines) = ((4, 2), vec![(1, 1), (7, 7)]);
+    let (mut g, mut disc, mut penalties) = (0.0, 1.0, 0.0);
+    for (t, &a) in path.iter().enumerate() {
+        let s = env.step(a).unwrap();
+        assert_eq!(s.terminated, t + 1 == path.len(), "step {t}");
+        g += disc * s.reward;
+        penalties += disc * (shaping.step_penalty + shaping.mine_penalty * f64::from(u8::from(s.mine)));
+        disc *= gamma;
+    }
+    let phi0 = -0.5 * 6.0 / 16.0;
+    let want = gamma.powi(path.len() as i32 - 1) - phi0 - penalties;
+    assert!(penalties > 0.2, "the mine at (1, 1) is visited");
+    assert!((g - want).abs() < 1e-12, "{g} vs sparse − Φ(s₀) − penalties = {want}");
+}

@@ -13,6 +13,7 @@ mod config_layer;
 mod config_ranges;
 mod demos;
 mod dist;
+mod dqn;
 mod env;
 mod fetch;
 mod fused;

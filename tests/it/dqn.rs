@@ -1,0 +1,194 @@
+//! The DQN's pieces one by one (`src/algos/dqn.rs`): what the replay stores at a
+//! time limit and the TD target it gives, the ε schedule, the target network's
+//! update, and evaluation that leaves the training run as it is.
+
+use crate::common::{bin, tmp};
+use candle_core::{Device, Tensor};
+use hammerlab::algos::dqn::{epsilon, Agent, DqnBatch, DqnConfig, Replay};
+use hammerlab::config::compose;
+use hammerlab::envs::gridworlds::GridEnv;
+use hammerlab::nets::Grad;
+use std::path::Path;
+
+fn dqn_config(overrides: &[&str]) -> DqnConfig {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    compose(&Path::new(env!("CARGO_MANIFEST_DIR")).join("cfgs"), "dqn", &o).unwrap().typed().unwrap()
+}
+
+fn vals(t: &Tensor) -> Vec<f32> {
+    t.flatten_all().unwrap().to_vec1().unwrap()
+}
+
+fn params(agent_net: &hammerlab::nets::mlp::Mlp) -> Vec<f32> {
+    agent_net.vars().iter().flat_map(|v| vals(v.as_tensor())).collect()
+}
+
+#[test]
+fn a_time_limit_bootstraps_and_only_termination_cuts_the_target() {
+    for double in [false, true] {
+        let flag = format!("double_dqn={double}");
+        let cfg = dqn_config(&["env=gridworld_apple", "env.size=4", "env.max_steps=5", "hidden_dim=16", "gamma=0.9", &flag]);
+        let mut agent = Agent::new(&cfg).unwrap();
+        // Episode 1 ends on the time limit; episode 2 places the slices (terminates).
+        let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, 3);
+        let mut steps = Vec::new();
+        let mut o = env.reset();
+        for a in [1, 3, 4, 0, 2] {
+            let s = env.step(a).unwrap();
+            steps.push((o.clone(), a, s.clone()));
+            o = s.obs;
+        }
+        assert!(steps[4].2.truncated && !steps[4].2.terminated);
+        let mut o = env.reset();
+        let GridEnv::Apple(w) = &mut env else { unreachable!() };
+        (w.apple, w.plate) = ((1, 0), (2, 0));
+        for a in [1, 4, 4, 1, 4] {
+            let s = env.step(a).unwrap();
+            steps.push((o.clone(), a, s.clone()));
+            o = s.obs;
+        }
+        assert!(steps[9].2.terminated && !steps[9].2.truncated);
+        // Each transition through the replay, one at a time (a buffer of one holds just it).
+        let rows: Vec<DqnBatch> = steps
+            .iter()
+            .map(|(obs, a, s)| {
+                let mut r = Replay::new(obs.len(), 1, 7);
+                r.push_step(obs, *a, s);
+                r.sample(1, &Device::Cpu).unwrap()
+            })
+            .collect();
+        let cat = |f: fn(&DqnBatch) -> &Tensor| Tensor::cat(&rows.iter().map(f).collect::<Vec<_>>(), 0).unwrap();
+        let batch = DqnBatch {
+            obs: cat(|b| &b.obs),
+            act: cat(|b| &b.act),
+            rew: cat(|b| &b.rew),
+            next_obs: cat(|b| &b.next_obs),
+            terminal: cat(|b| &b.terminal),
+        };
+        let terminal = vals(&batch.terminal);
+        let want: Vec<f32> = steps.iter().map(|(_, _, s)| f32::from(u8::from(s.terminated))).collect();
+        assert_eq!(terminal, want, "the replay marks terminal = terminated, never a truncation");
+        // The online net moves away from the target so a* matters.
+        for _ in 0..20 {
+            agent.update(&batch).unwrap();
+        }
+        let y = vals(&agent.td_target(&batch).unwrap());
+        let qn: Vec<Vec<f32>> = agent.q.forward(&batch.next_obs, Grad::Frozen).unwrap().to_vec2().unwrap();
+        let qt: Vec<Vec<f32>> = agent.target.forward(&batch.next_obs, Grad::Frozen).unwrap().to_vec2().unwrap();
+        let argmax = |v: &Vec<f32>| (0..v.len()).max_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap();
+        for (k, (_, _, s)) in steps.iter().enumerate() {
+            let r = s.reward as f32;
+            let a_star = if double { argmax(&qn[k]) } else { argmax(&qt[k]) };
+            let want = if s.terminated { r } else { r + 0.9 * qt[k][a_star] };
+            assert!((y[k] - want).abs() < 1e-5, "double={double} step {k}: y {} vs {want}", y[k]);
+        }
+        let boot = 0.9 * qt[4][if double { argmax(&qn[4]) } else { argmax(&qt[4]) }];
+        assert!(boot.abs() > 1e-4, "the time-limit row's bootstrap term is not ~0 ({boot})");
+    }
+}
+
+#[test]
+fn epsilon_is_linear_then_flat() {
+    let cfg = dqn_config(&["epsilon_start=1.0", "epsilon_end=0.05", "epsilon_decay_steps=20000"]);
+    let close = |t: u64, want: f64| {
+        let e = epsilon(&cfg, t);
+        assert!((e - want).abs() < 1e-12, "ε({t}) = {e}, want {want}");
+    };
+    close(0, 1.0);
+    close(1, 1.0 - 0.95 / 20000.0);
+    close(5000, 1.0 - 0.95 * 0.25);
+    close(10000, 0.525);
+    close(19999, 0.05 + 0.95 / 20000.0);
+    close(20000, 0.05);
+    close(20001, 0.05);
+    close(1_000_000, 0.05);
+    let flat = dqn_config(&["epsilon_decay_steps=0", "epsilon_end=0.1"]);
+    for t in [0, 7] {
+        assert!((epsilon(&flat, t) - 0.1).abs() < 1e-12, "no decay: ε_end from the start, ε({t}) = {}", epsilon(&flat, t));
+    }
+}
+
+#[test]
+fn the_target_network_moves_by_tau_every_target_update_every_steps() {
+    for tau in [0.25, 1.0] {
+        let (every, t) = ("target_update_every=3".to_string(), format!("target_tau={tau}"));
+        let cfg = dqn_config(&["env.size=4", "hidden_dim=8", &every, &t]);
+        let mut agent = Agent::new(&cfg).unwrap();
+        let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, 5);
+        let mut r = Replay::new(cfg.env.dims().0, 16, 1);
+        let mut o = env.reset();
+        for a in [1, 3, 1, 3, 0, 2] {
+            let s = env.step(a).unwrap();
+            r.push_step(&o, a, &s);
+            o = s.obs;
+        }
+        let batch = r.sample(6, &Device::Cpu).unwrap();
+        let before = params(&agent.target);
+        for steps_done in [1, 2] {
+            agent.update(&batch).unwrap();
+            assert!(!agent.sync_target(steps_done).unwrap());
+            assert_eq!(params(&agent.target), before, "τ={tau}: no update after {steps_done} steps");
+        }
+        agent.update(&batch).unwrap();
+        let online = params(&agent.q);
+        assert!(online.iter().zip(&before).any(|(a, b)| (a - b).abs() > 1e-4), "the online net moved");
+        assert!(agent.sync_target(3).unwrap());
+        for ((now, was), on) in params(&agent.target).iter().zip(&before).zip(&online) {
+            let want = tau as f32 * on + (1.0 - tau as f32) * was;
+            assert!((now - want).abs() < 1e-6, "τ={tau}: θ̄ {now} vs τθ + (1 − τ)θ̄ = {want}");
+        }
+    }
+}
+
+/// A CSV without the wall-clock columns.
+fn without_time(path: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let keep: Vec<usize> = (0..header.len()).filter(|&i| !header[i].ends_with("_time")).collect();
+    let row = |l: &str| {
+        let f: Vec<&str> = l.split(',').collect();
+        keep.iter().map(|&i| f[i].to_string()).collect::<Vec<_>>()
+    };
+    std::iter::once(row(&header.join(","))).chain(lines.map(row)).collect()
+}
+
+#[test]
+fn evaluation_settings_leave_the_training_run_as_it_is() {
+    let base = ["--config", "dqn", "env=gridworld_apple", "reward=shaped", "num_train_steps=600", "learning_starts=100"];
+    let common = ["log_every=200", "buffer_size=500", "epsilon_decay_steps=400", "epsilon_end=0.2"];
+    let go = |name: &str, eval: &[&str]| {
+        let dir = tmp(name);
+        let out = bin().args(base).args(common).args(eval).arg(format!("run_dir={}", dir.display())).output().unwrap();
+        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        dir
+    };
+    let a = go("eval-a", &["eval_every=300", "num_eval_episodes=3"]);
+    let b = go("eval-b", &["eval_every=100", "num_eval_episodes=7"]);
+    let c = go("eval-c", &["eval_every=600", "num_eval_episodes=3"]);
+    let train = without_time(&a.join("train.csv"));
+    assert!(train.len() > 5, "episodes were logged");
+    for other in [&b, &c] {
+        assert_eq!(without_time(&other.join("train.csv")), train, "train.csv of {}", other.display());
+        assert_eq!(without_time(&other.join("learner.csv")), without_time(&a.join("learner.csv")));
+        let greedy = std::fs::read_to_string(other.join("greedy_episode.txt")).unwrap();
+        assert_eq!(greedy, std::fs::read_to_string(a.join("greedy_episode.txt")).unwrap());
+    }
+    // The evaluation at 600 with the same episodes does not depend on the ones before it.
+    let (ea, ec) = (without_time(&a.join("eval.csv")), without_time(&c.join("eval.csv")));
+    assert_eq!((ea.len(), ec.len()), (4, 3), "evaluations at 0, 300, 600 and at 0, 600");
+    assert_eq!(ea.last(), ec.last());
+    // A row's ε is that of its episode's last env step (0-based: frame − 1), linear then flat.
+    let cfg = dqn_config(&["epsilon_decay_steps=400", "epsilon_end=0.2"]);
+    let col = |name: &str| train[0].iter().position(|h| h == name).unwrap();
+    let (frame, eps) = (col("frame"), col("epsilon"));
+    for row in &train[1..] {
+        let f: u64 = row[frame].parse().unwrap();
+        let e: f64 = row[eps].parse().unwrap();
+        assert!((e - epsilon(&cfg, f - 1)).abs() < 1e-12, "frame {f}: ε {e} vs {}", epsilon(&cfg, f - 1));
+    }
+    assert!(train[1..].iter().any(|r| r[frame].parse::<u64>().unwrap() < 400), "an episode ends while ε decays");
+    for d in [a, b, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
