@@ -27,7 +27,8 @@ fn params(agent_net: &hammerlab::nets::mlp::Mlp) -> Vec<f32> {
 fn a_time_limit_bootstraps_and_only_termination_cuts_the_target() {
     for double in [false, true] {
         let flag = format!("double_dqn={double}");
-        let cfg = dqn_config(&["env=gridworld_apple", "env.size=4", "env.max_steps=5", "hidden_dim=16", "gamma=0.9", &flag]);
+        let cfg =
+            dqn_config(&["env=gridworld_apple", "env.size=4", "env.max_steps=5", "hidden_dim=16", "gamma=0.9", &flag]);
         let mut agent = Agent::new(&cfg).unwrap();
         // Episode 1 ends on the time limit; episode 2 places the slices (terminates).
         let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, 3);
@@ -104,7 +105,11 @@ fn epsilon_is_linear_then_flat() {
     close(1_000_000, 0.05);
     let flat = dqn_config(&["epsilon_decay_steps=0", "epsilon_end=0.1"]);
     for t in [0, 7] {
-        assert!((epsilon(&flat, t) - 0.1).abs() < 1e-12, "no decay: ε_end from the start, ε({t}) = {}", epsilon(&flat, t));
+        assert!(
+            (epsilon(&flat, t) - 0.1).abs() < 1e-12,
+            "no decay: ε_end from the start, ε({t}) = {}",
+            epsilon(&flat, t)
+        );
     }
 }
 
@@ -155,7 +160,8 @@ fn without_time(path: &Path) -> Vec<Vec<String>> {
 
 #[test]
 fn evaluation_settings_leave_the_training_run_as_it_is() {
-    let base = ["--config", "dqn", "env=gridworld_apple", "reward=shaped", "num_train_steps=600", "learning_starts=100"];
+    let base =
+        ["--config", "dqn", "env=gridworld_apple", "reward=shaped", "num_train_steps=600", "learning_starts=100"];
     let common = ["log_every=200", "buffer_size=500", "epsilon_decay_steps=400", "epsilon_end=0.2"];
     let go = |name: &str, eval: &[&str]| {
         let dir = tmp(name);

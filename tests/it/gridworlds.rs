@@ -310,8 +310,10 @@ fn apple_shaping_telescopes_to_minus_phi0_with_gamma_below_one() {
     let direct = vec![R, R, U, USE, USE, R, R, U, U, USE];
     let detour = vec![U, USE, R, R, D, U, USE, L, R, USE, R, USE, U, R, U, D, U, USE];
     for path in [direct, detour] {
-        let (sparse, n0, done0) = discounted(&mut apple_world(shaping.clone(), 100, RewardMode::Sparse, gamma), &path, gamma);
-        let (shaped, n, done) = discounted(&mut apple_world(shaping.clone(), 100, RewardMode::Shaped, gamma), &path, gamma);
+        let (sparse, n0, done0) =
+            discounted(&mut apple_world(shaping.clone(), 100, RewardMode::Sparse, gamma), &path, gamma);
+        let (shaped, n, done) =
+            discounted(&mut apple_world(shaping.clone(), 100, RewardMode::Shaped, gamma), &path, gamma);
         assert!(done && done0 && n == path.len() && n0 == n, "{path:?} places the slices at its last step");
         assert!((sparse - gamma.powi(n as i32 - 1)).abs() < 1e-12, "{path:?}: the sparse 1 at the end, {sparse}");
         let penalties: f64 = (0..n).map(|t| shaping.step_penalty * gamma.powi(t as i32)).sum();
