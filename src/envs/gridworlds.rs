@@ -1,4 +1,4 @@
-//! The two gridworlds of CSCI699 HW2 Problem 3 (the USC CSCI699 HW2 handout, Problem 3), Gym-style
+//! The two gridworlds of the USC CSCI699 HW2 handout, Problem 3, Gym-style
 //! (`reset`/`step`), seeded, fully observable. Cells are (x, y) with (0, 0)
 //! the bottom-left corner; moves into a wall leave the agent where it is.
 //!
