@@ -289,10 +289,11 @@ fn missing_demos_is_a_clear_error() {
         .arg(format!("run_dir={}", dir.display()))
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(1));
+    // Refused by the pre-run check: a config error, before any run directory exists.
     let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("/nonexistent/demos"), "{err}");
-    let _ = std::fs::remove_dir_all(&dir);
+    assert!(!dir.exists(), "no run directory for a refused run");
 }
 
 #[test]
