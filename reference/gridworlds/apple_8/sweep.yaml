@@ -1,8 +1,8 @@
 config: dqn
-cwd: /work/main
-cfgs: /work/main/cfgs
-created: 20261216-161057
-command: /tmp/hammerlab-grid --config dqn -m env=gridworld_apple env.size=8 reward=sparse,shaped --jobs 2 run_dir=results/gridworlds/apple_8
+cwd: /work/wt/dqn
+cfgs: /work/wt/dqn/cfgs
+created: 20261222-030827
+command: /tmp/dqnwork/hammerlab-dqn --config dqn -m env=gridworld_apple env.size=8 reward=sparse,shaped --jobs 2 run_dir=results/gridworlds/apple_8
 overrides:
 - env=gridworld_apple
 - env.size=8

@@ -1,8 +1,8 @@
 config: dqn
-cwd: /work/main
-cfgs: /work/main/cfgs
-created: 20261216-155153
-command: /tmp/hammerlab-grid --config dqn -m env=gridworld_mines,gridworld_apple reward=sparse,shaped seed=range(1,6) --jobs 2 run_dir=results/gridworlds/default_size
+cwd: /work/wt/dqn
+cfgs: /work/wt/dqn/cfgs
+created: 20261222-014739
+command: /tmp/dqnwork/hammerlab-dqn --config dqn -m env=gridworld_mines,gridworld_apple reward=sparse,shaped seed=range(1,6) --jobs 1 run_dir=results/gridworlds/default_size
 overrides:
 - env=gridworld_mines,gridworld_apple
 - reward=sparse,shaped

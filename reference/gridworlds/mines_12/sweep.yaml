@@ -1,8 +1,8 @@
 config: dqn
-cwd: /work/main
-cfgs: /work/main/cfgs
-created: 20261216-161349
-command: /tmp/hammerlab-grid --config dqn -m env=gridworld_mines env.size=12 reward=sparse,shaped --jobs 2 run_dir=results/gridworlds/mines_12
+cwd: /work/wt/dqn
+cfgs: /work/wt/dqn/cfgs
+created: 20261222-031058
+command: /tmp/dqnwork/hammerlab-dqn --config dqn -m env=gridworld_mines env.size=12 reward=sparse,shaped --jobs 2 run_dir=results/gridworlds/mines_12
 overrides:
 - env=gridworld_mines
 - env.size=12

@@ -7,7 +7,6 @@ env:
     distance: 0.5
     step_penalty: 0.01
     mine_penalty: 0.2
-log_every: 1000
 job: dqn
 seed: 4
 reward: shaped
@@ -27,3 +26,4 @@ epsilon_end: 0.05
 epsilon_decay_steps: 20000
 eval_every: 2000
 num_eval_episodes: 50
+log_every: 1000
