@@ -189,9 +189,8 @@ fn composed_keys_keep_the_files_order() {
 /// shipped `cfgs/`, defaults lists included; `--print-config` names the file.
 #[test]
 fn a_local_cfgs_folder_adds_to_and_overrides_the_shipped_one() {
-    use crate::common::bin;
-    let cwd = std::env::temp_dir().join(format!("hl-config_layer-{}-local-cfgs", std::process::id()));
-    let _ = std::fs::remove_dir_all(&cwd);
+    use crate::common::{bin, tmp};
+    let cwd = tmp("local-cfgs");
     std::fs::create_dir_all(cwd.join("cfgs/env")).unwrap();
     // A new config extending a shipped one.
     std::fs::write(cwd.join("cfgs/mygrid.yaml"), "# my grid\ndefaults:\n  - gridworld\n  - _self_\nalpha: 0.3\n")

@@ -303,6 +303,17 @@ fn env_threads_do_not_change_results_and_num_envs_does() {
     }
 }
 
+/// A small HER run (no `n_epochs`): epochs of 2 cycles × 2 episodes × 50 steps.
+const SMALL_HER: &[&str] = &[
+    "seed=5",
+    "n_cycles=2",
+    "batches_per_cycle=4",
+    "batch_size=32",
+    "actor_hidden=[16,16]",
+    "critic_hidden=[16,16]",
+    "num_eval_episodes=2",
+];
+
 #[test]
 fn her_killed_and_resumed_matches_uninterrupted() {
     // Epochs of 2 cycles × 2 episodes × 50 steps = 200 steps; snapshots after
@@ -310,16 +321,7 @@ fn her_killed_and_resumed_matches_uninterrupted() {
     // its train.csv rows are redone from the snapshot at step 400.
     check_resume(
         "her",
-        &[
-            "seed=5",
-            "n_epochs=4",
-            "n_cycles=2",
-            "batches_per_cycle=4",
-            "batch_size=32",
-            "actor_hidden=[16,16]",
-            "critic_hidden=[16,16]",
-            "num_eval_episodes=2",
-        ],
+        &[&["n_epochs=4"], SMALL_HER].concat(),
         500,
         400,
         &["train.csv", "eval.csv", "learner.csv"],
@@ -637,18 +639,9 @@ fn a_full_disk_stops_the_run_with_its_cause_and_loses_nothing() {
 /// other key is refused.
 #[test]
 fn a_stopped_run_resumed_with_a_larger_length_continues_to_it() {
-    let small = [
-        "seed=5",
-        "n_cycles=2",
-        "batches_per_cycle=4",
-        "batch_size=32",
-        "actor_hidden=[16,16]",
-        "critic_hidden=[16,16]",
-        "num_eval_episodes=2",
-    ];
     let args = |dir: &Path, extra: &[&str]| {
         let mut v: Vec<String> = vec!["--config".into(), "her".into()];
-        v.extend(small.iter().chain(extra).map(|s| s.to_string()));
+        v.extend(SMALL_HER.iter().chain(extra).map(|s| s.to_string()));
         v.push(format!("run_dir={}", dir.display()));
         v
     };

@@ -120,7 +120,7 @@ fn ppo_collection_keeps_each_episodes_last_observation() {
     let make = |k: u64| TapedEnv::new(model.clone(), &cfg.env, 40 + k).unwrap();
     let mut venv = VecEnv::new(vec![make(0), make(1)], Arc::new(Workers::new(2).unwrap()), 2).unwrap();
     let mut agent = Agent::new(&cfg.agent, cfg.seed).unwrap();
-    let dir = std::env::temp_dir().join(format!("hl-vec_env-{}-ppo", std::process::id()));
+    let dir = crate::common::tmp("ppo");
     std::fs::create_dir_all(&dir).unwrap();
     let mut logs = HammerLogs::open::<PpoRow>(&dir, None, "ppo.csv").unwrap();
     let until = Until::frames(cfg.num_train_frames, cfg.env.action_repeat);
