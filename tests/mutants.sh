@@ -17,14 +17,15 @@
 # timeout.txt, unviable.txt, outcomes.json) and one summary line per group.
 # Mutants are made in place (each file is restored after its mutant, and on
 # Ctrl-C: do not edit the tree meanwhile) and built with the `mutants` profile
-# (release code, incremental), so a mutant rebuilds in seconds; the first group
+# (dependencies optimised, hammerlab unoptimised and incremental), so a mutant
+# rebuilds in ~8 s; the first group
 # compiles the dependencies for that profile once (~5 min on 2 cores).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 die() { echo "mutants: $*" >&2; exit 1; }
 
-ALL="a2c dqn gridworlds her her_buffer ppo gae ac replay mpc nets"
+ALL="a2c dqn her ppo mpc ac gae replay her_buffer gridworlds nets"
 
 # group NAME -> FILES (array), RE (regex over mutant names), TESTS (test-name filters)
 group() {
