@@ -101,6 +101,10 @@ pub enum Command {
     /// Sweeps started with -m: `sweep run DIR` runs what is not done, `sweep status DIR`.
     #[command(subcommand)]
     Sweep(crate::sweep::SweepCommand),
+    /// A whole homework: every run its handout asks for (3 seeds per setting),
+    /// then DIR/README.md answering it: `hammerlab homework csci699-hw2`
+    /// (also cs224r-hw2-2026, cs224r-hw2-2025, fetch-her). Rerun to continue.
+    Homework(crate::homework::HomeworkArgs),
 }
 
 /// Parse `std::env::args`, run, and return the process exit code.
@@ -264,6 +268,7 @@ fn dispatch(cmd: Command, dir: &Path) -> Result<()> {
         Command::Resume { run_dir } => launch::resume(&run_dir, dir),
         Command::Trace { config, actions, overrides } => commands::trace(dir, &config, &actions, &overrides),
         Command::Sweep(cmd) => crate::sweep::command(cmd),
+        Command::Homework(args) => crate::homework::command(dir, &args),
         Command::Summary { args } => commands::analysis("summary", &args),
         Command::Plot { args } => commands::analysis("plot", &args),
     }

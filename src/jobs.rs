@@ -314,6 +314,17 @@ pub const RATES: &[Rate] = &[
     Rate { job: "mpc", variant: Some("hand"), amount: 0.11, seconds: 1.0, measured: "real-time factor 0.11" },
 ];
 
+/// The run's expected seconds on 2 cores, from [`RATES`]; None without a measurement.
+pub fn expected_seconds(c: &Composed) -> Option<f64> {
+    let (amount, variant) = run_amount(c)?;
+    let job = match config::lookup(&c.tree, "job") {
+        Some(serde_yaml::Value::String(j)) => j.clone(),
+        _ => return None,
+    };
+    let rate = RATES.iter().find(|r| r.job == job && r.variant.is_none_or(|v| variant.as_deref() == Some(v)))?;
+    Some(amount * rate.seconds / rate.amount)
+}
+
 /// `~N s`, `~N min` or `~N.N h` for `amount` units at `rate`'s pace.
 pub fn expected_time(amount: f64, rate: &Rate) -> String {
     let s = amount * rate.seconds / rate.amount;

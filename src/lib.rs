@@ -21,6 +21,7 @@ pub mod envs;
 pub mod error;
 pub mod evaluate;
 pub mod harness;
+pub mod homework;
 pub mod jobs;
 pub mod launch;
 pub mod logging;

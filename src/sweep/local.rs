@@ -44,7 +44,7 @@ pub fn run(sweep: &mut Sweep, dir: &Path) -> Result<()> {
         todo.push_back(job.index);
     }
     sweep.save(dir)?;
-    let mut view = View::new(sweep);
+    let mut view = View::new(sweep, parallel);
     if !todo.is_empty() {
         view.say(&format!("running {}, {parallel} at a time", crate::logging::count(todo.len(), "job")));
     }
@@ -78,12 +78,19 @@ pub fn run(sweep: &mut Sweep, dir: &Path) -> Result<()> {
                     let job = &mut sweep.jobs[r.index];
                     job.exit_code = Some(exit_code(status));
                     let done = status.success() && job.dir(dir).join("done").is_file();
+                    job.wall_s = Some(job.wall_s.unwrap_or(0.0) + secs);
                     job.status = if done { Status::Done } else { Status::Failed };
                     let how = if done {
                         format!("done in {secs:.1} s")
                     } else {
                         format!("failed (exit {}) after {secs:.1} s; see {}/stderr.txt", exit_code(status), job.run_dir)
                     };
+                    if done {
+                        if let Some(e) = job.expected_s {
+                            view.pace.0 += secs;
+                            view.pace.1 += e;
+                        }
+                    }
                     view.ended(sweep, dir, r.index, &how);
                     sweep.save(dir)?;
                 }
@@ -124,7 +131,7 @@ fn spawn(sweep: &Sweep, dir: &Path, index: usize, exe: &Path) -> Result<Child> {
     let (stdout, stderr) = (open("stdout.txt")?, open("stderr.txt")?);
     Command::new(exe)
         .arg("--config")
-        .arg(&sweep.config)
+        .arg(sweep.config_of(job))
         .args(&job.overrides)
         .arg(format!("run_dir={}", run_dir.display()))
         .arg("resume=true")
@@ -188,6 +195,56 @@ struct View {
     /// Bytes of each job's stdout.txt already scanned for evaluation lines;
     /// None for a job that did not start in this process (nothing to scan).
     seen: Vec<Option<u64>>,
+    /// Seconds taken and expected by the jobs with an expected duration that
+    /// finished in this process: their ratio corrects the other jobs' estimates.
+    pace: (f64, f64),
+    parallel: usize,
+    started: Instant,
+    /// The whole sweep's line (done / running / left, ETA): a bar on a TTY.
+    total: Option<ProgressBar>,
+}
+
+/// `1h02m`, `12m05s`.
+pub fn clock(s: f64) -> String {
+    let s = s.round().max(0.0) as u64;
+    if s >= 3600 {
+        format!("{}h{:02}m", s / 3600, s % 3600 / 60)
+    } else {
+        format!("{}m{:02}s", s / 60, s % 60)
+    }
+}
+
+/// `N done, N running, N left · elapsed · ETA` for the whole sweep: the ETA
+/// adds up the expected durations of what is left ([`super::Job::expected_s`],
+/// scaled by the pace of the jobs finished here) over `parallel` slots.
+pub fn total_line(sweep: &Sweep, running: &[(usize, f64)], parallel: usize, pace: (f64, f64), elapsed: f64) -> String {
+    let scale = if pace.1 > 0.0 { pace.0 / pace.1 } else { 1.0 };
+    let running_ix: Vec<usize> = running.iter().map(|r| r.0).collect();
+    let (mut done, mut left, mut work, mut longest) = (0, 0, 0.0f64, 0.0f64);
+    let mut unknown = false;
+    for job in &sweep.jobs {
+        if job.status == Status::Done {
+            done += 1;
+        } else if let Some(&(_, secs)) = running.iter().find(|r| r.0 == job.index) {
+            let rest = job.expected_s.map_or(0.0, |e| (e * scale - secs).max(0.0));
+            unknown |= job.expected_s.is_none();
+            work += rest;
+            longest = longest.max(rest);
+        } else if !running_ix.contains(&job.index) {
+            left += 1;
+            unknown |= job.expected_s.is_none();
+            work += job.expected_s.map_or(0.0, |e| e * scale);
+        }
+    }
+    let eta = (work / parallel.max(1) as f64).max(longest);
+    let eta = if left + running.len() == 0 {
+        String::new()
+    } else if work == 0.0 && unknown {
+        " · ETA unknown".to_string()
+    } else {
+        format!(" · ETA {}{}", clock(eta), if unknown { "+" } else { "" })
+    };
+    format!("{done} done, {} running, {left} left · {}{eta}", running.len(), clock(elapsed))
 }
 
 enum Mode {
@@ -219,17 +276,26 @@ fn labels(sweep: &Sweep) -> (Vec<String>, Vec<String>) {
 }
 
 impl View {
-    fn new(sweep: &Sweep) -> View {
+    fn new(sweep: &Sweep, parallel: usize) -> View {
         let n = sweep.jobs.len();
         let tty = std::io::stdout().is_terminal() && std::env::var_os("HAMMERLAB_PLAIN").is_none();
+        let mut total = None;
         let mode = if tty {
             let multi = MultiProgress::with_draw_target(ProgressDrawTarget::stdout());
+            if n > 1 {
+                let style = ProgressStyle::with_template("{prefix:.bold} {wide_msg}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar());
+                let bar = multi.add(ProgressBar::new_spinner().with_style(style));
+                bar.set_prefix("all jobs:");
+                total = Some(bar);
+            }
             Mode::Bars { multi, bars: vec![None; n], last: Instant::now() }
         } else {
             Mode::Plain { last: Instant::now() }
         };
         let (shared, labels) = labels(sweep);
-        let view = View { mode, labels, seen: vec![None; n] };
+        let view =
+            View { mode, labels, seen: vec![None; n], pace: (0.0, 0.0), parallel, started: Instant::now(), total };
         if !shared.is_empty() {
             view.say(&format!("every job: {}", shared.join(" ")));
         }
@@ -328,6 +394,14 @@ impl View {
         for r in running {
             self.news(sweep, dir, r.index);
         }
+        let times: Vec<(usize, f64)> = running.iter().map(|r| (r.index, r.started.elapsed().as_secs_f64())).collect();
+        let total =
+            total_line(sweep, &times, self.parallel, self.pace, self.started.elapsed().as_secs_f64());
+        if let Some(bar) = &self.total {
+            bar.set_message(total.clone());
+        } else if sweep.jobs.len() > 1 {
+            println!("all jobs: {total}");
+        }
         match &self.mode {
             Mode::Bars { bars, .. } => {
                 for r in running {
@@ -347,6 +421,9 @@ impl View {
 
     /// Leave finished bars on screen; stop redrawing.
     fn finish(&mut self) {
+        if let Some(bar) = &self.total {
+            bar.abandon();
+        }
         if let Mode::Bars { bars, .. } = &self.mode {
             bars.iter().flatten().filter(|b| !b.is_finished()).for_each(ProgressBar::abandon);
         }

@@ -122,6 +122,17 @@ pub struct Job {
     /// SLURM: `ARRAYJOBID_TASK` of its latest submission.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub slurm_job: Option<String>,
+    /// Its own `--config` where it differs from the sweep's (a homework's jobs
+    /// run several configs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<String>,
+    /// Its expected duration on this kind of machine, in seconds, from the
+    /// measured rates (`expected:` line); the progress view's ETA adds them up.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expected_s: Option<f64>,
+    /// Seconds it ran under the local launcher until done (its sessions added up).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_s: Option<f64>,
 }
 
 impl Job {
@@ -223,16 +234,26 @@ impl Sweep {
 
     /// Compose and validate every job (exit 2 on the first bad one).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let jobs: Vec<Vec<String>> = self.jobs.iter().map(|j| j.overrides.clone()).collect();
-        validate_jobs(&self.cfgs, &self.config_path(), &jobs).map(|_| ())
+        for job in &self.jobs {
+            validate_jobs(&self.cfgs, &self.config_path(job), std::slice::from_ref(&job.overrides)).map_err(|e| {
+                ConfigError { message: e.message.replacen("sweep job 0", &format!("sweep job {}", job.index), 1), ..e }
+            })?;
+        }
+        Ok(())
     }
 
-    fn config_path(&self) -> String {
-        let as_path = Path::new(&self.config);
-        if (self.config.ends_with(".yaml") || self.config.contains('/')) && as_path.is_relative() {
+    /// The `--config` job `job` runs with: its own, else the sweep's.
+    pub fn config_of<'a>(&'a self, job: &'a Job) -> &'a str {
+        job.config.as_deref().unwrap_or(&self.config)
+    }
+
+    fn config_path(&self, job: &Job) -> String {
+        let config = self.config_of(job);
+        let as_path = Path::new(config);
+        if (config.ends_with(".yaml") || config.contains('/')) && as_path.is_relative() {
             self.cwd.join(as_path).display().to_string()
         } else {
-            self.config.clone()
+            config.to_string()
         }
     }
 }
@@ -305,7 +326,18 @@ pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArg
         .map(|(index, o)| {
             let name = crate::logging::rundir::override_dirname(o);
             let run_dir = if name.is_empty() { index.to_string() } else { format!("{index}_{name}") };
-            Job { index, overrides: o.clone(), run_dir, status: Status::Pending, exit_code: None, slurm_job: None }
+            let expected_s = expected_seconds(cfgs, config, o);
+            Job {
+                index,
+                overrides: o.clone(),
+                run_dir,
+                status: Status::Pending,
+                exit_code: None,
+                slurm_job: None,
+                config: None,
+                expected_s,
+                wall_s: None,
+            }
         })
         .collect();
     let mut sweep = Sweep {
@@ -347,6 +379,14 @@ pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArg
     launch(&mut sweep, &dir)
 }
 
+/// A job's expected seconds (the measured rate of its job, see
+/// [`crate::jobs::RATES`]); None where its config does not compose or no rate is known.
+pub fn expected_seconds(cfgs: &Path, config: &str, overrides: &[String]) -> Option<f64> {
+    let (o, _) = crate::launch::RunOptions::split(overrides).ok()?;
+    let composed = config::compose(cfgs, config, &o).ok()?;
+    crate::jobs::expected_seconds(&composed)
+}
+
 #[derive(Serialize)]
 struct JobLine {
     index: usize,
@@ -364,7 +404,8 @@ fn unique(path: PathBuf) -> PathBuf {
     p
 }
 
-fn launch(sweep: &mut Sweep, dir: &Path) -> Result<()> {
+/// Run (local) or submit (SLURM) what is not done of `sweep` in `dir`.
+pub fn launch(sweep: &mut Sweep, dir: &Path) -> Result<()> {
     if sweep.launcher.slurm.as_ref().is_some_and(|s| !s.job_ids.is_empty()) {
         // Never submit a job twice: refuse while earlier tasks are in the queue.
         slurm::refresh(sweep, dir)?;

@@ -78,9 +78,10 @@ pub fn script(sweep: &Sweep, dir: &Path, exe: &Path) -> Result<String, ConfigErr
     for job in &sweep.jobs {
         let words: Vec<String> = job.overrides.iter().map(|o| quote(o)).collect();
         s.push_str(&format!(
-            "  {}) run_dir={}; set -- {} ;;\n",
+            "  {}) run_dir={}; config={}; set -- {} ;;\n",
             job.index,
             quote(&job.dir(dir).display().to_string()),
+            quote(sweep.config_of(job)),
             words.join(" ")
         ));
     }
@@ -94,7 +95,7 @@ rm -f "$run_dir/exit_code"
 # trap keeps this shell alive to record its exit code.
 trap : TERM INT
 # resume=true: a resubmitted job continues from its last snapshot.
-{exe} --config {config} "$@" "run_dir=$run_dir" resume=true >>"$run_dir/stdout.txt" 2>>"$run_dir/stderr.txt"
+{exe} --config "$config" "$@" "run_dir=$run_dir" resume=true >>"$run_dir/stdout.txt" 2>>"$run_dir/stderr.txt"
 code=$?
 echo "$code" >"$run_dir/exit_code"
 exit "$code"
@@ -103,7 +104,6 @@ exit "$code"
         cfgs = quote(&sweep.cfgs.display().to_string()),
         threads = sweep.launcher.threads_per_job,
         exe = quote(&exe.display().to_string()),
-        config = quote(&sweep.config),
     ));
     Ok(s)
 }

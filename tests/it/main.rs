@@ -20,6 +20,7 @@ mod fused;
 mod gridworld;
 mod gridworlds;
 mod her;
+mod homework;
 mod her_update;
 mod learning;
 mod links;
