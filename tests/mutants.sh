@@ -35,7 +35,7 @@ group() {
       TESTS=(a2c:: cartpole::) ;;
     dqn) FILES=(src/algos/dqn.rs)
       RE='td_target|Agent::update|sync_target|epsilon|Agent::act|Agent::greedy|argmax_ties|huber|Replay::sample|Replay::push_step'
-      TESTS=(gridworlds::) ;;
+      TESTS=(dqn:: gridworlds::) ;;
     gridworlds) FILES=(src/envs/gridworlds.rs)
       RE='AppleWorld::step|AppleWorld::potential|MinesWorld::step|MinesWorld::potential|moved|manhattan|mine_count_range'
       TESTS=(gridworlds::) ;;
