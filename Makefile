@@ -6,8 +6,9 @@ JOBS ?= 2
 BIN := target/release/hammerlab
 APT_PKGS := libmujoco-dev libmujoco2.2.2 libosmesa6-dev ffmpeg fonts-dejavu-core
 ARGS ?=
+HOMEWORKS := cs224r-hw2-2026 cs224r-hw2-2025 csci699-hw2 fetch-her
 
-.PHONY: deps apt assets build analysis test gridworld off_policy ppo policy_iteration a2c her demos render bench mpc mutants
+.PHONY: deps apt assets build analysis test gridworld off_policy ppo policy_iteration a2c her demos render bench mpc mutants $(HOMEWORKS)
 
 deps: apt assets
 
@@ -46,6 +47,12 @@ test: deps
 	$(CARGO) build --release -j$(JOBS) -p hammerlab-analysis
 	$(CARGO) test --release -j$(JOBS)
 	$(CARGO) test --release -j$(JOBS) -p hammerlab-analysis
+
+# A whole homework, every run its handout asks for (3 seeds per setting), and
+# its report in results/homework/NAME/README.md: make csci699-hw2 ARGS="seeds=5".
+# Rerunning continues it (docs/homework.md).
+$(HOMEWORKS): build analysis
+	$(BIN) homework $@ $(ARGS)
 
 gridworld: build
 	$(BIN) --config gridworld $(ARGS)

@@ -210,3 +210,42 @@ fn bad_settings_are_config_errors() {
         assert!(!dir.exists());
     }
 }
+
+/// `frame` counts env steps (the episodes' lengths added up), and the greedy
+/// test episodes, all from the same start state, are one deterministic
+/// episode repeated, where the sampled ones differ.
+#[test]
+fn frames_add_up_and_greedy_tests_are_greedy() {
+    let dir = tmp("greedy");
+    let out = bin()
+        .args([
+            "--config",
+            "a2c",
+            "episodes=12",
+            "batch_size=50",
+            "buffer_size=100",
+            "test_episodes=5",
+            "env.init_state=[0.01,-0.02,0.03,-0.04]",
+        ])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let train = std::fs::read_to_string(dir.join("train.csv")).unwrap();
+    let mut total = 0.0;
+    for l in train.lines().skip(1) {
+        let c: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+        total += c[4];
+        assert_eq!(c[0], total, "frame = steps so far: {l}");
+        assert_eq!(c[1], total, "step = frame: {l}");
+    }
+    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    let lengths = |policy: &str| -> Vec<String> {
+        eval.lines().filter(|l| l.split(',').nth(2) == Some(policy)).map(|l| l.split(',').nth(5).unwrap().to_string()).collect()
+    };
+    let (greedy, sampled) = (lengths("greedy"), lengths("sampled"));
+    assert_eq!(greedy.len(), 5);
+    assert!(greedy.iter().all(|l| *l == greedy[0]), "greedy from one start state: one episode, {greedy:?}");
+    assert!(sampled.iter().any(|l| *l != sampled[0]), "sampled episodes differ: {sampled:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -145,3 +145,23 @@ fn trace_prints_the_spec_vector_and_names_a_bad_line() {
     assert_eq!(text.lines().nth(1).unwrap().split(',').count(), 1 + 39 + 4);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Gymnasium's rule, strict at both thresholds of both coordinates: on the
+/// edge is still up, any one coordinate past its edge ends the episode.
+#[test]
+fn termination_is_strict_at_each_threshold() {
+    use hammerlab::envs::cartpole::{THETA_THRESHOLD, X_THRESHOLD};
+    for (i, edge) in [(0, X_THRESHOLD), (2, THETA_THRESHOLD)] {
+        for sign in [-1.0, 1.0] {
+            let mut s = [0.0; 4];
+            s[i] = sign * edge;
+            assert!(!is_terminal(&s), "on the edge {s:?}");
+            s[i] = sign * edge * (1.0 + 1e-12);
+            assert!(is_terminal(&s), "past the edge {s:?}");
+            s[i] = sign * edge * 0.5;
+            assert!(!is_terminal(&s), "inside {s:?}");
+        }
+    }
+    // The velocities never end an episode.
+    assert!(!is_terminal(&[0.0, 1e6, 0.0, -1e6]));
+}
