@@ -16,14 +16,17 @@ use std::path::{Component, Path, PathBuf};
 use std::process::Command;
 
 /// The markdown files checked, relative to `root`: README.md, every
-/// `docs/**/*.md`, and the READMEs of bench/, reference/, results/ and
-/// assets/, where present.
+/// `docs/**/*.md`, the READMEs of bench/, reference/, results/ and
+/// assets/, where present, and each committed homework report, `report/*/README.md`.
 fn markdown_files(root: &Path) -> Vec<PathBuf> {
     let mut out: Vec<PathBuf> = ["README.md", "bench/README.md", "reference/README.md", "results/README.md", "assets/README.md"]
         .iter()
         .map(PathBuf::from)
         .filter(|p| root.join(p).is_file())
         .collect();
+    if let Ok(entries) = std::fs::read_dir(root.join("report")) {
+        out.extend(entries.flatten().map(|e| Path::new("report").join(e.file_name()).join("README.md")).filter(|p| root.join(p).is_file()));
+    }
     let mut stack = vec![PathBuf::from("docs")];
     while let Some(dir) = stack.pop() {
         let Ok(entries) = std::fs::read_dir(root.join(&dir)) else { continue };
