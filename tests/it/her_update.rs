@@ -267,3 +267,33 @@ fn per_step_updates_count_one_per_env_step() {
     assert_eq!(bad.status.code(), Some(2), "{err}");
     assert!(err.contains("update_every"), "{err}");
 }
+
+/// With `update_every: step` and with `cycle`, the target networks follow
+/// the online ones: `polyak=1` (targets frozen, what a missing target update
+/// would give) and `polyak=0` (a copy after each target update) must give
+/// other targets, so other `target_mean`s in learner.csv.
+#[test]
+fn the_targets_move_in_both_update_modes() {
+    for mode in ["step", "cycle"] {
+        let target_means = |polyak: &str| -> Vec<String> {
+            let dir = tmp(&format!("targets-{mode}-{polyak}"));
+            let out = bin()
+                .args(["--config", "her", "n_epochs=2", "n_cycles=2", "rollouts_per_cycle=1", "batch_size=32"])
+                .args(["actor_hidden=[16]", "critic_hidden=[16]", "num_eval_episodes=1", "seed=2"])
+                .arg(format!("update_every={mode}"))
+                .arg(format!("polyak={polyak}"))
+                .arg(format!("run_dir={}", dir.display()))
+                .output()
+                .unwrap();
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            let learner = std::fs::read_to_string(dir.join("learner.csv")).unwrap();
+            let header: Vec<&str> = learner.lines().next().unwrap().split(',').collect();
+            let col = header.iter().position(|h| *h == "target_mean").expect("target_mean column");
+            let _ = std::fs::remove_dir_all(&dir);
+            learner.lines().skip(1).map(|l| l.split(',').nth(col).unwrap().to_string()).collect()
+        };
+        let (frozen, copied) = (target_means("1"), target_means("0"));
+        assert_eq!(frozen.len(), 2);
+        assert_ne!(frozen.last(), copied.last(), "{mode}: the targets never moved ({frozen:?} vs {copied:?})");
+    }
+}
