@@ -273,7 +273,7 @@ pub fn check_env_choice(cfgs: &Path, name: &str, overrides: &[String]) -> Result
 /// units (frames, env steps, ...) took `seconds`.
 pub struct Rate {
     pub job: &'static str,
-    /// The `env.name` / `task.name` it was measured on (None: any).
+    /// The `env.name` / `task.name` (off_policy: `critics=N,utd=M`) it was measured on (None: any).
     pub variant: Option<&'static str>,
     pub amount: f64,
     pub seconds: f64,
@@ -284,8 +284,17 @@ pub struct Rate {
 /// The measured rates behind each run's `expected:` line. Jobs without one
 /// (gridworld, policy_iteration, tabular: seconds) print nothing.
 pub const RATES: &[Rate] = &[
-    // results/README.md, off-policy table: agent.num_critics=2, utd=1, 100k frames, 1635 s (mean of 3 seeds).
-    Rate { job: "off_policy", variant: None, amount: 100_000.0, seconds: 1635.0, measured: "100k frames in 1635 s" },
+    // Idle machine, one run at a time, the defaults (two learner threads): 40k frames with
+    // 10 critics and UTD 5 in 1319 s, 100k frames with 2 critics and UTD 1 in 508 s (the
+    // cs224r-hw2-2026 homework's 1-thread runs, two side by side, took 782-787 s for 100k).
+    Rate {
+        job: "off_policy",
+        variant: Some("critics=10,utd=5"),
+        amount: 40_000.0,
+        seconds: 1319.0,
+        measured: "40k frames with 10 critics, UTD 5 in 1319 s",
+    },
+    Rate { job: "off_policy", variant: None, amount: 100_000.0, seconds: 508.0, measured: "100k frames in 508 s" },
     // results/README.md, PPO table: the defaults, 1M frames, 525 s (mean of 5 seeds).
     Rate { job: "on_policy", variant: None, amount: 1_000_000.0, seconds: 525.0, measured: "1M frames in 525 s" },
     // README.md, DQN: "108–115 s per 60k-step run, two runs side by side on 2 cores".
@@ -346,7 +355,11 @@ fn run_amount(c: &Composed) -> Option<(f64, Option<String>)> {
         _ => return None,
     };
     Some(match job {
-        "off_policy" | "on_policy" => (num("num_train_frames")?, None),
+        "off_policy" => (
+            num("num_train_frames")?,
+            Some(format!("critics={},utd={}", text("agent.num_critics")?, text("utd")?)),
+        ),
+        "on_policy" => (num("num_train_frames")?, None),
         "dqn" => (num("num_train_steps")?, None),
         "a2c" => (num("episodes")?, None),
         "her" => {

@@ -137,20 +137,27 @@ fn expected_duration_follows_the_measured_rate() {
     use hammerlab::config::{cfgs_dir, compose};
     use hammerlab::jobs::{expected_line, expected_time, RATES};
     let rate = |job: &str, variant: Option<&str>| RATES.iter().find(|r| r.job == job && r.variant == variant).unwrap();
-    // off_policy: 100k frames in 1635 s.
+    // off_policy: 100k frames in 508 s.
     let off = rate("off_policy", None);
-    assert_eq!(expected_time(100_000.0, off), "~27 min");
-    assert_eq!(expected_time(50_000.0, off), "~14 min");
-    assert_eq!(expected_time(3_000.0, off), "~49 s");
-    assert_eq!(expected_time(1_000_000.0, off), "~4.5 h");
+    assert_eq!(expected_time(100_000.0, off), "~8 min");
+    assert_eq!(expected_time(50_000.0, off), "~4 min");
+    assert_eq!(expected_time(3_000.0, off), "~15 s");
+    assert_eq!(expected_time(1_000_000.0, off), "~85 min");
+    assert_eq!(expected_time(1_200_000.0, off), "~1.7 h");
     let line = |name: &str, o: &[&str]| {
         let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
         expected_line(&compose(&cfgs_dir(), name, &o).unwrap())
     };
     assert_eq!(
         line("off_policy", &["num_train_frames=100000"]).as_deref(),
-        Some("expected: ~27 min on 2 cores (measured 100k frames in 1635 s)")
+        Some("expected: ~8 min on 2 cores (measured 100k frames in 508 s)")
     );
+    // 10 critics and UTD 5 cost 6.5x as much per frame: their own rate.
+    assert_eq!(
+        line("off_policy", &["agent.num_critics=10", "utd=5", "num_train_frames=40000"]).as_deref(),
+        Some("expected: ~22 min on 2 cores (measured 40k frames with 10 critics, UTD 5 in 1319 s)")
+    );
+    assert!(line("off_policy", &["agent.num_critics=10", "utd=1"]).unwrap().contains("in 508 s"));
     // her: env steps = n_epochs × n_cycles × rollouts_per_cycle × max_episode_steps, at the env's own rate.
     let reach = line("her", &[]).unwrap();
     assert!(reach.starts_with("expected: ~46 s ") && reach.contains("10k env steps in 46 s"), "{reach}");

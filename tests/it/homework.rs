@@ -121,7 +121,11 @@ fn the_plan_lists_every_run_longest_first() {
     // 3 seeds x (PPO + two off-policy settings) + the gridworld run.
     assert!(text.contains("cs224r-hw2-2026: 10 runs"), "{text}");
     let first = text.lines().next().unwrap();
-    assert!(first.contains("--config off_policy") && first.contains("num_train_frames=100000"), "{text}");
+    // The (10 critics, UTD 5) runs are the longest (~22 min each, measured), then PPO's (~9 min),
+    // then the 100k-frame ones (~8 min).
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(first.contains("--config off_policy") && first.contains("agent.num_critics=10"), "{text}");
+    assert!(lines[3].contains("--config on_policy") && lines[6].contains("num_train_frames=100000"), "{text}");
     assert!(text.lines().nth(9).unwrap().contains("--config gridworld"), "{text}");
     for t in ["agent.learner_threads=1", "eval_workers=1"] {
         assert!(first.contains(t), "one thread per run by default: {first}");
