@@ -56,6 +56,11 @@ pub struct EvalResult {
 }
 
 impl EvalResult {
+    /// The means of `episodes`.
+    pub fn of(episodes: Vec<EpisodeStats>) -> Self {
+        Self::from(episodes)
+    }
+
     fn from(episodes: Vec<EpisodeStats>) -> Self {
         let n = episodes.len().max(1) as f64;
         EvalResult {

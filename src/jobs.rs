@@ -158,7 +158,7 @@ pub const JOBS: &[Job] = &[
         validate: check::<DqnConfig>,
         filled: filled::<DqnConfig>,
         run: |c, run| dqn::run(&c.typed()?, run),
-        eval: no_checkpoint,
+        eval: |c, dir| crate::algos::dqn::eval_checkpoint(&c.typed()?, dir),
         trace: |c, actions| dqn::trace(&c.typed()?, actions),
         files: no_files,
         length_key: None,
@@ -180,7 +180,7 @@ pub const JOBS: &[Job] = &[
         validate: check::<A2cConfig>,
         filled: filled::<A2cConfig>,
         run: |c, run| a2c::run(&c.typed()?, run),
-        eval: no_checkpoint,
+        eval: |c, dir| crate::algos::a2c::eval_checkpoint(&c.typed()?, dir),
         trace: |c, actions| {
             let cfg: A2cConfig = c.typed()?;
             crate::envs::cartpole::trace(&cfg.env, cfg.seed, actions)

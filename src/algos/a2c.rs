@@ -27,7 +27,7 @@ use crate::logging::{check_interrupt, CsvLog, Mean, Progress, Row, RunDir};
 use crate::nets::mlp::{Mlp, MlpConfig};
 use crate::nets::{Adam, AdamConfig, Grad};
 use crate::seeding::derive;
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use candle_core::{Device, Tensor, D};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -254,6 +254,39 @@ crate::csv_row! {
     }
 }
 
+/// The checkpoint `checkpoint.safetensors`: tensors `actor/…` and `critic/…`
+/// (each layer's `weight` and `bias`), written after training.
+pub const CHECKPOINT: &str = "checkpoint.safetensors";
+
+impl Agent {
+    /// Write the actor and the critic.
+    pub fn save(&self, path: &std::path::Path) -> Result<()> {
+        crate::nets::save_checkpoint(path, &[("actor", &self.actor), ("critic", &self.critic)])
+            .with_context(|| format!("cannot write checkpoint {}", path.display()))
+    }
+
+    /// Load what [`Agent::save`] wrote into an agent of the same config.
+    pub fn load(&mut self, path: &std::path::Path) -> Result<()> {
+        crate::nets::load_checkpoint(path, &[("actor", &self.actor), ("critic", &self.critic)])
+            .with_context(|| format!("cannot load checkpoint {}", path.display()))
+    }
+}
+
+/// `hammerlab eval` of an a2c run: its checkpoint's greedy policy for
+/// `test_episodes` episodes on the test env stream (the same episodes as the
+/// run's own greedy tests).
+pub fn eval_checkpoint(cfg: &A2cConfig, dir: &std::path::Path) -> Result<crate::evaluate::EvalResult> {
+    let mut agent = Agent::new(cfg)?;
+    agent.load(&dir.join(CHECKPOINT))?;
+    let mut env = CartPole::new(&cfg.env, derive(cfg.seed, "test_env", 0));
+    let mut episodes = Vec::new();
+    for _ in 0..cfg.test_episodes {
+        let (len, full) = test_episode(&mut agent, &mut env, true, |_| Ok(()))?;
+        episodes.push(crate::evaluate::EpisodeStats { reward: len as f64, success: full, length: len });
+    }
+    Ok(crate::evaluate::EvalResult::of(episodes))
+}
+
 /// One test episode: (steps survived, lasted `max_steps`).
 fn test_episode(
     agent: &mut Agent,
@@ -343,6 +376,7 @@ pub fn run(cfg: &A2cConfig, run: &mut RunDir) -> Result<()> {
     let above = last20.iter().filter(|&&r| r > 100.0).count();
     run.say(&format!("a2c: {above} of the last {} training episodes above 100", last20.len()))?;
 
+    agent.save(&run.file(CHECKPOINT))?;
     // Test episodes, greedy and sampled, on their own env stream.
     let mut test_env = CartPole::new(&cfg.env, derive(cfg.seed, "test_env", 0));
     let mut video = None;

@@ -23,7 +23,7 @@ use crate::logging::{check_interrupt, CsvLog, Mean, Progress, Row, RunDir};
 use crate::nets::mlp::{Mlp, MlpConfig};
 use crate::nets::{soft_update, Adam, AdamConfig, Grad};
 use crate::seeding::derive;
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use candle_core::{Device, Tensor, D};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -199,6 +199,19 @@ impl Agent {
         Ok((v, q_sa.mean_all()?.to_scalar::<f32>()? as f64))
     }
 
+    /// Write the online Q-network (tensors `q/…`, each layer's `weight` and `bias`).
+    pub fn save(&self, path: &std::path::Path) -> Result<()> {
+        crate::nets::save_checkpoint(path, &[("q", &self.q)])
+            .with_context(|| format!("cannot write checkpoint {}", path.display()))
+    }
+
+    /// Load what [`Agent::save`] wrote; the target network becomes a copy.
+    pub fn load(&mut self, path: &std::path::Path) -> Result<()> {
+        crate::nets::load_checkpoint(path, &[("q", &self.q)])
+            .with_context(|| format!("cannot load checkpoint {}", path.display()))?;
+        self.update_target(1.0)
+    }
+
     /// θ̄ ← τθ + (1 − τ)θ̄.
     pub fn update_target(&self, tau: f64) -> Result<()> {
         soft_update(&self.q.vars(), &self.target.vars(), tau)?;
@@ -348,22 +361,12 @@ pub fn evaluate_policy(
     let t0 = std::time::Instant::now();
     let (mut ret, mut succ, mut len, mut mines, mut base) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for k in 0..n {
-        let mut env = GridEnv::new(env_cfg, reward, gamma, derive(seed, "eval", k as u64));
-        let mut obs = env.reset();
-        if let GridEnv::Mines(m) = &env {
-            base += m.baseline_mines() as f64;
-        }
-        loop {
-            let out = env.step(policy(&obs)?)?;
-            ret += out.reward;
-            mines += f64::from(u8::from(out.mine));
-            obs = out.obs;
-            if out.terminated || out.truncated {
-                succ += f64::from(u8::from(out.terminated));
-                len += env.t() as f64;
-                break;
-            }
-        }
+        let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy)?;
+        ret += e.reward;
+        succ += f64::from(u8::from(e.success));
+        len += e.length as f64;
+        mines += e.mines;
+        base += e.baseline_mines;
     }
     let nf = n as f64;
     let b = matches!(env_cfg, GridEnvConfig::GridworldMines(_));
@@ -379,6 +382,62 @@ pub fn evaluate_policy(
         total_time: elapsed + t0.elapsed().as_secs_f64(),
         eval_time: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// One evaluation episode, on layout `k` of the evaluation stream.
+pub struct EvalEpisode {
+    pub reward: f64,
+    pub success: bool,
+    pub length: usize,
+    pub mines: f64,
+    pub baseline_mines: f64,
+}
+
+/// Evaluation episode `k` (its layout from `derive(seed, "eval", k)`) under `policy`.
+pub fn eval_episode(
+    env_cfg: &GridEnvConfig,
+    reward: RewardMode,
+    gamma: f64,
+    seed: u64,
+    k: usize,
+    policy: &mut impl FnMut(&[f32]) -> Result<usize>,
+) -> Result<EvalEpisode> {
+    let mut env = GridEnv::new(env_cfg, reward, gamma, derive(seed, "eval", k as u64));
+    let mut obs = env.reset();
+    let mut e = EvalEpisode { reward: 0.0, success: false, length: 0, mines: 0.0, baseline_mines: 0.0 };
+    if let GridEnv::Mines(m) = &env {
+        e.baseline_mines = m.baseline_mines() as f64;
+    }
+    loop {
+        let out = env.step(policy(&obs)?)?;
+        e.reward += out.reward;
+        e.mines += f64::from(u8::from(out.mine));
+        obs = out.obs;
+        if out.terminated || out.truncated {
+            e.success = out.terminated;
+            e.length = env.t();
+            return Ok(e);
+        }
+    }
+}
+
+/// The checkpoint, written at every evaluation: the online Q-network.
+pub const CHECKPOINT: &str = "checkpoint.safetensors";
+
+/// `hammerlab eval` of a dqn run: its checkpoint's greedy policy on the
+/// `num_eval_episodes` evaluation layouts, ties broken on the stream of the
+/// run's last evaluation (so a finished run's re-evaluation repeats it).
+pub fn eval_checkpoint(cfg: &DqnConfig, dir: &std::path::Path) -> Result<crate::evaluate::EvalResult> {
+    let mut agent = Agent::new(cfg)?;
+    agent.load(&dir.join(CHECKPOINT))?;
+    let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
+    let mut policy = |o: &[f32]| agent.greedy(o, &mut ties);
+    let mut episodes = Vec::new();
+    for k in 0..cfg.num_eval_episodes {
+        let e = eval_episode(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, k, &mut policy)?;
+        episodes.push(crate::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length });
+    }
+    Ok(crate::evaluate::EvalResult::of(episodes))
 }
 
 /// A greedy episode on evaluation layout 0, as text frames.
@@ -446,6 +505,7 @@ pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
             let mut ties = ChaCha8Rng::seed_from_u64(derive(seed, "eval_ties", step));
             let row = evaluate_policy(&cfg.env, cfg.reward, cfg.gamma, seed, n, at, |o| agent.greedy(o, &mut ties))?;
             eval.write(&row)?;
+            agent.save(&run.file(CHECKPOINT))?;
             let (s, r, l) = (row.episode_success, row.episode_reward, row.episode_length);
             run.note(&format!("eval step {step}: success {s:.3} return {r:.3} length {l:.1}"))?;
             bar.message(format!("eval success {s:.2}"));

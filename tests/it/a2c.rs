@@ -249,3 +249,28 @@ fn frames_add_up_and_greedy_tests_are_greedy() {
     assert!(sampled.iter().any(|l| *l != sampled[0]), "sampled episodes differ: {sampled:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The run's checkpoint (actor and critic, after training): `hammerlab eval`
+/// plays the greedy test episodes again, with the run's own lengths.
+#[test]
+fn the_checkpoint_replays_the_greedy_tests() {
+    let dir = tmp("ckpt");
+    let out = bin()
+        .args(["--config", "a2c", "episodes=12", "batch_size=50", "buffer_size=100", "test_episodes=3"])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    let greedy: Vec<String> = eval
+        .lines()
+        .filter(|l| l.split(',').nth(2) == Some("greedy"))
+        .map(|l| l.split(',').nth(5).unwrap().to_string())
+        .collect();
+    let again = bin().arg("eval").arg(&dir).output().unwrap();
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let re = std::fs::read_to_string(dir.join("reeval_1.csv")).unwrap();
+    let lengths: Vec<String> = re.lines().skip(1).map(|l| l.split(',').nth(3).unwrap().to_string()).collect();
+    assert_eq!(lengths, greedy, "{re}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -198,3 +198,34 @@ fn evaluation_settings_leave_the_training_run_as_it_is() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// The run leaves a checkpoint at every evaluation; `hammerlab eval` loads
+/// the last and, on the same layouts and tie stream, repeats the run's final
+/// evaluation episode for episode (means in eval.csv, episodes in reeval_1.csv).
+#[test]
+fn the_checkpoint_reevaluates_to_the_final_evaluation() {
+    let dir = crate::common::tmp("dqn-ckpt");
+    let out = crate::common::bin()
+        .args(["--config", "dqn", "env=gridworld_mines", "num_train_steps=1500", "eval_every=500"])
+        .args(["learning_starts=200", "epsilon_decay_steps=1000", "num_eval_episodes=12", "hidden_dim=32"])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(dir.join("checkpoint.safetensors").is_file());
+    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    let header: Vec<&str> = eval.lines().next().unwrap().split(',').collect();
+    let last: Vec<&str> = eval.lines().last().unwrap().split(',').collect();
+    let col = |name: &str| last[header.iter().position(|h| *h == name).unwrap()].parse::<f64>().unwrap();
+    let again = crate::common::bin().arg("eval").arg(&dir).output().unwrap();
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let re = std::fs::read_to_string(dir.join("reeval_1.csv")).unwrap();
+    let rows: Vec<Vec<f64>> =
+        re.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect()).collect();
+    assert_eq!(rows.len(), 12);
+    let mean = |i: usize| rows.iter().map(|r| r[i]).sum::<f64>() / rows.len() as f64;
+    assert!((mean(2) - col("episode_success")).abs() < 1e-9, "success {} vs {}", mean(2), col("episode_success"));
+    assert!((mean(3) - col("episode_length")).abs() < 1e-9, "length {} vs {}", mean(3), col("episode_length"));
+    assert!((mean(1) - col("episode_reward")).abs() < 1e-9, "return {} vs {}", mean(1), col("episode_reward"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
