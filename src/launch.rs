@@ -127,8 +127,12 @@ enum ResumeCheck {
     Go,
 }
 
+/// The keys that set thread counts alone (the same CSVs for any value, each
+/// job's tests check it): a resumed run may change them.
+pub const COMPUTE_ONLY: &[&str] = &["eval_workers", "agent.learner_threads", "learner_threads", "env_threads", "planner.threads"];
+
 /// A run directory with a snapshot (or a finished run) continues only with
-/// its own config; one with neither starts over, whatever it held.
+/// its own config (its thread counts aside, [`COMPUTE_ONLY`]); one with neither starts over, whatever it held.
 fn check_resume(job: &Job, composed: &Composed, dir: &Path) -> Result<ResumeCheck, ConfigError> {
     let cfg_path = dir.join("config.yaml");
     let done = dir.join("done").is_file();
@@ -145,6 +149,12 @@ fn check_resume(job: &Job, composed: &Composed, dir: &Path) -> Result<ResumeChec
         let (mut old, new) = ((job.filled)(&old).unwrap_or(old), (job.filled)(&new).unwrap_or(new));
         if let Some(k) = job.length_key {
             lengthen(&mut old, &new, k, done, dir)?;
+        }
+        // Thread counts change the speed, never the numbers: a run may continue with others.
+        for key in COMPUTE_ONLY {
+            if let (Some(v), Some(_)) = (config::lookup(&new, key).cloned(), config::lookup(&old, key)) {
+                let _ = config::set(&mut old, key, v);
+            }
         }
         if let Some(key) = first_difference(&old, &new) {
             let what = if done { "a finished run" } else { "a snapshot" };

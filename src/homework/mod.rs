@@ -44,6 +44,11 @@ pub struct Part {
     pub seeded: bool,
     /// Config keys that set the run's thread count (speed only).
     pub threads: &'static [&'static str],
+    /// Settings whose runs take every core, one at a time: their learner
+    /// scales with threads where two one-thread runs side by side do not
+    /// (measured: 10 critics with UTD 5, 40k frames, took 1319 s alone with
+    /// two threads, against ~4000 s each for two one-thread runs side by side).
+    pub wide: &'static [&'static str],
     pub show: Show,
 }
 
@@ -104,6 +109,7 @@ const HOMEWORKS: &[Homework] = &[
                 ],
                 seeded: false,
                 threads: &[],
+                wide: &[],
                 show: Show::Rows { file: "eval.csv", columns: &["state", "value", "action", "iterations"] },
             },
             Part {
@@ -134,6 +140,7 @@ const HOMEWORKS: &[Homework] = &[
                 ],
                 seeded: true,
                 threads: &[],
+                wide: &[],
                 show: Show::Curves { file: "train.csv", x: "episode", metric: "episode_reward", split: None },
             },
             Part {
@@ -169,6 +176,7 @@ const HOMEWORKS: &[Homework] = &[
                 ],
                 seeded: true,
                 threads: &[],
+                wide: &[],
                 show: Show::Curves { file: "eval.csv", x: "frame", metric: "episode_success", split: Some("env.name") },
             },
         ],
@@ -186,6 +194,7 @@ const HOMEWORKS: &[Homework] = &[
                 settings: &[Setting { dir: "scenarios", label: "all three scenarios", overrides: &[], bar: Bar::None }],
                 seeded: false,
                 threads: &[],
+                wide: &[],
                 show: Show::Rows {
                     file: "eval.csv",
                     columns: &["scenario", "outcome", "episode_reward", "episode_length", "trajectory"],
@@ -204,6 +213,7 @@ const HOMEWORKS: &[Homework] = &[
                 }],
                 seeded: true,
                 threads: &["eval_workers"],
+                wide: &[],
                 show: Show::Curves { file: "eval.csv", x: "frame", metric: "episode_success", split: None },
             },
             Part {
@@ -227,6 +237,7 @@ const HOMEWORKS: &[Homework] = &[
                 ],
                 seeded: true,
                 threads: &["agent.learner_threads", "eval_workers"],
+                wide: &["critics=10,utd=5"],
                 show: Show::Curves { file: "eval.csv", x: "frame", metric: "episode_success", split: None },
             },
         ],
@@ -263,6 +274,7 @@ const HOMEWORKS: &[Homework] = &[
                 ],
                 seeded: false,
                 threads: &["planner.threads"],
+                wide: &[],
                 show: Show::Rows {
                     file: "eval.csv",
                     columns: &[
@@ -319,6 +331,7 @@ const HOMEWORKS: &[Homework] = &[
                 ],
                 seeded: false,
                 threads: &["planner.threads"],
+                wide: &[],
                 show: Show::Rows { file: "eval.csv", columns: &["episode_success", "real_time_factor"] },
             },
             Part {
@@ -342,6 +355,7 @@ const HOMEWORKS: &[Homework] = &[
                 ],
                 seeded: true,
                 threads: &["agent.learner_threads", "eval_workers"],
+                wide: &["critics=10,utd=5"],
                 show: Show::Curves { file: "eval.csv", x: "frame", metric: "episode_success", split: None },
             },
         ],
@@ -368,6 +382,7 @@ const HOMEWORKS: &[Homework] = &[
                 ],
                 seeded: true,
                 threads: &["learner_threads"],
+                wide: &[],
                 show: Show::Curves { file: "eval.csv", x: "frame", metric: "episode_success", split: None },
             },
             Part {
@@ -383,6 +398,7 @@ const HOMEWORKS: &[Homework] = &[
                 }],
                 seeded: true,
                 threads: &["learner_threads"],
+                wide: &[],
                 show: Show::Curves { file: "eval.csv", x: "frame", metric: "episode_success", split: None },
             },
         ],
@@ -492,10 +508,11 @@ pub struct Planned {
     pub overrides: Vec<String>,
     /// Relative to the homework directory.
     pub run_dir: String,
+    pub threads: usize,
 }
 
 /// Every run of `hw`: its settings × seeds, the options' overrides applied.
-pub fn plan(hw: &Homework, o: &Options, threads: usize) -> Vec<Planned> {
+pub fn plan(hw: &Homework, o: &Options, threads: usize, wide: usize) -> Vec<Planned> {
     let mut out = Vec::new();
     for (pi, part) in hw.parts.iter().enumerate() {
         for (si, setting) in part.settings.iter().enumerate() {
@@ -511,6 +528,7 @@ pub fn plan(hw: &Homework, o: &Options, threads: usize) -> Vec<Planned> {
                     .to_string();
                 let mut overrides: Vec<String> =
                     setting.overrides.iter().filter(|w| !w.starts_with("--config=")).map(|s| s.to_string()).collect();
+                let threads = if part.wide.contains(&setting.dir) { wide } else { threads };
                 overrides.extend(part.threads.iter().map(|k| format!("{k}={threads}")));
                 if let Some(s) = seed {
                     overrides.push(format!("seed={s}"));
@@ -526,7 +544,7 @@ pub fn plan(hw: &Homework, o: &Options, threads: usize) -> Vec<Planned> {
                     Some(s) => format!("{}/{}/seed={s}", part.id, setting.dir),
                     None => format!("{}/{}", part.id, setting.dir),
                 };
-                out.push(Planned { part: pi, setting: si, seed, config, overrides, run_dir });
+                out.push(Planned { part: pi, setting: si, seed, config, overrides, run_dir, threads });
             }
         }
     }
@@ -538,7 +556,8 @@ pub fn command(cfgs: &Path, args: &HomeworkArgs) -> Result<()> {
     let hw = find(&args.name)?;
     let opts = Options::parse(hw, &args.overrides)?;
     let threads = args.threads_per_job.unwrap_or(1).max(1);
-    let planned = plan(hw, &opts, threads);
+    // The wide runs take every core (at least the per-run threads).
+    let planned = plan(hw, &opts, threads, cores().max(threads));
     let dir = opts.run_dir.clone().unwrap_or_else(|| Path::new("results").join("homework").join(hw.name));
     let dir = std::path::absolute(&dir).with_context(|| format!("bad homework directory {}", dir.display()))?;
 
@@ -558,6 +577,7 @@ pub fn command(cfgs: &Path, args: &HomeworkArgs) -> Result<()> {
             slurm_job: None,
             config: Some(p.config.clone()),
             expected_s: crate::jobs::expected_seconds(&composed),
+            threads: (p.threads != threads).then_some(p.threads),
             wall_s: None,
         });
     }
@@ -573,26 +593,31 @@ pub fn command(cfgs: &Path, args: &HomeworkArgs) -> Result<()> {
     }
 
     if args.plan {
-        let mut total = 0.0;
+        // Into a closed pipe (`--plan | head`) the listing just ends.
+        let (mut text, mut total) = (String::new(), 0.0);
         for j in &jobs {
-            total += j.expected_s.unwrap_or(0.0);
-            println!(
-                "{:>3} {:<40} --config {} {}  ({})",
+            // A run that takes every core counts its time for all of them.
+            let share = j.threads.unwrap_or(threads) as f64 / threads as f64;
+            total += j.expected_s.unwrap_or(0.0) * share;
+            text.push_str(&format!(
+                "{:>3} {:<40} --config {} {}  ({}{})\n",
                 j.index,
                 j.run_dir,
                 j.config.as_deref().unwrap_or(""),
                 j.overrides.join(" "),
-                j.expected_s.map(clock).unwrap_or_else(|| "seconds".into())
-            );
+                j.expected_s.map(clock).unwrap_or_else(|| "seconds".into()),
+                j.threads.map(|t| format!(", alone on {t} threads")).unwrap_or_default()
+            ));
         }
         let parallel = args.jobs.unwrap_or_else(|| cores() / threads).max(1);
-        println!(
-            "{}: {} runs, ~{} of work, ~{} with {parallel} at a time (expected times: measured rates on 2 cores)",
+        text.push_str(&format!(
+            "{}: {} runs, ~{} of work, ~{} with {parallel} at a time (expected times: measured rates on 2 cores)\n",
             hw.name,
             jobs.len(),
             clock(total),
             clock(total / parallel as f64)
-        );
+        ));
+        crate::logging::print_out(&text);
         return Ok(());
     }
     if args.report_only {
@@ -654,6 +679,7 @@ pub fn command(cfgs: &Path, args: &HomeworkArgs) -> Result<()> {
                 j.exit_code = o.exit_code;
                 j.slurm_job = o.slurm_job.clone();
                 j.wall_s = o.wall_s;
+                j.expected_s = j.expected_s.or(o.expected_s);
             }
         }
         sweep = Sweep { launcher, jobs, created: old.created, ..sweep };

@@ -54,7 +54,16 @@ pub fn run(sweep: &mut Sweep, dir: &Path) -> Result<()> {
             stop_all(sweep, dir, &mut running, &mut view)?;
             return Err(Interrupted.into());
         }
-        while running.len() < parallel {
+        // The next job starts when its threads fit beside the running ones'
+        // (in order: a job that takes every core waits for the machine to empty).
+        let budget = parallel * sweep.launcher.threads_per_job.max(1);
+        loop {
+            let Some(&next) = todo.front() else { break };
+            let busy: usize = running.iter().map(|r| sweep.threads_of(&sweep.jobs[r.index])).sum();
+            let need = sweep.threads_of(&sweep.jobs[next]).min(budget);
+            if !running.is_empty() && busy + need > budget {
+                break;
+            }
             let Some(index) = todo.pop_front() else { break };
             match spawn(sweep, dir, index, &exe) {
                 Ok(child) => {
@@ -138,7 +147,7 @@ fn spawn(sweep: &Sweep, dir: &Path, index: usize, exe: &Path) -> Result<Child> {
         .current_dir(&sweep.cwd)
         .env("HAMMERLAB_PLAIN", "1")
         .env("HAMMERLAB_CFGS", &sweep.cfgs)
-        .env("RAYON_NUM_THREADS", sweep.launcher.threads_per_job.to_string())
+        .env("RAYON_NUM_THREADS", sweep.threads_of(job).to_string())
         .stdin(Stdio::null())
         .stdout(stdout)
         .stderr(stderr)
@@ -223,17 +232,19 @@ pub fn total_line(sweep: &Sweep, running: &[(usize, f64)], parallel: usize, pace
     let (mut done, mut left, mut work, mut longest) = (0, 0, 0.0f64, 0.0f64);
     let mut unknown = false;
     for job in &sweep.jobs {
+        // A job on more threads than the launcher's fills that many slots for its time.
+        let share = sweep.threads_of(job) as f64 / sweep.launcher.threads_per_job.max(1) as f64;
         if job.status == Status::Done {
             done += 1;
         } else if let Some(&(_, secs)) = running.iter().find(|r| r.0 == job.index) {
             let rest = job.expected_s.map_or(0.0, |e| (e * scale - secs).max(0.0));
             unknown |= job.expected_s.is_none();
-            work += rest;
+            work += rest * share;
             longest = longest.max(rest);
         } else if !running_ix.contains(&job.index) {
             left += 1;
             unknown |= job.expected_s.is_none();
-            work += job.expected_s.map_or(0.0, |e| e * scale);
+            work += job.expected_s.map_or(0.0, |e| e * scale) * share;
         }
     }
     let eta = (work / parallel.max(1) as f64).max(longest);

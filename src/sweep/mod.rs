@@ -130,6 +130,10 @@ pub struct Job {
     /// measured rates (`expected:` line); the progress view's ETA adds them up.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub expected_s: Option<f64>,
+    /// Its own thread count where it differs from the launcher's
+    /// `threads_per_job` (a homework's learner-bound runs take every core).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threads: Option<usize>,
     /// Seconds it ran under the local launcher until done (its sessions added up).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wall_s: Option<f64>,
@@ -242,6 +246,11 @@ impl Sweep {
         Ok(())
     }
 
+    /// The threads job `job` runs with: its own, else the launcher's.
+    pub fn threads_of(&self, job: &Job) -> usize {
+        job.threads.unwrap_or(self.launcher.threads_per_job).max(1)
+    }
+
     /// The `--config` job `job` runs with: its own, else the sweep's.
     pub fn config_of<'a>(&'a self, job: &'a Job) -> &'a str {
         job.config.as_deref().unwrap_or(&self.config)
@@ -336,6 +345,7 @@ pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArg
                 slurm_job: None,
                 config: None,
                 expected_s,
+                threads: None,
                 wall_s: None,
             }
         })

@@ -127,7 +127,14 @@ fn the_plan_lists_every_run_longest_first() {
     assert!(first.contains("--config off_policy") && first.contains("agent.num_critics=10"), "{text}");
     assert!(lines[3].contains("--config on_policy") && lines[6].contains("num_train_frames=100000"), "{text}");
     assert!(text.lines().nth(9).unwrap().contains("--config gridworld"), "{text}");
+    // One thread per run, two side by side, except the learner-bound (10 critics, UTD 5)
+    // runs, which take every core one at a time.
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).max(1);
+    for t in [format!("agent.learner_threads={cores}"), format!("eval_workers={cores}")] {
+        assert!(first.contains(&t), "{t}: {first}");
+    }
     for t in ["agent.learner_threads=1", "eval_workers=1"] {
-        assert!(first.contains(t), "one thread per run by default: {first}");
+        assert!(lines[6].contains(t), "{t}: {}", lines[6]);
+        assert!(lines[3].contains("eval_workers=1"), "{}", lines[3]);
     }
 }

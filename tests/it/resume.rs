@@ -661,7 +661,8 @@ fn a_stopped_run_resumed_with_a_larger_length_continues_to_it() {
     };
     refused(&["n_epochs=2"], "n_epochs=2 is below the run's n_epochs=3");
     refused(&["n_epochs=5", "gamma=0.9"], "differs");
-    let mut resume = args(&cut, &["n_epochs=5"]);
+    // A thread count may change too (speed only; the run was started with 2 learner threads).
+    let mut resume = args(&cut, &["n_epochs=5", "learner_threads=1"]);
     resume.push("resume=true".into());
     let out = run_ok(&resume);
     assert!(out.contains("resuming at frame 400 "), "{out}");

@@ -245,3 +245,87 @@ fn job_lines_name_only_their_own_overrides_and_each_evaluation_is_printed() {
     assert!(!stdout.lines().any(|l| l.starts_with('[') && l.contains("num_train_frames")), "{stdout}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The whole sweep's line: counts, and an ETA that adds the expected seconds
+/// left (a job on every core filling both slots for its time) over the
+/// slots, corrected by the pace of the jobs finished so far.
+#[test]
+fn the_total_line_counts_and_estimates() {
+    use hammerlab::sweep::local::total_line;
+    use hammerlab::sweep::{Job, Launcher, LauncherKind, Status, Sweep};
+    let job = |index: usize, status: Status, expected: Option<f64>, threads: Option<usize>| Job {
+        index,
+        overrides: vec![],
+        run_dir: index.to_string(),
+        status,
+        exit_code: None,
+        slurm_job: None,
+        config: None,
+        expected_s: expected,
+        threads,
+        wall_s: None,
+    };
+    let sweep = |jobs: Vec<Job>| Sweep {
+        config: "x".into(),
+        cwd: ".".into(),
+        cfgs: "cfgs".into(),
+        created: String::new(),
+        command: String::new(),
+        overrides: vec![],
+        launcher: Launcher { kind: LauncherKind::Local, jobs: Some(2), threads_per_job: 1, slurm: None },
+        jobs,
+    };
+    let s = sweep(vec![
+        job(0, Status::Done, Some(100.0), None),
+        job(1, Status::Running, Some(300.0), None),
+        job(2, Status::Pending, Some(600.0), Some(2)),
+        job(3, Status::Pending, Some(60.0), None),
+    ]);
+    // Left: 300 − 60 = 240 (running), 600 × 2 slots, 60: 1500 s of slot time over 2 slots.
+    assert_eq!(total_line(&s, &[(1, 60.0)], 2, (0.0, 0.0), 125.0), "1 done, 1 running, 2 left · 2m05s · ETA 12m30s");
+    // The finished jobs ran at half their estimates: everything left is halved.
+    assert_eq!(total_line(&s, &[(1, 60.0)], 2, (50.0, 100.0), 125.0), "1 done, 1 running, 2 left · 2m05s · ETA 6m00s");
+    // A job without an estimate: the ETA is a lower bound.
+    let s = sweep(vec![job(0, Status::Pending, Some(120.0), None), job(1, Status::Pending, None, None)]);
+    assert_eq!(total_line(&s, &[], 2, (0.0, 0.0), 0.0), "0 done, 0 running, 2 left · 0m00s · ETA 1m00s+");
+    let s = sweep(vec![job(0, Status::Done, Some(1.0), None)]);
+    assert_eq!(total_line(&s, &[], 2, (0.0, 0.0), 3700.0), "1 done, 0 running, 0 left · 1h01m");
+}
+
+/// A job on more threads than the launcher's takes that many of its slots: on
+/// 2 slots, one on 2 threads runs alone, the next starts when it has ended.
+#[test]
+fn a_job_on_every_core_runs_alone() {
+    use hammerlab::sweep::{Job, Launcher, LauncherKind, Status, Sweep};
+    let dir = tmp("wide");
+    std::fs::create_dir_all(&dir).unwrap();
+    let job = |index: usize, threads: Option<usize>| Job {
+        index,
+        overrides: vec![format!("seed={}", index + 1)],
+        run_dir: format!("{index}"),
+        status: Status::Pending,
+        exit_code: None,
+        slurm_job: None,
+        config: Some("gridworld".into()),
+        expected_s: None,
+        threads,
+        wall_s: None,
+    };
+    let sweep = Sweep {
+        config: "gridworld".into(),
+        cwd: crate::common::root().to_path_buf(),
+        cfgs: crate::common::root().join("cfgs"),
+        created: String::new(),
+        command: String::new(),
+        overrides: vec![],
+        launcher: Launcher { kind: LauncherKind::Local, jobs: Some(2), threads_per_job: 1, slurm: None },
+        jobs: vec![job(0, Some(2)), job(1, None), job(2, None)],
+    };
+    sweep.save(&dir).unwrap();
+    let out = bin().args(["sweep", "run"]).arg(&dir).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    let at = |needle: &str| text.find(needle).unwrap_or_else(|| panic!("no '{needle}' in:\n{text}"));
+    assert!(at("[0] seed=1: done") < at("[1] seed=2: started"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
