@@ -122,6 +122,8 @@ pub struct Outcome {
     pub count: Option<usize>,
     /// Met, for the bars that one run decides (not `Sooner`).
     pub met: Option<bool>,
+    /// The run has ended (its `done` marker): only then does its verdict count.
+    pub finished: bool,
 }
 
 /// The level a bar names (None for `Bar::None`).
@@ -141,7 +143,7 @@ pub fn outcome(curve: &[(f64, f64)], bar: Bar, part_level: Option<f64>) -> Outco
     let Some(&(final_x, final_value)) = curve.last() else { return Outcome::default() };
     let level = level(bar).or(part_level);
     let first_reach = level.and_then(|l| curve.iter().find(|p| p.1 >= l).map(|p| p.0));
-    let mut o = Outcome { final_x, final_value, first_reach, count: None, met: None };
+    let mut o = Outcome { final_x, final_value, first_reach, count: None, met: None, finished: true };
     match bar {
         Bar::None | Bar::Sooner { .. } => {}
         Bar::Final { level } => o.met = Some(final_value >= level),
@@ -357,7 +359,11 @@ fn part_section(
                 let mut got = Vec::new();
                 for job in jobs_of(sweep, part, setting.dir) {
                     let seed = job.run_dir.rsplit_once("seed=").map_or("–".to_string(), |(_, s)| s.to_string());
-                    let link = format!("[config]({})", target(&format!("{}/config.yaml", job.run_dir)));
+                    let link = if job.dir(dir).join("config.yaml").is_file() {
+                        format!("[config]({})", target(&format!("{}/config.yaml", job.run_dir)))
+                    } else {
+                        String::new()
+                    };
                     let c = match curve(&job.dir(dir).join(file), x, metric) {
                         Ok(c) if !c.is_empty() => c,
                         _ => {
@@ -365,13 +371,14 @@ fn part_section(
                             continue;
                         }
                     };
-                    let o = outcome(&c, setting.bar, part_level);
+                    let mut o = outcome(&c, setting.bar, part_level);
+                    o.finished = job.dir(dir).join("done").is_file();
                     let first = match (part_level, o.first_reach) {
                         (Some(_), Some(f)) => num(f),
                         (Some(_), None) => "never".into(),
                         _ => "–".into(),
                     };
-                    let bar = match (o.met, o.count) {
+                    let bar = match (o.met.filter(|_| o.finished), o.count) {
                         (Some(m), Some(c)) => format!("{} ({c})", if m { "met" } else { "not met" }),
                         (Some(m), None) => (if m { "met" } else { "not met" }).to_string(),
                         _ => "–".into(),
@@ -399,8 +406,20 @@ fn part_section(
                     Bar::None => "–".to_string(),
                     Bar::Sooner { than, .. } => sooner(got, finals.get(than).map(Vec::as_slice).unwrap_or(&[]), than),
                     _ => {
-                        let k = got.iter().filter(|o| o.met == Some(true)).count();
-                        format!("{} ({k}/{} seeds)", if k == got.len() && k > 0 { "**met**" } else { "not met" }, got.len())
+                        let ended: Vec<&Outcome> = got.iter().filter(|o| o.finished).collect();
+                        let k = ended.iter().filter(|o| o.met == Some(true)).count();
+                        let planned = jobs_of(sweep, part, setting.dir).len();
+                        if ended.is_empty() {
+                            "– (no finished run yet)".to_string()
+                        } else {
+                            let verdict = if k == ended.len() { "**met**" } else { "not met" };
+                            let rest = if ended.len() < planned {
+                                format!("; {} of {planned} runs not finished", planned - ended.len())
+                            } else {
+                                String::new()
+                            };
+                            format!("{verdict} ({k}/{} seeds{rest})", ended.len())
+                        }
                     }
                 };
                 let bar = bar_text(setting.bar, metric, x);
@@ -414,11 +433,14 @@ fn part_section(
     let _ = writeln!(md, "<details><summary>The runs' commands</summary>\n");
     for setting in part.settings {
         for job in jobs_of(sweep, part, setting.dir) {
+            let name = if job.dir(dir).join("config.yaml").is_file() {
+                format!("[{}]({})", job.run_dir, target(&format!("{}/config.yaml", job.run_dir)))
+            } else {
+                format!("`{}`", job.run_dir)
+            };
             let _ = writeln!(
                 md,
-                "- [{}]({}) ({}): `{}`",
-                job.run_dir,
-                target(&format!("{}/config.yaml", job.run_dir)),
+                "- {name} ({}): `{}`",
                 status_word(job, dir),
                 format!("hammerlab --config {} {}", sweep.config_of(job), job.overrides.join(" ")).trim_end()
             );
@@ -432,6 +454,9 @@ fn part_section(
 /// the level (a seed that never gets there counts as its final x), then the
 /// final value.
 fn sooner(this: &[Outcome], other: &[Outcome], than: &str) -> String {
+    let ended = |v: &[Outcome]| v.iter().filter(|o| o.finished).cloned().collect::<Vec<_>>();
+    let (this, other) = (ended(this), ended(other));
+    let (this, other) = (this.as_slice(), other.as_slice());
     if this.is_empty() || other.is_empty() {
         return "– (runs missing)".into();
     }

@@ -91,6 +91,13 @@ fn csci699_runs_whole_and_its_report_answers_every_problem() {
     assert!(only.status.success(), "{}", String::from_utf8_lossy(&only.stderr));
     let md2 = std::fs::read_to_string(dir.join("README.md")).unwrap();
     assert!(md2.contains("## Problem 3:") && dir.join("plots/problem2.png").is_file());
+    // A run that has not finished counts for no verdict, and the report says so.
+    std::fs::remove_file(dir.join("problem2/tuned/seed=1/done")).unwrap();
+    assert!(run(&dir, &["--report-only"]).status.success());
+    let md3 = std::fs::read_to_string(dir.join("README.md")).unwrap();
+    let tuned = md3.lines().find(|l| l.starts_with("| Problem 2") && l.contains("| tuned")).unwrap();
+    assert!(tuned.contains("/1 seeds; 1 of 2 runs not finished)"), "{tuned}");
+    assert!(md3.contains("| 20 (not finished) |") || md3.contains("(not finished) |"), "{md3}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
