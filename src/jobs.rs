@@ -325,13 +325,19 @@ pub const RATES: &[Rate] = &[
 
 /// The run's expected seconds on 2 cores, from [`RATES`]; None without a measurement.
 pub fn expected_seconds(c: &Composed) -> Option<f64> {
+    let (amount, rate) = rate_of(c)?;
+    Some(amount * rate.seconds / rate.amount)
+}
+
+/// The run's length in its rate's units and the rate that applies.
+fn rate_of(c: &Composed) -> Option<(f64, &'static Rate)> {
     let (amount, variant) = run_amount(c)?;
     let job = match config::lookup(&c.tree, "job") {
         Some(serde_yaml::Value::String(j)) => j.clone(),
         _ => return None,
     };
     let rate = RATES.iter().find(|r| r.job == job && r.variant.is_none_or(|v| variant.as_deref() == Some(v)))?;
-    Some(amount * rate.seconds / rate.amount)
+    Some((amount, rate))
 }
 
 /// `~N s`, `~N min` or `~N.N h` for `amount` units at `rate`'s pace.
@@ -374,11 +380,6 @@ fn run_amount(c: &Composed) -> Option<(f64, Option<String>)> {
 
 /// The run's `expected:` line, from [`RATES`]; None for a job without a measurement.
 pub fn expected_line(c: &Composed) -> Option<String> {
-    let (amount, variant) = run_amount(c)?;
-    let job = match config::lookup(&c.tree, "job") {
-        Some(serde_yaml::Value::String(j)) => j.clone(),
-        _ => return None,
-    };
-    let rate = RATES.iter().find(|r| r.job == job && r.variant.is_none_or(|v| variant.as_deref() == Some(v)))?;
+    let (amount, rate) = rate_of(c)?;
     Some(format!("expected: {} on 2 cores (measured {})", expected_time(amount, rate), rate.measured))
 }

@@ -173,6 +173,33 @@ fn count(n: usize, noun: &str) -> String {
     }
 }
 
+/// `HEAD (grouped by K1, K2, ...)` within `width` characters: the keys that
+/// fit, then how many more (every setting's values are in the table's key).
+fn grouped_line(head: &str, keys: &[String], width: usize) -> String {
+    if keys.is_empty() {
+        return format!("{head} (grouped by nothing but seeds)");
+    }
+    let full = format!("{head} (grouped by {})", keys.join(", "));
+    if full.chars().count() <= width {
+        return full;
+    }
+    let mut shown: Vec<&str> = Vec::new();
+    for (i, k) in keys.iter().enumerate() {
+        let rest = keys.len() - i - 1;
+        let mut try_keys = shown.clone();
+        try_keys.push(k);
+        let line = format!("{head} (grouped by {}, and {rest} more keys)", try_keys.join(", "));
+        if line.chars().count() > width {
+            break;
+        }
+        shown = try_keys;
+    }
+    if shown.is_empty() {
+        return format!("{head} (grouped by {} keys)", keys.len());
+    }
+    format!("{head} (grouped by {}, and {} more keys)", shown.join(", "), keys.len() - shown.len())
+}
+
 /// Whether every value of the settings' runs lies in [0, 1] (a rate).
 fn is_rate(settings: &[runs::Setting]) -> bool {
     settings.iter().flat_map(|s| &s.runs).flat_map(|r| &r.values).all(|v| !v.is_finite() || (0.0..=1.0).contains(v))
@@ -185,8 +212,8 @@ fn run(cli: Cli) -> Result<()> {
             let (keys, settings) = settings(&dir, metric.as_deref(), &source, &ignore, &group_by, &only)?;
             // Run directories (a CSV with label columns gives several series per run).
             let n = settings.iter().flat_map(|s| &s.runs).map(|r| &r.path).collect::<std::collections::BTreeSet<_>>().len();
-            let by = if keys.is_empty() { "nothing but seeds".to_string() } else { keys.join(", ") };
-            out(&format!("{} in {} below {} (grouped by {by})\n", count(n, "run"), count(settings.len(), "setting"), dir.display()));
+            let head = format!("{} in {} below {}", count(n, "run"), count(settings.len(), "setting"), dir.display());
+            out(&format!("{}\n", grouped_line(&head, &keys, summary::MAX_WIDTH)));
             let groups = by_metric(settings);
             if csv.is_some() && groups.len() > 1 {
                 let names: Vec<&str> = groups.iter().map(|(m, _)| m.as_str()).collect();

@@ -104,10 +104,68 @@ pub fn series_style(k: usize) -> (RGBColor, Option<(u32, u32)>) {
 
 /// The legend's labels: each setting by the parts of its name that tell it
 /// apart from the others ([`crate::summary::distinguishing`]), and its seeds.
+/// Where those parts run long (a folder of runs of different tasks differs in
+/// every task key), each setting by the fewest keys that still tell them all
+/// apart ([`fewest_keys`]); `hammerlab summary` lists every key.
 pub fn legend_labels(curves: &[Curve]) -> Vec<String> {
     let names: Vec<String> = curves.iter().map(|c| c.setting.clone()).collect();
-    let (_, short) = crate::summary::distinguishing(&names);
+    let (_, mut short) = crate::summary::distinguishing(&names);
+    if short.iter().any(|n| n.chars().count() > LONG_LABEL) {
+        short = fewest_keys(&short);
+    }
     short.iter().zip(curves).map(|(n, c)| format!("{n} (n={})", c.seeds)).collect()
+}
+
+/// A legend label longer than this many characters is shortened.
+pub const LONG_LABEL: usize = 160;
+
+/// Each name (`k1=v1,k2=v2,...`) cut to the parts of the fewest keys that
+/// keep all names distinct, chosen greedily (each time the key that splits
+/// the most names apart, the earlier one on a tie), in the names' own order.
+pub fn fewest_keys(names: &[String]) -> Vec<String> {
+    let parts: Vec<Vec<String>> = names.iter().map(|n| crate::summary::setting_parts(n)).collect();
+    let key = |p: &str| p.split_once('=').map_or(p.to_string(), |(k, _)| k.to_string());
+    let mut keys: Vec<String> = Vec::new();
+    for ps in &parts {
+        for p in ps {
+            if !keys.contains(&key(p)) {
+                keys.push(key(p));
+            }
+        }
+    }
+    let value = |i: usize, k: &str| parts[i].iter().find(|p| key(p) == k).cloned().unwrap_or_default();
+    let groups = |chosen: &[String]| {
+        let mut seen: Vec<Vec<String>> = (0..names.len()).map(|i| chosen.iter().map(|k| value(i, k)).collect()).collect();
+        seen.sort();
+        seen.dedup();
+        seen.len()
+    };
+    let distinct = {
+        let mut all = names.to_vec();
+        all.sort();
+        all.dedup();
+        all.len()
+    };
+    let mut chosen: Vec<String> = Vec::new();
+    while groups(&chosen) < distinct {
+        let best = keys
+            .iter()
+            .filter(|k| !chosen.contains(k))
+            .max_by_key(|k| {
+                let mut c = chosen.clone();
+                c.push((*k).clone());
+                // max_by_key keeps the last maximum: prefer the earlier key on a tie.
+                (groups(&c), std::cmp::Reverse(keys.iter().position(|x| x == *k)))
+            })
+            .cloned();
+        match best {
+            Some(k) => chosen.push(k),
+            None => break,
+        }
+    }
+    (0..names.len())
+        .map(|i| parts[i].iter().filter(|p| chosen.contains(&key(p))).cloned().collect::<Vec<_>>().join(","))
+        .collect()
 }
 
 /// `label` in lines no wider than `max` (as `width` measures them), broken

@@ -546,9 +546,11 @@ fn the_summary_of_long_settings_stays_within_160_characters_and_loses_no_key() {
     let res = Command::new(env!("CARGO_BIN_EXE_hammerlab-analysis")).arg("summary").arg(tmp.path()).output().unwrap();
     let text = String::from_utf8_lossy(&res.stdout);
     assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
-    for l in text.lines().skip(1) {
+    // The first line too: it names the keys that fit and counts the others.
+    for l in text.lines() {
         assert!(l.chars().count() <= summary::MAX_WIDTH, "{} characters: {l}", l.chars().count());
     }
+    assert!(text.lines().next().unwrap().contains(" keys)"), "{text}");
     // Rows by label, and the key below names every setting in full (wrapped lines joined).
     assert!(text.lines().any(|l| l.starts_with("S13 ")), "{text}");
     let joined: String = text.lines().map(str::trim).collect();
@@ -556,4 +558,32 @@ fn the_summary_of_long_settings_stays_within_160_characters_and_loses_no_key() {
         assert!(joined.contains(&format!("task=quadruped_{k}")), "setting {k} missing:\n{text}");
         assert!(joined.contains(&format!("planner.interpolation_kind=spline_{k}")), "setting {k} missing:\n{text}");
     }
+}
+
+/// A folder of runs of two tasks differs in every task key: the legend tells
+/// the settings apart by the fewest keys (here the weights and the task), not
+/// by all of them.
+#[test]
+fn long_legend_labels_keep_the_fewest_keys_that_tell_settings_apart() {
+    use hammerlab_analysis::plot::fewest_keys;
+    let hand = "task.model=hand.xml,task.samples=10,task.sigma=0.1,task.name=hand";
+    let quad = "task.model=quadruped.xml,task.samples=30,task.sigma=0.3,task.name=quadruped";
+    let names: Vec<String> = vec![
+        format!("cost.w=[20, 3],{hand}"),
+        format!("cost.w=[0, 1],{hand}"),
+        format!("cost.w=[20, 3],{quad}"),
+        format!("cost.w=[1, 5],{quad}"),
+    ];
+    let short = fewest_keys(&names);
+    assert_eq!(
+        short,
+        vec![
+            "cost.w=[20, 3],task.model=hand.xml",
+            "cost.w=[0, 1],task.model=hand.xml",
+            "cost.w=[20, 3],task.model=quadruped.xml",
+            "cost.w=[1, 5],task.model=quadruped.xml",
+        ]
+    );
+    // Settings one key tells apart keep that key alone.
+    assert_eq!(fewest_keys(&["a=1,b=2".into(), "a=2,b=2".into()]), vec!["a=1", "a=2"]);
 }
