@@ -88,7 +88,10 @@ fn mpc_files(c: &Composed) -> Result<(), ConfigError> {
 }
 
 fn no_checkpoint(_: &Composed, _: &Path) -> Result<EvalResult> {
-    Err(ConfigError::new("this job leaves no checkpoint to evaluate").into())
+    Err(ConfigError::new(
+        "this job leaves no checkpoint to evaluate: policy iteration solves its MDP exactly, MPC plans at every step",
+    )
+    .into())
 }
 
 fn no_env(c: &Composed, _: &[(usize, Vec<f64>)]) -> Result<()> {
@@ -114,7 +117,7 @@ pub const JOBS: &[Job] = &[
         filled: filled::<QLearningConfig>,
         // Runs take under a second: `resume=true` starts them over.
         run: |c, run| q_learning::run(&c.typed()?, run).map(drop),
-        eval: no_checkpoint,
+        eval: |c, dir| crate::algos::q_learning::eval_checkpoint(&c.typed()?, dir),
         trace: no_env,
         files: no_files,
         length_key: None,
@@ -169,7 +172,7 @@ pub const JOBS: &[Job] = &[
         validate: check::<TabularConfig>,
         filled: filled::<TabularConfig>,
         run: |c, run| tabular::run(&c.typed()?, run),
-        eval: no_checkpoint,
+        eval: |c, dir| crate::algos::tabular::eval_checkpoint(&c.typed()?, dir),
         trace: no_env,
         files: no_files,
         length_key: None,

@@ -144,13 +144,25 @@ pub fn train_scenario(
         on_episode(&EpisodeLog { episode, step: steps, ret, length, outcome, epsilon })?;
     }
 
-    // Greedy rollout from the start.
+    let (outcome, trajectory, actions, total_reward) = greedy_rollout(&world, &q, cfg.horizon, &mut rng);
+    let start_q = q[world.index(world.start())];
+    Ok(ScenarioResult { name: name.to_string(), outcome, trajectory, actions, total_reward, start_q, q, steps })
+}
+
+/// The greedy rollout of table `q` from the start, ties broken by `rng`:
+/// its outcome, cells, actions and total reward.
+pub fn greedy_rollout(
+    world: &Gridworld,
+    q: &[[f64; 4]],
+    horizon: usize,
+    rng: &mut impl Rng,
+) -> (Outcome, Vec<Cell>, Vec<Action>, f64) {
     let mut s = world.start();
     let mut trajectory = vec![s];
     let mut actions = Vec::new();
     let (mut total_reward, mut outcome) = (0.0, Outcome::Timeout);
-    for _ in 0..cfg.horizon {
-        let a = Action::from_index(argmax_random(&q[world.index(s)], &mut rng));
+    for _ in 0..horizon {
+        let a = Action::from_index(argmax_random(&q[world.index(s)], rng));
         let (next, r, goal) = world.step(s, a);
         actions.push(a);
         trajectory.push(next);
@@ -161,8 +173,45 @@ pub fn train_scenario(
             break;
         }
     }
-    let start_q = q[world.index(world.start())];
-    Ok(ScenarioResult { name: name.to_string(), outcome, trajectory, actions, total_reward, start_q, q, steps })
+    (outcome, trajectory, actions, total_reward)
+}
+
+/// The checkpoint: each scenario's Q-table, tensor `q/scenario_NAME`
+/// ([states, 4] f64, states row-major as the env indexes them; actions
+/// left, right, down, up).
+pub const CHECKPOINT: &str = "checkpoint.safetensors";
+
+fn save_tables(path: &std::path::Path, tables: &[(String, Vec<[f64; 4]>)]) -> Result<()> {
+    let mut map = std::collections::HashMap::new();
+    for (name, q) in tables {
+        let flat: Vec<f64> = q.iter().flatten().copied().collect();
+        let t = candle_core::Tensor::from_vec(flat, (q.len(), 4), &candle_core::Device::Cpu)?;
+        map.insert(format!("q/scenario_{name}"), t);
+    }
+    crate::nets::save_tensors(path, &map).map_err(|e| anyhow::anyhow!("cannot write checkpoint {}: {e}", path.display()))
+}
+
+/// `hammerlab eval` of a gridworld run: each scenario's greedy rollout from
+/// its saved Q-table (ties broken on a stream of their own); success is
+/// reaching a goal.
+pub fn eval_checkpoint(cfg: &QLearningConfig, dir: &std::path::Path) -> Result<crate::evaluate::EvalResult> {
+    let path = dir.join(CHECKPOINT);
+    let map = candle_core::safetensors::load(&path, &candle_core::Device::Cpu)
+        .map_err(|e| anyhow::anyhow!("cannot load checkpoint {}: {e}", path.display()))?;
+    let mut rng = ChaCha8Rng::seed_from_u64(crate::seeding::derive(cfg.seed, "eval_ties", 0));
+    let mut episodes = Vec::new();
+    for name in selected(cfg)? {
+        let world = Gridworld::new(cfg.grid.clone(), cfg.scenarios[&name])?;
+        let key = format!("q/scenario_{name}");
+        let t = map.get(&key).ok_or_else(|| anyhow::anyhow!("checkpoint {} lacks {key}", path.display()))?;
+        if t.dims() != [world.num_states(), 4] {
+            bail!("checkpoint {key}: shape {:?}, the grid has {} states", t.dims(), world.num_states());
+        }
+        let q: Vec<[f64; 4]> = t.to_vec2::<f64>()?.into_iter().map(|r| [r[0], r[1], r[2], r[3]]).collect();
+        let (outcome, _, actions, reward) = greedy_rollout(&world, &q, cfg.horizon, &mut rng);
+        episodes.push(crate::evaluate::EpisodeStats { reward, success: outcome != Outcome::Timeout, length: actions.len() });
+    }
+    Ok(crate::evaluate::EvalResult::of(episodes))
 }
 
 /// The greedy policy drawn as arrows, top row first; goals as `1` and `2`.
@@ -342,6 +391,8 @@ pub fn run(cfg: &QLearningConfig, run: &mut RunDir) -> Result<Vec<ScenarioResult
             run.say(line)?;
         }
         results.push(result);
+        let tables: Vec<(String, Vec<[f64; 4]>)> = results.iter().map(|r| (r.name.clone(), r.q.clone())).collect();
+        save_tables(&run.file(CHECKPOINT), &tables)?;
     }
     Ok(results)
 }

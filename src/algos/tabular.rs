@@ -67,6 +67,47 @@ fn greedy(q: Option<&Vec<f64>>, n: usize, rng: &mut ChaCha8Rng) -> usize {
     ties[rng.gen_range(0..ties.len())]
 }
 
+/// The checkpoint, written at every evaluation: the states seen, tensor
+/// `q/states` ([n, planes] u8: each state's observation planes, 0 or 1) and
+/// their action values `q/values` ([n, actions] f64).
+pub const CHECKPOINT: &str = "checkpoint.safetensors";
+
+fn save_table(path: &std::path::Path, q: &HashMap<Vec<u8>, Vec<f64>>, obs_dim: usize, n_actions: usize) -> Result<()> {
+    use candle_core::{Device, Tensor};
+    let mut rows: Vec<(&Vec<u8>, &Vec<f64>)> = q.iter().collect();
+    rows.sort_by(|a, b| a.0.cmp(b.0));
+    let states: Vec<u8> = rows.iter().flat_map(|(k, _)| k.iter().copied()).collect();
+    let values: Vec<f64> = rows.iter().flat_map(|(_, v)| v.iter().copied()).collect();
+    let mut map = HashMap::new();
+    map.insert("q/states".to_string(), Tensor::from_vec(states, (rows.len(), obs_dim), &Device::Cpu)?);
+    map.insert("q/values".to_string(), Tensor::from_vec(values, (rows.len(), n_actions), &Device::Cpu)?);
+    crate::nets::save_tensors(path, &map).map_err(|e| anyhow::anyhow!("cannot write checkpoint {}: {e}", path.display()))
+}
+
+/// `hammerlab eval` of a tabular run: the saved table's greedy policy on the
+/// evaluation layouts, ties on the stream of the run's last evaluation (a
+/// finished run's re-evaluation repeats it).
+pub fn eval_checkpoint(cfg: &TabularConfig, dir: &std::path::Path) -> Result<crate::evaluate::EvalResult> {
+    let path = dir.join(CHECKPOINT);
+    let (obs_dim, n_actions) = cfg.env.dims();
+    let map = candle_core::safetensors::load(&path, &candle_core::Device::Cpu)
+        .map_err(|e| anyhow::anyhow!("cannot load checkpoint {}: {e}", path.display()))?;
+    let get = |k: &str| map.get(k).ok_or_else(|| anyhow::anyhow!("checkpoint {} lacks {k}", path.display()));
+    let (states, values) = (get("q/states")?.to_vec2::<u8>()?, get("q/values")?.to_vec2::<f64>()?);
+    if states.first().is_some_and(|s| s.len() != obs_dim) || values.first().is_some_and(|v| v.len() != n_actions) {
+        anyhow::bail!("checkpoint {}: made for another env size or view", path.display());
+    }
+    let q: HashMap<Vec<u8>, Vec<f64>> = states.into_iter().zip(values).collect();
+    let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
+    let mut policy = |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut ties));
+    let mut episodes = Vec::new();
+    for k in 0..cfg.num_eval_episodes {
+        let e = crate::algos::dqn::eval_episode(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, k, &mut policy)?;
+        episodes.push(crate::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length });
+    }
+    Ok(crate::evaluate::EvalResult::of(episodes))
+}
+
 /// The `tabular` job.
 pub fn run(cfg: &TabularConfig, run: &mut RunDir) -> Result<()> {
     let start = std::time::Instant::now();
@@ -90,6 +131,7 @@ pub fn run(cfg: &TabularConfig, run: &mut RunDir) -> Result<()> {
             let policy = |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut eval_rng));
             let row = evaluate_policy(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, cfg.num_eval_episodes, at, policy)?;
             eval.write(&row)?;
+            save_table(&run.file(CHECKPOINT), &q, cfg.env.dims().0, n_actions)?;
             last = row.episode_success;
             bar.message(format!("eval success {last:.2}, {} states", q.len()));
         }

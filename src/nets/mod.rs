@@ -81,11 +81,16 @@ pub fn save_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> 
             map.insert(format!("{name}/{k}"), v.as_tensor().clone());
         }
     }
+    save_tensors(path, &map)
+}
+
+/// Save named tensors into one safetensors file (atomically and durably).
+pub fn save_tensors(path: impl AsRef<Path>, map: &HashMap<String, Tensor>) -> Result<()> {
     // Written beside the target, synced, then renamed over it: a crash or a
     // full disk never leaves a half-written checkpoint in place.
     let path = path.as_ref();
     let tmp = path.with_extension("tmp");
-    if let Err(e) = candle_core::safetensors::save(&map, &tmp) {
+    if let Err(e) = candle_core::safetensors::save(map, &tmp) {
         let _ = std::fs::remove_file(&tmp);
         return Err(e);
     }

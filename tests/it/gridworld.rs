@@ -81,3 +81,28 @@ fn the_policy_grid_says_what_its_marks_mean() {
         assert!(legend.contains(part), "{legend}");
     }
 }
+
+/// The run saves each scenario's Q-table; `hammerlab eval` replays the greedy
+/// paths from them: where the greedy path has no ties (scenarios 1 and 2)
+/// it is the run's own, return and length as in eval.csv.
+#[test]
+fn the_saved_tables_replay_the_greedy_paths() {
+    let dir = crate::common::tmp("gridworld-ckpt");
+    let out = crate::common::bin().args(["--config", "gridworld"]).arg(format!("run_dir={}", dir.display())).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let again = crate::common::bin().arg("eval").arg(&dir).output().unwrap();
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    let re = std::fs::read_to_string(dir.join("reeval_1.csv")).unwrap();
+    let re: Vec<Vec<&str>> = re.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(re.len(), 3, "one episode per scenario");
+    for (i, line) in eval.lines().skip(1).take(2).enumerate() {
+        // scenario,frame,step,outcome,episode_reward,episode_length,...
+        let c: Vec<&str> = line.split(',').collect();
+        let (reward, length): (f64, f64) = (c[4].parse().unwrap(), c[5].parse().unwrap());
+        assert_eq!(re[i][1].parse::<f64>().unwrap(), reward, "scenario {}: {line}", i + 1);
+        assert_eq!(re[i][3].parse::<f64>().unwrap(), length, "scenario {}: {line}", i + 1);
+        assert_eq!(re[i][2] == "1" || re[i][2] == "true", c[3] != "timeout", "scenario {}", i + 1);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -409,3 +409,32 @@ fn mines_shaping_telescopes_with_gamma_below_one_and_its_penalties() {
     assert!(penalties > 0.2, "the mine at (1, 1) is visited");
     assert!((g - want).abs() < 1e-12, "{g} vs sparse − Φ(s₀) − penalties = {want}");
 }
+
+/// The tabular job saves its table at each evaluation; `hammerlab eval`
+/// repeats the final evaluation from it (same layouts, same tie stream).
+#[test]
+fn the_tabular_table_reevaluates_to_the_final_evaluation() {
+    let dir = tmp("tabular-ckpt");
+    let out = bin()
+        .args(["--config", "tabular", "reward=shaped", "num_train_steps=30000", "eval_every=10000", "num_eval_episodes=10"])
+        .arg(format!("run_dir={}", dir.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let again = bin().arg("eval").arg(&dir).output().unwrap();
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    let header: Vec<&str> = eval.lines().next().unwrap().split(',').collect();
+    let last: Vec<&str> = eval.lines().last().unwrap().split(',').collect();
+    let col = |name: &str| last[header.iter().position(|h| *h == name).unwrap()].parse::<f64>().unwrap();
+    // The table has learned something (a random policy scores 0 here), so replaying it means something.
+    assert!(col("episode_success") > 0.0, "{eval}");
+    let re = std::fs::read_to_string(dir.join("reeval_1.csv")).unwrap();
+    let rows: Vec<Vec<f64>> =
+        re.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect()).collect();
+    assert_eq!(rows.len(), 10);
+    let mean = |i: usize| rows.iter().map(|r| r[i]).sum::<f64>() / rows.len() as f64;
+    assert!((mean(1) - col("episode_reward")).abs() < 1e-9, "return {} vs {}", mean(1), col("episode_reward"));
+    assert!((mean(3) - col("episode_length")).abs() < 1e-9, "length {} vs {}", mean(3), col("episode_length"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
