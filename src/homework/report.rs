@@ -275,6 +275,12 @@ pub fn write(hw: &Homework, dir: &Path, sweep: &Sweep) -> Result<PathBuf> {
     Ok(path)
 }
 
+/// A finished run's own wall time, all its sessions (its `done` marker's `wall_time_s`).
+fn run_wall(run: &Path) -> Option<f64> {
+    let text = std::fs::read_to_string(run.join("done")).ok()?;
+    text.lines().find_map(|l| l.strip_prefix("wall_time_s:")).and_then(|v| v.trim().parse().ok())
+}
+
 /// The whole homework's wall time (its sessions) and the longest runs.
 fn wall_line(dir: &Path, sweep: &Sweep) -> String {
     let mut out = String::new();
@@ -295,7 +301,7 @@ fn wall_line(dir: &Path, sweep: &Sweep) -> String {
     }
     let mut by_config: BTreeMap<String, (f64, usize)> = BTreeMap::new();
     for j in &sweep.jobs {
-        if let Some(w) = j.wall_s {
+        if let Some(w) = run_wall(&j.dir(dir)).or(j.wall_s) {
             let e = by_config.entry(j.run_dir.rsplit_once('/').map_or(j.run_dir.clone(), |(h, _)| h.to_string())).or_default();
             e.0 += w;
             e.1 += 1;
@@ -306,7 +312,7 @@ fn wall_line(dir: &Path, sweep: &Sweep) -> String {
             .iter()
             .map(|(k, (s, n))| format!("{k} {} ({n} runs)", crate::sweep::local::clock(*s)))
             .collect();
-        let _ = write!(out, " Run time by setting, all seeds added: {}.", parts.join("; "));
+        let _ = write!(out, " Run time by setting (each run's own clock, all its seeds added): {}.", parts.join("; "));
     }
     out
 }
@@ -384,7 +390,7 @@ fn part_section(
                         _ => "–".into(),
                     };
                     let unfinished = if job.dir(dir).join("done").is_file() { "" } else { " (not finished)" };
-                    let wall = job.wall_s.map(crate::sweep::local::clock).unwrap_or_else(|| "–".into());
+                    let wall = run_wall(&job.dir(dir)).or(job.wall_s).map(crate::sweep::local::clock).unwrap_or_else(|| "–".into());
                     let _ = writeln!(
                         md,
                         "| {} | {seed} | {}{unfinished} | {} | {first} | {bar} | {wall} | {link} |",
