@@ -316,3 +316,26 @@ fn taped_critic_passes_are_bitwise_the_autograd_update() {
         );
     }
 }
+
+/// y = r + γ·Q̄(o′, g, π̄(o′, g)) row by row (unclipped): the target critic at
+/// the target actor's action, added to the reward, not subtracted.
+#[test]
+fn the_target_is_the_reward_plus_the_discounted_target_q() {
+    use hammerlab::nets::Grad;
+    let cfg = her_cfg(&["gamma=0.5", "clip_return=false"]);
+    let agent = Agent::new(&cfg).unwrap();
+    let n = 5;
+    let obs: Vec<f32> = (0..n * cfg.obs_dim()).map(|i| ((i % 7) as f32 - 3.0) * 0.4).collect();
+    let goals: Vec<f32> = (0..n * 3).map(|i| ((i % 5) as f32 - 2.0) * 0.3).collect();
+    let x2 = agent.inputs(&obs, &goals).unwrap();
+    let r = candle_core::Tensor::from_slice(&[-1.0f32, 0.0, -1.0, 0.0, -1.0], (n, 1), &candle_core::Device::Cpu).unwrap();
+    let a2 = Agent::pi(&agent.actor_target, &x2, Grad::Frozen).unwrap();
+    let q2 = Agent::q(&agent.critic_target, &x2, &a2, Grad::Frozen).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    assert!(q2.iter().any(|q| q.abs() > 1e-3), "the check needs a target Q away from 0: {q2:?}");
+    let (y, _) = agent.td_target(&x2, &r).unwrap();
+    let y = y.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    let r = r.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    for i in 0..n {
+        assert!((y[i] - (r[i] + 0.5 * q2[i])).abs() < 1e-6, "row {i}: y {} vs r + γQ̄ {}", y[i], r[i] + 0.5 * q2[i]);
+    }
+}
