@@ -20,6 +20,9 @@ pub struct RunOptions {
     pub overwrite: bool,
     /// `logging.tensorboard=false`: no TensorBoard event file beside the CSVs.
     pub no_tensorboard: bool,
+    /// `keep_snapshot=true`: a finished run keeps its last snapshot, so a
+    /// later `resume=true` with a larger length continues it.
+    pub keep_snapshot: bool,
 }
 
 fn flag(key: &str, v: &str) -> Result<bool, ConfigError> {
@@ -45,6 +48,8 @@ impl RunOptions {
                 opts.overwrite = flag("overwrite", v)?;
             } else if let Some(v) = o.strip_prefix("logging.tensorboard=") {
                 opts.no_tensorboard = !flag("logging.tensorboard", v)?;
+            } else if let Some(v) = o.strip_prefix("keep_snapshot=") {
+                opts.keep_snapshot = flag("keep_snapshot", v)?;
             } else {
                 rest.push(o.clone());
             }
@@ -140,6 +145,7 @@ fn check_resume(job: &Job, composed: &Composed, dir: &Path) -> Result<ResumeChec
     if !done && !snapshot {
         return Ok(ResumeCheck::Go);
     }
+    let mut longer = false;
     if let Ok(text) = std::fs::read_to_string(&cfg_path) {
         let old: serde_yaml::Value = serde_yaml::from_str(&text)
             .map_err(|e| ConfigError::new(format!("{}: not YAML ({e})", cfg_path.display())))?;
@@ -148,7 +154,7 @@ fn check_resume(job: &Job, composed: &Composed, dir: &Path) -> Result<ResumeChec
         // Keys added since the run started read as their defaults on both sides.
         let (mut old, new) = ((job.filled)(&old).unwrap_or(old), (job.filled)(&new).unwrap_or(new));
         if let Some(k) = job.length_key {
-            lengthen(&mut old, &new, k, done, dir)?;
+            longer = lengthen(&mut old, &new, k, done && !snapshot, dir)?;
         }
         // Thread counts change the speed, never the numbers: a run may continue with others.
         for key in COMPUTE_ONLY {
@@ -171,24 +177,26 @@ fn check_resume(job: &Job, composed: &Composed, dir: &Path) -> Result<ResumeChec
             )));
         }
     }
-    Ok(if done { ResumeCheck::Done } else { ResumeCheck::Go })
+    // A finished run that kept its snapshot (`keep_snapshot=true`) continues to a larger length.
+    Ok(if done && !longer { ResumeCheck::Done } else { ResumeCheck::Go })
 }
 
 /// A run's length key may be raised on resume (nothing else): a stopped run
 /// continues further. `old` takes the new length when it is raised; a lower
-/// one, or a raised one for a finished run (it keeps no snapshot), is refused.
+/// one, or a raised one for a finished run without a snapshot (`done`: it
+/// kept none), is refused. Returns whether the length was raised.
 fn lengthen(
     old: &mut serde_yaml::Value,
     new: &serde_yaml::Value,
     key: &str,
     done: bool,
     dir: &Path,
-) -> Result<(), ConfigError> {
+) -> Result<bool, ConfigError> {
     let (Some(was), Some(now)) = (
         config::lookup(old, key).and_then(serde_yaml::Value::as_u64),
         config::lookup(new, key).and_then(serde_yaml::Value::as_u64),
     ) else {
-        return Ok(());
+        return Ok(false);
     };
     if now < was {
         return Err(ConfigError::at(
@@ -200,13 +208,14 @@ fn lengthen(
         return Err(ConfigError::at(
             key,
             format!(
-                "resume=true: {} finished at {key}={was} and keeps no snapshot to continue from; run {key}={now} \
-                 in another run_dir",
+                "resume=true: {} finished at {key}={was} and keeps no snapshot to continue from (a run started \
+                 with keep_snapshot=true keeps one); run {key}={now} in another run_dir",
                 dir.display()
             ),
         ));
     }
-    config::set(old, key, serde_yaml::Value::from(now))
+    config::set(old, key, serde_yaml::Value::from(now))?;
+    Ok(now > was)
 }
 
 /// Run `job` on `composed` (validated already) in its run directory: refuse
@@ -223,6 +232,11 @@ pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
         }
     }
     opts.claim()?;
+    if let (true, Some(d)) = (opts.resume, &opts.run_dir) {
+        // A finished run continued further is not finished until it ends again.
+        let _ = std::fs::remove_file(d.join("done"));
+    }
+    let keep_snapshot = opts.keep_snapshot;
     let mut run = open_run_dir(composed, opts.run_dir)?;
     run.resume = opts.resume;
     if !opts.resume {
@@ -242,8 +256,10 @@ pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
             run.say(&format!("done in {wall:.1} s; results in {}", run.path.display()))?;
             // Marks a finished run (sweeps skip these on re-runs).
             std::fs::write(run.file("done"), format!("wall_time_s: {wall:.3}\n"))?;
-            // A finished run is never resumed: its snapshot would only take space.
-            let _ = std::fs::remove_file(run.file(crate::snapshot::FILE));
+            // Without keep_snapshot=true a finished run is never resumed: its snapshot would only take space.
+            if !keep_snapshot {
+                let _ = std::fs::remove_file(run.file(crate::snapshot::FILE));
+            }
         }
         Err(e) => {
             let _ = run.log(&format!("stopped after {wall:.1} s: {}", one_line(e)));
@@ -264,7 +280,8 @@ pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
 pub fn resume(run_dir: &Path, cfgs: &Path) -> Result<()> {
     let (job, composed) = run_config(run_dir, cfgs, &[])?;
     let no_tensorboard = run_dir.join(crate::snapshot::FILE).is_file() && !has_event_file(run_dir);
-    let opts = RunOptions { run_dir: Some(run_dir.to_path_buf()), resume: true, overwrite: false, no_tensorboard };
+    let opts =
+        RunOptions { run_dir: Some(run_dir.to_path_buf()), resume: true, overwrite: false, no_tensorboard, keep_snapshot: false };
     execute(job, &composed, opts)
 }
 

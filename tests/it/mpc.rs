@@ -339,3 +339,58 @@ fn each_rollout_state_is_costed_as_that_state_with_its_own_time_and_control() {
         assert!((each[k] - want).abs() <= 1e-9 * want.abs().max(1e-6), "state {k}: rollout {} against {want}", each[k]);
     }
 }
+
+/// The noisy candidates are the nominal plus N(0, σ²) per knot: away from
+/// the bounds, their deviations have mean ~0 and standard deviation ~σ.
+#[test]
+fn the_knot_noise_is_gaussian_with_sigma() {
+    let sigma = 0.01;
+    let mut b = Bench::new(&["planner.horizon=0.02", "planner.samples=64", &format!("planner.sigma={sigma}")]);
+    let (lo, hi) = (b.planner.bounds().0.to_vec(), b.planner.bounds().1.to_vec());
+    let cands = b.planner.candidates(b.data.time());
+    let mut d = Vec::new();
+    for c in &cands[1..] {
+        for (k, (v, v0)) in c.values.iter().zip(&cands[0].values).enumerate() {
+            let i = k % c.dim;
+            // Away from the bounds (no clamping within 5σ).
+            if *v0 > lo[i] + 5.0 * sigma && *v0 < hi[i] - 5.0 * sigma {
+                d.push(v - v0);
+            }
+        }
+    }
+    assert!(d.len() > 1000, "{} deviations", d.len());
+    let n = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / n;
+    let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    assert!(mean.abs() < 0.1 * sigma, "mean {mean}");
+    assert!((sd / sigma - 1.0).abs() < 0.1, "sd {sd} against σ {sigma}");
+}
+
+/// The control applied is the nominal's value at t, clamped to ctrlrange.
+#[test]
+fn the_action_is_the_nominal_at_t_clamped_to_ctrlrange() {
+    let mut b = Bench::new(&["planner.horizon=0.02", "planner.samples=4"]);
+    b.plan();
+    let (lo, hi) = (b.planner.bounds().0.to_vec(), b.planner.bounds().1.to_vec());
+    let t = b.data.time() + 0.005;
+    let dim = lo.len();
+    let (mut want, mut got) = (vec![0.0; dim], vec![f64::NAN; dim]);
+    // Inside the range: the nominal itself.
+    for (k, v) in b.planner.nominal.values.iter_mut().enumerate() {
+        let i = k % dim;
+        *v = lo[i] + 0.3 * (hi[i] - lo[i]);
+    }
+    b.planner.nominal.eval(t, &mut want);
+    b.planner.action(t, &mut got);
+    assert_eq!(got, want);
+    // Beyond it: the bounds.
+    for (k, v) in b.planner.nominal.values.iter_mut().enumerate() {
+        let i = k % dim;
+        *v = if k % 2 == 0 { hi[i] + 1.0 } else { lo[i] - 1.0 };
+    }
+    b.planner.action(t, &mut got);
+    for i in 0..dim {
+        assert!(got[i] >= lo[i] && got[i] <= hi[i], "actuator {i}: {} outside [{}, {}]", got[i], lo[i], hi[i]);
+    }
+    assert!(got.iter().zip(&hi).any(|(g, h)| g == h) || got.iter().zip(&lo).any(|(g, l)| g == l), "{got:?}");
+}

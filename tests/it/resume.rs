@@ -708,3 +708,38 @@ fn an_off_policy_run_resumed_with_more_frames_continues_to_them() {
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&cut);
 }
+
+/// `keep_snapshot=true`: a finished run keeps its last snapshot, and a
+/// resume with a larger length continues it to the CSVs of a run that long
+/// from the start; without it the same resume is refused.
+#[test]
+fn a_finished_run_that_kept_its_snapshot_continues_to_a_larger_length() {
+    let args = |dir: &Path, extra: &[&str]| {
+        let mut v: Vec<String> = vec!["--config".into(), "her".into()];
+        v.extend(SMALL_HER.iter().chain(extra).map(|s| s.to_string()));
+        v.push(format!("run_dir={}", dir.display()));
+        v
+    };
+    let whole = tmp("kept-whole");
+    run_ok(&args(&whole, &["n_epochs=3"]));
+    let short = tmp("kept-short");
+    run_ok(&args(&short, &["n_epochs=2", "keep_snapshot=true"]));
+    assert!(short.join("done").is_file() && short.join("resume.safetensors").is_file());
+    // The same length again: nothing to do.
+    let same = run_ok(&args(&short, &["n_epochs=2", "resume=true"]));
+    assert!(same.contains("nothing to resume"), "{same}");
+    // From the run's last snapshot (after epoch 1: the last epoch takes none), so epoch 2 is
+    // made again, to the same numbers.
+    let out = run_ok(&args(&short, &["n_epochs=3", "resume=true"]));
+    assert!(out.contains("resuming at frame 200 "), "{out}");
+    assert!(short.join("done").is_file());
+    assert!(!short.join("resume.safetensors").exists(), "this resume did not ask to keep it");
+    assert_same_rows(&whole, &short, &["train.csv", "eval.csv", "learner.csv"]);
+    // Without a kept snapshot a finished run is not extended.
+    let out = bin().args(args(&short, &["n_epochs=4", "resume=true"])).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("keeps no snapshot") && err.contains("keep_snapshot=true"), "{err}");
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&short);
+}
