@@ -39,6 +39,8 @@ pub struct Part {
     /// What the handout asks for, in a sentence or two.
     pub asks: &'static str,
     pub config: &'static str,
+    /// Overrides every setting of the part shares (before its own).
+    pub common: &'static [&'static str],
     pub settings: &'static [Setting],
     /// Whether each setting runs `seeds=N` times (`seed=1..N`); else once.
     pub seeded: bool,
@@ -98,6 +100,7 @@ const HOMEWORKS: &[Homework] = &[
                 title: "Problem 1c: policy iteration on the 3-state MDP",
                 asks: "Run policy iteration on the handout's MDP and report the optimal policy and its values; value iteration is run beside it as a check.",
                 config: "policy_iteration",
+                common: &[],
                 settings: &[
                     Setting { dir: "policy_iteration", label: "policy iteration", overrides: &[], bar: Bar::None },
                     Setting {
@@ -117,6 +120,7 @@ const HOMEWORKS: &[Homework] = &[
                 title: "Problem 2: A2C on cart-pole",
                 asks: "Train the notebook's actor-critic on CartPole-v0 and plot the return of every training episode; the grade asks for returns \"at least above 100 somewhat consistently\", made concrete here as at least 10 of the last 20 training episodes above 100.",
                 config: "a2c",
+                common: &[],
                 settings: &[
                     Setting {
                         dir: "notebook",
@@ -148,6 +152,7 @@ const HOMEWORKS: &[Homework] = &[
                 title: "Problem 3: two custom gridworlds, DQN with sparse and shaped rewards",
                 asks: "Design the two scenarios' environments, train an agent with sparse rewards, then with shaping, show that shaping accelerated learning or solved the task, and plot training metrics and success-rate curves.",
                 config: "dqn",
+                common: &[],
                 settings: &[
                     Setting {
                         dir: "mines,sparse",
@@ -191,6 +196,7 @@ const HOMEWORKS: &[Homework] = &[
                 title: "Problem 1: tabular Q-learning on the 5×4 gridworld",
                 asks: "Run Q-learning in the three scenarios and report the greedy path and the Q-values it learns in each.",
                 config: "gridworld",
+                common: &[],
                 settings: &[Setting { dir: "scenarios", label: "all three scenarios", overrides: &[], bar: Bar::None }],
                 seeded: false,
                 threads: &[],
@@ -205,6 +211,7 @@ const HOMEWORKS: &[Homework] = &[
                 title: "Problem 2: PPO with a reverse-KL penalty to the BC policy, Meta-World hammer",
                 asks: "Fine-tune the behaviour-cloned policy with PPO and a reverse-KL penalty for 1M environment steps and reach at least 25 % evaluation success.",
                 config: "on_policy",
+                common: &[],
                 settings: &[Setting {
                     dir: "ppo",
                     label: "PPO + reverse KL, the course's settings",
@@ -221,6 +228,7 @@ const HOMEWORKS: &[Homework] = &[
                 title: "Problem 3: BC + off-policy actor-critic with a critic ensemble, Meta-World hammer",
                 asks: "Reach at least 90 % evaluation success before 100k environment steps with 2 critics and UTD 1, then before 40k with 10 critics and UTD 5.",
                 config: "off_policy",
+                common: &[],
                 settings: &[
                     Setting {
                         dir: "critics=2,utd=1",
@@ -252,23 +260,24 @@ const HOMEWORKS: &[Homework] = &[
                 title: "Problem 1, part 2: predictive-sampling MPC, in-hand cube reorientation",
                 asks: "Run the planner with the handout's three cost and horizon choices (2a–2c), watch and explain the behaviour each gives.",
                 config: "mpc",
+                common: &["save_video=true"],
                 settings: &[
                     Setting {
                         dir: "2a",
                         label: "2a: w = [20, 3, 10, 0.1], horizon 2.5 s",
-                        overrides: &["cost.w=[20,3,10,0.1]", "planner.horizon=2.5", "save_video=true"],
+                        overrides: &["cost.w=[20,3,10,0.1]", "planner.horizon=2.5"],
                         bar: Bar::None,
                     },
                     Setting {
                         dir: "2b",
                         label: "2b: w = [20, 3, 10, 1], horizon 0.25 s",
-                        overrides: &["cost.w=[20,3,10,1]", "planner.horizon=0.25", "save_video=true"],
+                        overrides: &["cost.w=[20,3,10,1]", "planner.horizon=0.25"],
                         bar: Bar::None,
                     },
                     Setting {
                         dir: "2c",
                         label: "2c: w = [0, 0, 0, 1], horizon 2.5 s",
-                        overrides: &["cost.w=[0,0,0,1]", "planner.horizon=2.5", "save_video=true"],
+                        overrides: &["cost.w=[0,0,0,1]", "planner.horizon=2.5"],
                         bar: Bar::None,
                     },
                 ],
@@ -291,41 +300,42 @@ const HOMEWORKS: &[Homework] = &[
                 title: "Problem 1, part 1: predictive-sampling MPC, quadruped cost terms (Table 1)",
                 asks: "Run the quadruped with the handout's cost weights and with each term changed, and describe the gait each gives.",
                 config: "mpc",
+                common: &["task=quadruped", "duration=10", "save_video=true"],
                 settings: &[
                     Setting {
                         dir: "default",
                         label: "w = [1, 5, 0.25, −0.25] (a clockwise circle)",
-                        overrides: &["task=quadruped", "duration=10", "cost.w=[1,5,0.25,-0.25]"],
+                        overrides: &["cost.w=[1,5,0.25,-0.25]"],
                         bar: Bar::None,
                     },
                     Setting {
                         dir: "w0=0",
                         label: "w0 = 0",
-                        overrides: &["task=quadruped", "duration=10", "cost.w=[0,5,0.25,-0.25]"],
+                        overrides: &["cost.w=[0,5,0.25,-0.25]"],
                         bar: Bar::None,
                     },
                     Setting {
                         dir: "w1=0",
                         label: "w1 = 0",
-                        overrides: &["task=quadruped", "duration=10", "cost.w=[1,0,0.25,-0.25]"],
+                        overrides: &["cost.w=[1,0,0.25,-0.25]"],
                         bar: Bar::None,
                     },
                     Setting {
                         dir: "w3=+0.25",
                         label: "w3 = +0.25",
-                        overrides: &["task=quadruped", "duration=10", "cost.w=[1,5,0.25,0.25]"],
+                        overrides: &["cost.w=[1,5,0.25,0.25]"],
                         bar: Bar::None,
                     },
                     Setting {
                         dir: "w2,w3_doubled",
                         label: "w2, w3 doubled",
-                        overrides: &["task=quadruped", "duration=10", "cost.w=[1,5,0.5,-0.5]"],
+                        overrides: &["cost.w=[1,5,0.5,-0.5]"],
                         bar: Bar::None,
                     },
                     Setting {
                         dir: "w2=w3=0",
                         label: "w2 = w3 = 0",
-                        overrides: &["task=quadruped", "duration=10", "cost.w=[1,5,0,0]"],
+                        overrides: &["cost.w=[1,5,0,0]"],
                         bar: Bar::None,
                     },
                 ],
@@ -339,6 +349,7 @@ const HOMEWORKS: &[Homework] = &[
                 title: "Problem 2: BC + off-policy actor-critic, Meta-World hammer",
                 asks: "Reach at least 90 % evaluation success before 100k environment steps with 2 critics and UTD 1; compare with 10 critics and UTD 5 (no number asked).",
                 config: "off_policy",
+                common: &[],
                 settings: &[
                     Setting {
                         dir: "critics=2,utd=1",
@@ -370,6 +381,7 @@ const HOMEWORKS: &[Homework] = &[
                 title: "FetchReach: DDPG with and without HER",
                 asks: "Compare DDPG with HER (future strategy) against DDPG alone on FetchReach, success against environment steps; the project's bar is ≥ 95 % within 10k environment steps with HER.",
                 config: "her",
+                common: &[],
                 settings: &[
                     Setting { dir: "her", label: "DDPG + HER (future, k = 4)", overrides: &[], bar: Bar::ReachBy { level: 0.95, by: 10_000.0 } },
                     Setting { dir: "none", label: "DDPG alone", overrides: &["her.strategy=none"], bar: Bar::None },
@@ -390,6 +402,7 @@ const HOMEWORKS: &[Homework] = &[
                 title: "FetchPush: DDPG + HER, 1M environment steps",
                 asks: "Train DDPG + HER on FetchPush for 1M environment steps (baselines' 50 cycles × 200 epochs); the project's bar is ≥ 80 % evaluation success.",
                 config: "her",
+                common: &[],
                 settings: &[Setting {
                     dir: "her",
                     label: "DDPG + HER, 1M env steps",
@@ -526,8 +539,13 @@ pub fn plan(hw: &Homework, o: &Options, threads: usize, wide: usize) -> Vec<Plan
                     .find_map(|w| w.strip_prefix("--config="))
                     .unwrap_or(part.config)
                     .to_string();
-                let mut overrides: Vec<String> =
-                    setting.overrides.iter().filter(|w| !w.starts_with("--config=")).map(|s| s.to_string()).collect();
+                let mut overrides: Vec<String> = part
+                    .common
+                    .iter()
+                    .chain(setting.overrides)
+                    .filter(|w| !w.starts_with("--config="))
+                    .map(|s| s.to_string())
+                    .collect();
                 let threads = if part.wide.contains(&setting.dir) { wide } else { threads };
                 overrides.extend(part.threads.iter().map(|k| format!("{k}={threads}")));
                 if let Some(s) = seed {
