@@ -47,13 +47,13 @@ group() {
       TESTS=(her_update:: her:: buffers::) ;;
     ppo) FILES=(src/algos/ppo.rs)
       RE='fill|collect|Agent::minibatch_loss|reverse_kl'
-      TESTS=(agents:: vec_env::ppo algos::) ;;
+      TESTS=(agents:: vec_env::ppo algos:: learning::) ;;
     gae) FILES=(src/buffers/rollout.rs)
       RE='compute_gae|normalize_advantages|ppo_clip_loss'
-      TESTS=(buffers:: agents::) ;;
+      TESTS=(buffers:: agents:: learning::) ;;
     ac) FILES=(src/algos/ac.rs)
       RE='Agent::td_target|Agent::critic_update|Agent::actor_update|action_grad'
-      TESTS=(agents:: algos::) ;;
+      TESTS=(agents:: algos:: learning::) ;;
     replay) FILES=(src/buffers/replay.rs)
       RE='ReplayBuffer::nstep|ReplayBuffer::sample|ReplayBuffer::window'
       TESTS=(buffers::) ;;
