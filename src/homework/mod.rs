@@ -89,6 +89,21 @@ pub enum Bar {
     Sooner { level: f64, than: &'static str },
 }
 
+/// The off-policy settings both CS224R years run: the 100k-frame bar of
+/// (2 critics, UTD 1), and (10 critics, UTD 5) at 40k (2026 gives it a bar).
+const CRITICS_2_UTD_1: Setting = Setting {
+    dir: "critics=2,utd=1",
+    label: "2 critics, UTD 1, 100k frames",
+    overrides: &["agent.num_critics=2", "utd=1", "num_train_frames=100000"],
+    bar: Bar::ReachBy { level: 0.9, by: 100_000.0 },
+};
+const CRITICS_10_UTD_5: Setting = Setting {
+    dir: "critics=10,utd=5",
+    label: "10 critics, UTD 5, 40k frames",
+    overrides: &["agent.num_critics=10", "utd=5", "num_train_frames=40000"],
+    bar: Bar::None,
+};
+
 const HOMEWORKS: &[Homework] = &[
     Homework {
         name: "csci699-hw2",
@@ -230,18 +245,8 @@ const HOMEWORKS: &[Homework] = &[
                 config: "off_policy",
                 common: &[],
                 settings: &[
-                    Setting {
-                        dir: "critics=2,utd=1",
-                        label: "2 critics, UTD 1, 100k frames",
-                        overrides: &["agent.num_critics=2", "utd=1", "num_train_frames=100000"],
-                        bar: Bar::ReachBy { level: 0.9, by: 100_000.0 },
-                    },
-                    Setting {
-                        dir: "critics=10,utd=5",
-                        label: "10 critics, UTD 5, 40k frames",
-                        overrides: &["agent.num_critics=10", "utd=5", "num_train_frames=40000"],
-                        bar: Bar::ReachBy { level: 0.9, by: 40_000.0 },
-                    },
+                    CRITICS_2_UTD_1,
+                    Setting { bar: Bar::ReachBy { level: 0.9, by: 40_000.0 }, ..CRITICS_10_UTD_5 },
                 ],
                 seeded: true,
                 threads: &["agent.learner_threads", "eval_workers"],
@@ -351,18 +356,8 @@ const HOMEWORKS: &[Homework] = &[
                 config: "off_policy",
                 common: &[],
                 settings: &[
-                    Setting {
-                        dir: "critics=2,utd=1",
-                        label: "2 critics, UTD 1, 100k frames",
-                        overrides: &["agent.num_critics=2", "utd=1", "num_train_frames=100000"],
-                        bar: Bar::ReachBy { level: 0.9, by: 100_000.0 },
-                    },
-                    Setting {
-                        dir: "critics=10,utd=5",
-                        label: "10 critics, UTD 5, 40k frames",
-                        overrides: &["agent.num_critics=10", "utd=5", "num_train_frames=40000"],
-                        bar: Bar::None,
-                    },
+                    CRITICS_2_UTD_1,
+                    CRITICS_10_UTD_5,
                 ],
                 seeded: true,
                 threads: &["agent.learner_threads", "eval_workers"],
