@@ -294,11 +294,14 @@ fn validate_jobs(cfgs: &Path, name: &str, jobs: &[Vec<String>]) -> Result<String
 /// validate every job, create (or reopen) the sweep directory and launch.
 pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArgs, print: bool) -> Result<()> {
     // Jobs always run with resume=true (a re-run continues them): the flag is not a grid axis.
-    let (mut overrides, crate::launch::RunOptions { run_dir: explicit_dir, no_tensorboard, .. }) =
+    let (mut overrides, crate::launch::RunOptions { run_dir: explicit_dir, no_tensorboard, keep_snapshot, .. }) =
         crate::launch::RunOptions::split(overrides)?;
+    // Every job's own options.
     if no_tensorboard {
-        // Every job's own option.
         overrides.push("logging.tensorboard=false".into());
+    }
+    if keep_snapshot {
+        overrides.push("keep_snapshot=true".into());
     }
     let grid = expand::expand(&overrides)?;
     let name = validate_jobs(cfgs, config, &grid)?;
