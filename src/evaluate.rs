@@ -58,10 +58,6 @@ pub struct EvalResult {
 impl EvalResult {
     /// The means of `episodes`.
     pub fn of(episodes: Vec<EpisodeStats>) -> Self {
-        Self::from(episodes)
-    }
-
-    fn from(episodes: Vec<EpisodeStats>) -> Self {
         let n = episodes.len().max(1) as f64;
         EvalResult {
             mean_reward: episodes.iter().map(|e| e.reward).sum::<f64>() / n,
@@ -111,7 +107,7 @@ where
 {
     let mut seeds = seeds.to_vec();
     let episodes = workers.map_mut(&mut seeds, parallel, |_, seed| run_episode(model, cfg, *seed, policy));
-    Ok(EvalResult::from(episodes.into_iter().collect::<Result<Vec<_>>>()?))
+    Ok(EvalResult::of(episodes.into_iter().collect::<Result<Vec<_>>>()?))
 }
 
 /// Render one episode of `policy` (env seed `seed`) to an H.264 MP4 at `path`:

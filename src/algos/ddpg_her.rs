@@ -930,11 +930,5 @@ pub fn eval_checkpoint(cfg: &HerJobConfig, dir: &std::path::Path) -> Result<Eval
             length: cfg.env.max_episode_steps,
         });
     }
-    let n = episodes.len() as f64;
-    Ok(EvalResult {
-        mean_reward: episodes.iter().map(|e| e.reward).sum::<f64>() / n,
-        success_rate: episodes.iter().filter(|e| e.success).count() as f64 / n,
-        mean_length: cfg.env.max_episode_steps as f64,
-        episodes,
-    })
+    Ok(EvalResult::of(episodes))
 }

@@ -431,12 +431,28 @@ pub fn eval_checkpoint(cfg: &DqnConfig, dir: &std::path::Path) -> Result<crate::
     let mut agent = Agent::new(cfg)?;
     agent.load(&dir.join(CHECKPOINT))?;
     let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
-    let mut policy = |o: &[f32]| agent.greedy(o, &mut ties);
-    let mut episodes = Vec::new();
-    for k in 0..cfg.num_eval_episodes {
-        let e = eval_episode(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, k, &mut policy)?;
-        episodes.push(crate::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length });
-    }
+    let policy = |o: &[f32]| agent.greedy(o, &mut ties);
+    eval_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, cfg.num_eval_episodes, policy)
+}
+
+/// Evaluation episodes 0..n under `policy`, one [`EpisodeStats`] each
+/// (`hammerlab eval` of the gridworld jobs).
+///
+/// [`EpisodeStats`]: crate::evaluate::EpisodeStats
+pub fn eval_episodes(
+    env_cfg: &GridEnvConfig,
+    reward: RewardMode,
+    gamma: f64,
+    seed: u64,
+    n: usize,
+    mut policy: impl FnMut(&[f32]) -> Result<usize>,
+) -> Result<crate::evaluate::EvalResult> {
+    let episodes = (0..n)
+        .map(|k| {
+            let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy)?;
+            Ok(crate::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length })
+        })
+        .collect::<Result<Vec<_>>>()?;
     Ok(crate::evaluate::EvalResult::of(episodes))
 }
 

@@ -99,13 +99,8 @@ pub fn eval_checkpoint(cfg: &TabularConfig, dir: &std::path::Path) -> Result<cra
     }
     let q: HashMap<Vec<u8>, Vec<f64>> = states.into_iter().zip(values).collect();
     let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
-    let mut policy = |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut ties));
-    let mut episodes = Vec::new();
-    for k in 0..cfg.num_eval_episodes {
-        let e = crate::algos::dqn::eval_episode(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, k, &mut policy)?;
-        episodes.push(crate::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length });
-    }
-    Ok(crate::evaluate::EvalResult::of(episodes))
+    let policy = |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut ties));
+    crate::algos::dqn::eval_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, cfg.num_eval_episodes, policy)
 }
 
 /// The `tabular` job.

@@ -575,13 +575,12 @@ pub fn command(cfgs: &Path, args: &HomeworkArgs) -> Result<()> {
     let dir = std::path::absolute(&dir).with_context(|| format!("bad homework directory {}", dir.display()))?;
 
     // Every run composed and validated before anything starts (exit 2, nothing written).
-    let mut jobs: Vec<Job> = Vec::new();
-    for p in &planned {
-        let (o, _) = crate::launch::RunOptions::split(&p.overrides)?;
-        let composed = crate::config::compose(cfgs, &p.config, &o)
-            .and_then(|c| crate::jobs::validate(&c).map(|_| c))
-            .map_err(|e| ConfigError { message: format!("{} ({}): {}", p.run_dir, p.config, e.message), ..e })?;
-        jobs.push(Job {
+    let labelled = planned.iter().map(|p| (format!("{} ({})", p.run_dir, p.config), p.config.clone(), &p.overrides[..]));
+    let (_, expected) = sweep::validate_jobs(cfgs, labelled)?;
+    let jobs: Vec<Job> = planned
+        .iter()
+        .zip(expected)
+        .map(|(p, expected_s)| Job {
             index: 0,
             overrides: p.overrides.clone(),
             run_dir: p.run_dir.clone(),
@@ -589,11 +588,11 @@ pub fn command(cfgs: &Path, args: &HomeworkArgs) -> Result<()> {
             exit_code: None,
             slurm_job: None,
             config: Some(p.config.clone()),
-            expected_s: crate::jobs::expected_seconds(&composed),
+            expected_s,
             threads: (p.threads != threads).then_some(p.threads),
             wall_s: None,
-        });
-    }
+        })
+        .collect();
     // The longest first: the short runs fill the cores at the end.
     let mut order: Vec<usize> = (0..jobs.len()).collect();
     order.sort_by(|&a, &b| {

@@ -238,12 +238,8 @@ impl Sweep {
 
     /// Compose and validate every job (exit 2 on the first bad one).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        for job in &self.jobs {
-            validate_jobs(&self.cfgs, &self.config_path(job), std::slice::from_ref(&job.overrides)).map_err(|e| {
-                ConfigError { message: e.message.replacen("sweep job 0", &format!("sweep job {}", job.index), 1), ..e }
-            })?;
-        }
-        Ok(())
+        let jobs = self.jobs.iter().map(|j| (sweep_label(j.index, &j.overrides), self.config_path(j), &j.overrides[..]));
+        validate_jobs(&self.cfgs, jobs).map(|_| ())
     }
 
     /// The threads job `job` runs with: its own, else the launcher's.
@@ -267,27 +263,35 @@ impl Sweep {
     }
 }
 
-/// Compose and type-check each job's config; returns the config's name.
-fn validate_jobs(cfgs: &Path, name: &str, jobs: &[Vec<String>]) -> Result<String, ConfigError> {
-    let mut config_name = String::new();
-    for (i, overrides) in jobs.iter().enumerate() {
+/// How a sweep's errors name job `index`.
+fn sweep_label(index: usize, overrides: &[String]) -> String {
+    format!("sweep job {index} ({})", overrides.join(" "))
+}
+
+/// Compose and type-check each job, given as (its name in errors, its
+/// `--config`, its overrides); returns the last config's name and each job's
+/// expected seconds ([`crate::jobs::expected_seconds`]).
+pub fn validate_jobs<'a>(
+    cfgs: &Path,
+    jobs: impl IntoIterator<Item = (String, String, &'a [String])>,
+) -> Result<(String, Vec<Option<f64>>), ConfigError> {
+    let (mut config_name, mut expected) = (String::new(), Vec::new());
+    for (label, config, overrides) in jobs {
         let checked = crate::launch::RunOptions::split(overrides)
-            .and_then(|(o, _)| config::compose(cfgs, name, &o))
+            .and_then(|(o, _)| config::compose(cfgs, &config, &o))
             .and_then(|c| {
                 crate::jobs::validate(&c)?;
-                Ok(c.name)
+                Ok(c)
             });
         match checked {
-            Ok(n) => config_name = n,
-            Err(e) => {
-                return Err(ConfigError {
-                    message: format!("sweep job {i} ({}): {}", overrides.join(" "), e.message),
-                    ..e
-                });
+            Ok(c) => {
+                expected.push(crate::jobs::expected_seconds(&c));
+                config_name = c.name;
             }
+            Err(e) => return Err(ConfigError { message: format!("{label}: {}", e.message), ..e }),
         }
     }
-    Ok(config_name)
+    Ok((config_name, expected))
 }
 
 /// `hammerlab --config NAME -m OVERRIDES... [--launcher ...]`: expand,
@@ -304,7 +308,8 @@ pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArg
         overrides.push("keep_snapshot=true".into());
     }
     let grid = expand::expand(&overrides)?;
-    let name = validate_jobs(cfgs, config, &grid)?;
+    let labelled = grid.iter().enumerate().map(|(i, o)| (sweep_label(i, o), config.to_string(), &o[..]));
+    let (name, expected) = validate_jobs(cfgs, labelled)?;
     if print {
         let list: Vec<serde_yaml::Value> = grid
             .iter()
@@ -338,7 +343,7 @@ pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArg
         .map(|(index, o)| {
             let name = crate::logging::rundir::override_dirname(o);
             let run_dir = if name.is_empty() { index.to_string() } else { format!("{index}_{name}") };
-            let expected_s = expected_seconds(cfgs, config, o);
+            let expected_s = expected[index];
             Job {
                 index,
                 overrides: o.clone(),
@@ -390,14 +395,6 @@ pub fn multirun(cfgs: &Path, config: &str, overrides: &[String], args: &SweepArg
     }
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create sweep directory {}", dir.display()))?;
     launch(&mut sweep, &dir)
-}
-
-/// A job's expected seconds (the measured rate of its job, see
-/// [`crate::jobs::RATES`]); None where its config does not compose or no rate is known.
-pub fn expected_seconds(cfgs: &Path, config: &str, overrides: &[String]) -> Option<f64> {
-    let (o, _) = crate::launch::RunOptions::split(overrides).ok()?;
-    let composed = config::compose(cfgs, config, &o).ok()?;
-    crate::jobs::expected_seconds(&composed)
 }
 
 #[derive(Serialize)]
