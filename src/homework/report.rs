@@ -63,29 +63,12 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>)> {
         s
     };
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-    let header = lines.next().map(split_csv).unwrap_or_default();
+    let header = lines.next().map(crate::logging::csv::fields).unwrap_or_default();
     // A last line cut short (a run stopped mid-write) has fewer fields: left out.
-    let rows = lines.map(split_csv).filter(|r| r.len() == header.len()).collect();
+    let rows = lines.map(crate::logging::csv::fields).filter(|r| r.len() == header.len()).collect();
     Ok((header, rows))
 }
 
-fn split_csv(line: &str) -> Vec<String> {
-    let (mut out, mut cur, mut quoted) = (Vec::new(), String::new(), false);
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '"' if quoted && chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            '"' => quoted = !quoted,
-            ',' if !quoted => out.push(std::mem::take(&mut cur)),
-            _ => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out
-}
 
 /// One column of a CSV as numbers (NaN where a cell is not one).
 fn column(header: &[String], rows: &[Vec<String>], name: &str) -> Option<Vec<f64>> {

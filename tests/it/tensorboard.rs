@@ -29,24 +29,6 @@ fn scalars(events: &[Event]) -> BTreeMap<(String, i64), Vec<f32>> {
     m
 }
 
-/// One CSV line's fields (quoted fields may hold commas).
-fn split_csv(line: &str) -> Vec<String> {
-    let (mut out, mut cur, mut quoted) = (Vec::new(), String::new(), false);
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '"' if quoted && chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            '"' => quoted = !quoted,
-            ',' if !quoted => out.push(std::mem::take(&mut cur)),
-            c => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out
-}
 
 /// What the CSVs of `dir` say the event file must hold: `<csv>/<text cells>/<column>`
 /// at the row's `frame` (else its first integer cell).
@@ -65,7 +47,7 @@ fn expected_from_csvs(dir: &Path) -> BTreeMap<(String, i64), Vec<f32>> {
         let mut lines = text.lines();
         let header: Vec<&str> = lines.next().unwrap().split(',').collect();
         for (row, line) in lines.enumerate() {
-            let owned = split_csv(line);
+            let owned = hammerlab::logging::csv::fields(line);
             let cells: Vec<&str> = owned.iter().map(String::as_str).collect();
             assert_eq!(cells.len(), header.len(), "{}: row {row}", path.display());
             let is_int = |c: &str| c.parse::<i64>().is_ok();
