@@ -1,4 +1,5 @@
 # `hammerlab render --policy expert`: MP4 of expert episodes, rendered headless (OSMesa).
+# `hammerlab render --policy RUN_DIR`: a trained run's checkpoint (episodes, out and render.* apply).
 defaults:
   - env: hammer
   - _self_

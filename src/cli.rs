@@ -47,8 +47,9 @@ pub enum Command {
     },
     /// Render episodes of a policy to MP4 (cfgs/render.yaml).
     Render {
-        /// Which policy: `expert` (the scripted one). A trained run's episodes are
-        /// filmed by `hammerlab eval RUN_DIR save_video=true`.
+        /// Which policy: `expert` (the scripted one) or a run directory, whose
+        /// checkpoint is filmed on its evaluation episodes (to RUN_DIR/videos/render_N.mp4
+        /// unless `out=` is given; with a run only `episodes`, `out` and `render.*` apply).
         #[arg(long, default_value = "expert")]
         policy: String,
         /// Overrides of cfgs/render.yaml.

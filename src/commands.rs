@@ -41,13 +41,14 @@ pub fn demos(dir: &Path, overrides: &[String]) -> Result<()> {
     Ok(())
 }
 
-/// `hammerlab render --policy expert`: MP4s of the scripted expert.
+/// `hammerlab render --policy expert|RUN_DIR`: an MP4 of the scripted
+/// expert's episodes, or of a trained run's checkpoint on its evaluation episodes.
 pub fn render(dir: &Path, policy: &str, overrides: &[String]) -> Result<()> {
     let cfg: RenderJobConfig = config::compose(dir, "render", overrides)?.typed()?;
-    if policy != "expert" {
-        return Err(ConfigError::new(format!("--policy {policy}: only 'expert' renders here; for a trained run use `hammerlab eval RUN_DIR save_video=true`")).into());
-    }
     crate::error::require(cfg.episodes >= 1, "episodes", "must be ≥ 1 (an MP4 needs a frame)")?;
+    if policy != "expert" {
+        return render_run(Path::new(policy), dir, &cfg, overrides);
+    }
     let camera = &cfg.render.camera;
     if camera != crate::sim::render::FREE_CAMERA {
         let model = crate::envs::hammer::HammerEnv::load_model(&cfg.env)?;
@@ -59,6 +60,45 @@ pub fn render(dir: &Path, policy: &str, overrides: &[String]) -> Result<()> {
     }
     crate::envs::expert::render_expert_video(&cfg.env, &cfg.render, cfg.episodes, cfg.seed, &cfg.out)?;
     println!("video: {}", cfg.out.display());
+    Ok(())
+}
+
+/// `hammerlab render --policy RUN_DIR`: the run's checkpoint filmed on the
+/// first `episodes` of its evaluation episodes, in its own env (its
+/// config.yaml), to `out` when the command line names one, else to the first
+/// free `RUN_DIR/videos/render_N.mp4` (an earlier video is never overwritten).
+fn render_run(run_dir: &Path, dir: &Path, cfg: &RenderJobConfig, overrides: &[String]) -> Result<()> {
+    if !run_dir.join("config.yaml").is_file() {
+        let msg = format!("--policy {}: neither 'expert' nor a run directory (it has no config.yaml)", run_dir.display());
+        return Err(ConfigError::new(msg).into());
+    }
+    let keys: Vec<&str> =
+        overrides.iter().map(|o| o.trim_start_matches('+').split('=').next().unwrap_or_default()).collect();
+    if let Some(k) = keys.iter().find(|k| !(**k == "episodes" || **k == "out" || k.starts_with("render."))) {
+        let msg = "a run is filmed in its own env and seeds (its config.yaml); with --policy RUN_DIR set only episodes, out and render.*";
+        return Err(ConfigError::at(k, msg).into());
+    }
+    let (job, composed) = crate::launch::run_config(run_dir, dir, &[])?;
+    let out = if keys.contains(&"out") {
+        cfg.out.clone()
+    } else {
+        (1..).map(|n| run_dir.join(format!("videos/render_{n}.mp4"))).find(|p| !p.exists()).expect("some render_N.mp4 is free")
+    };
+    let film = crate::evaluate::Filming {
+        episodes: cfg.episodes,
+        out,
+        view: cfg.render.clone(),
+        view_set: keys.iter().any(|k| k.starts_with("render.")),
+    };
+    let stats = (job.render)(&composed, run_dir, &film)?;
+    let succeeded = stats.iter().filter(|e| e.success).count();
+    println!(
+        "{}: filmed {} episodes ({succeeded} successful, lengths {}) to {}",
+        run_dir.display(),
+        stats.len(),
+        stats.iter().map(|e| e.length.to_string()).collect::<Vec<_>>().join(" "),
+        film.out.display()
+    );
     Ok(())
 }
 

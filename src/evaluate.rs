@@ -110,43 +110,71 @@ where
     Ok(EvalResult::of(episodes.into_iter().collect::<Result<Vec<_>>>()?))
 }
 
-/// Render one episode of `policy` (env seed `seed`) to an H.264 MP4 at `path`:
-/// a frame after reset and one after every agent step.
-pub fn record_episode<P>(
+/// What `hammerlab render --policy RUN_DIR` asks of a job: the first
+/// `episodes` of the run's evaluation episodes under its checkpoint's policy,
+/// one after another in one MP4 at `out`.
+#[derive(Debug, Clone)]
+pub struct Filming {
+    pub episodes: usize,
+    pub out: std::path::PathBuf,
+    /// The camera of the hammer scene (`render.*` of cfgs/render.yaml).
+    pub view: crate::sim::render::RenderConfig,
+    /// Whether the command line set a `render.*` key.
+    pub view_set: bool,
+}
+
+impl Filming {
+    /// For a job that films from a view of its own (`what`): a `render.*`
+    /// key on the command line is refused rather than ignored.
+    pub fn own_view(&self, job: &str, what: &str) -> Result<(), crate::error::ConfigError> {
+        if self.view_set {
+            let msg = format!("the {job} job films {what}; render.* sets the hammer scene's camera");
+            return Err(crate::error::ConfigError::at("render", msg));
+        }
+        Ok(())
+    }
+}
+
+/// Render one episode of `policy` per seed, one after another, to one H.264
+/// MP4 at `path` played in real time: a frame after each reset and one after
+/// every agent step. The episodes' stats, in order.
+pub fn film_episodes<P>(
     model: &Arc<Model>,
     cfg: &HammerConfig,
     rcfg: &crate::sim::render::RenderConfig,
-    seed: u64,
+    seeds: &[u64],
     policy: &P,
     path: &std::path::Path,
-) -> Result<EpisodeStats>
+) -> Result<Vec<EpisodeStats>>
 where
     P: Fn(&[f32; 39]) -> Result<[f32; 4]>,
 {
     use crate::sim::render::Renderer;
     use crate::sim::video::VideoWriter;
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    let mut env = HammerEnv::with_model(model.clone(), cfg, seed)?;
     let mut renderer = Renderer::new(model, rcfg)?;
     // Real time: one agent step lasts action_repeat × frame_skip × timestep seconds.
     let dt = cfg.action_repeat as f64 * cfg.frame_skip as f64 * model.timestep();
     let fps = (1.0 / dt).round().max(1.0) as u32;
     let mut video = VideoWriter::new(path, renderer.width(), renderer.height(), fps)?;
-    let mut obs = env.reset()?;
-    video.push(&renderer.render(env.data_mut())?.rgb)?;
-    let (mut reward, mut length) = (0.0f64, 0usize);
-    loop {
-        crate::logging::check_interrupt()?;
-        let out = env.step(&policy(&obs)?)?;
+    let mut stats = Vec::with_capacity(seeds.len());
+    for &seed in seeds {
+        let mut env = HammerEnv::with_model(model.clone(), cfg, seed)?;
+        let mut obs = env.reset()?;
         video.push(&renderer.render(env.data_mut())?.rgb)?;
-        reward += f64::from(out.reward);
-        length += 1;
-        obs = out.obs;
-        if out.done {
-            video.finish()?;
-            return Ok(EpisodeStats { reward, success: out.success, length });
+        let (mut reward, mut length) = (0.0f64, 0usize);
+        loop {
+            crate::logging::check_interrupt()?;
+            let out = env.step(&policy(&obs)?)?;
+            video.push(&renderer.render(env.data_mut())?.rgb)?;
+            reward += f64::from(out.reward);
+            length += 1;
+            obs = out.obs;
+            if out.done {
+                stats.push(EpisodeStats { reward, success: out.success, length });
+                break;
+            }
         }
     }
+    video.finish()?;
+    Ok(stats)
 }

@@ -15,7 +15,7 @@ use crate::algos::tabular::{self, TabularConfig};
 use crate::algos::{ac, ac::OffPolicyConfig, ppo, ppo::OnPolicyConfig, q_learning, q_learning::QLearningConfig};
 use crate::config::{self, Composed};
 use crate::error::{one_line, ConfigError};
-use crate::evaluate::EvalResult;
+use crate::evaluate::{EpisodeStats, EvalResult, Filming};
 use crate::harness::JobConfig;
 use crate::logging::RunDir;
 use crate::mpc::{self, MpcConfig};
@@ -32,6 +32,8 @@ pub struct Job {
     pub run: fn(&Composed, &mut RunDir) -> Result<()>,
     /// Re-evaluate a run's checkpoint (`hammerlab eval RUN_DIR`).
     pub eval: fn(&Composed, &Path) -> Result<EvalResult>,
+    /// Film a run's checkpoint on its evaluation episodes (`hammerlab render --policy RUN_DIR`).
+    pub render: fn(&Composed, &Path, &Filming) -> Result<Vec<EpisodeStats>>,
     /// Step the job's env with given actions (`hammerlab trace`): numbered lines of numbers.
     pub trace: fn(&Composed, &[(usize, Vec<f64>)]) -> Result<()>,
     /// A config tree as the job reads it: through its typed struct and back,
@@ -94,6 +96,13 @@ fn no_checkpoint(_: &Composed, _: &Path) -> Result<EvalResult> {
     .into())
 }
 
+fn no_policy(_: &Composed, _: &Path, _: &Filming) -> Result<Vec<EpisodeStats>> {
+    Err(ConfigError::new(
+        "this job leaves no policy to film: policy iteration prints its policy as arrows, MPC films its own run with save_video=true",
+    )
+    .into())
+}
+
 fn no_env(c: &Composed, _: &[(usize, Vec<f64>)]) -> Result<()> {
     Err(ConfigError::new(format!("config '{}': its job has no env to trace", c.name)).into())
 }
@@ -118,6 +127,7 @@ pub const JOBS: &[Job] = &[
         // Runs take under a second: `resume=true` starts them over.
         run: |c, run| q_learning::run(&c.typed()?, run).map(drop),
         eval: |c, dir| crate::algos::q_learning::eval_checkpoint(&c.typed()?, dir),
+        render: |c, dir, film| q_learning::render_checkpoint(&c.typed()?, dir, film),
         trace: no_env,
         files: no_files,
         length_key: None,
@@ -129,6 +139,7 @@ pub const JOBS: &[Job] = &[
         filled: filled::<PolicyIterationConfig>,
         run: |c, run| policy_iteration::run(&c.typed()?, run),
         eval: no_checkpoint,
+        render: no_policy,
         trace: no_env,
         files: no_files,
         length_key: None,
@@ -140,6 +151,7 @@ pub const JOBS: &[Job] = &[
         filled: filled::<OffPolicyConfig>,
         run: |c, run| ac::run(&c.typed()?, run),
         eval: |c, dir| ac::eval_checkpoint(&c.typed()?, dir),
+        render: |c, dir, film| ac::render_checkpoint(&c.typed()?, dir, film),
         trace: trace_hammer,
         files: hammer_files,
         length_key: Some("num_train_frames"),
@@ -151,6 +163,7 @@ pub const JOBS: &[Job] = &[
         filled: filled::<OnPolicyConfig>,
         run: |c, run| ppo::run(&c.typed()?, run),
         eval: |c, dir| ppo::eval_checkpoint(&c.typed()?, dir),
+        render: |c, dir, film| ppo::render_checkpoint(&c.typed()?, dir, film),
         trace: trace_hammer,
         files: hammer_files,
         length_key: Some("num_train_frames"),
@@ -162,6 +175,7 @@ pub const JOBS: &[Job] = &[
         filled: filled::<DqnConfig>,
         run: |c, run| dqn::run(&c.typed()?, run),
         eval: |c, dir| crate::algos::dqn::eval_checkpoint(&c.typed()?, dir),
+        render: |c, dir, film| dqn::render_checkpoint(&c.typed()?, dir, film),
         trace: |c, actions| dqn::trace(&c.typed()?, actions),
         files: no_files,
         length_key: None,
@@ -173,6 +187,7 @@ pub const JOBS: &[Job] = &[
         filled: filled::<TabularConfig>,
         run: |c, run| tabular::run(&c.typed()?, run),
         eval: |c, dir| crate::algos::tabular::eval_checkpoint(&c.typed()?, dir),
+        render: |c, dir, film| tabular::render_checkpoint(&c.typed()?, dir, film),
         trace: no_env,
         files: no_files,
         length_key: None,
@@ -184,6 +199,7 @@ pub const JOBS: &[Job] = &[
         filled: filled::<A2cConfig>,
         run: |c, run| a2c::run(&c.typed()?, run),
         eval: |c, dir| crate::algos::a2c::eval_checkpoint(&c.typed()?, dir),
+        render: |c, dir, film| a2c::render_checkpoint(&c.typed()?, dir, film),
         trace: |c, actions| {
             let cfg: A2cConfig = c.typed()?;
             crate::envs::cartpole::trace(&cfg.env, cfg.seed, actions)
@@ -198,6 +214,7 @@ pub const JOBS: &[Job] = &[
         filled: filled::<HerJobConfig>,
         run: |c, run| ddpg_her::run(&c.typed()?, run),
         eval: |c, dir| ddpg_her::eval_checkpoint(&c.typed()?, dir),
+        render: |c, dir, film| ddpg_her::render_checkpoint(&c.typed()?, dir, film),
         trace: |c, actions| ddpg_her::trace(&c.typed()?, actions),
         files: fetch_files,
         length_key: Some("n_epochs"),
@@ -210,6 +227,7 @@ pub const JOBS: &[Job] = &[
         // Runs are seconds to minutes and deterministic: `resume=true` starts them over.
         run: |c, run| mpc::job::run(&c.typed()?, run),
         eval: no_checkpoint,
+        render: no_policy,
         trace: no_env,
         files: mpc_files,
         length_key: None,

@@ -287,6 +287,28 @@ pub fn eval_checkpoint(cfg: &A2cConfig, dir: &std::path::Path) -> Result<crate::
     Ok(crate::evaluate::EvalResult::of(episodes))
 }
 
+/// `hammerlab render --policy RUN_DIR` of an a2c run: the checkpoint's greedy
+/// policy on the first of the run's test episodes, in one MP4 (600×400, 50
+/// frames per second: the env's 0.02 s step in real time).
+pub fn render_checkpoint(
+    cfg: &A2cConfig,
+    dir: &std::path::Path,
+    film: &crate::evaluate::Filming,
+) -> Result<Vec<crate::evaluate::EpisodeStats>> {
+    film.own_view("a2c", "the cart-pole's own drawing")?;
+    let mut agent = Agent::new(cfg)?;
+    agent.load(&dir.join(CHECKPOINT))?;
+    let mut env = CartPole::new(&cfg.env, derive(cfg.seed, "test_env", 0));
+    let mut video = crate::sim::video::VideoWriter::new(&film.out, 600, 400, 50)?;
+    let mut episodes = Vec::new();
+    for _ in 0..film.episodes {
+        let (len, full) = test_episode(&mut agent, &mut env, true, |e| video.push(&e.render(600, 400)))?;
+        episodes.push(crate::evaluate::EpisodeStats { reward: len as f64, success: full, length: len });
+    }
+    video.finish()?;
+    Ok(episodes)
+}
+
 /// One test episode: (steps survived, lasted `max_steps`).
 fn test_episode(
     agent: &mut Agent,

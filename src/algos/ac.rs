@@ -16,7 +16,7 @@ use crate::buffers::replay::{Batch, ReplayConfig};
 use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
 use crate::error::{at_least, within, ConfigError};
-use crate::evaluate::{mean_action, EvalResult};
+use crate::evaluate::{mean_action, EpisodeStats, EvalResult, Filming};
 use crate::harness::{
     demos::{pretrain, Demos},
     episodes::Episodes,
@@ -688,4 +688,15 @@ pub fn eval_checkpoint(cfg: &OffPolicyConfig, run_dir: &Path) -> Result<EvalResu
             .with(cfg.eval_fresh_starts, cfg.save_video);
     let r = evaluator.reevaluate(run_dir, &mean_action(&agent.actor, Some(cfg.agent.stddev)));
     r
+}
+
+/// `hammerlab render --policy RUN_DIR`: the checkpoint's mean action filmed
+/// on the run's first evaluation episodes.
+pub fn render_checkpoint(cfg: &OffPolicyConfig, run_dir: &Path, film: &Filming) -> Result<Vec<EpisodeStats>> {
+    let agent = Agent::new(&cfg.agent, cfg.seed)?;
+    agent.load(&run_dir.join("checkpoint.safetensors"))?;
+    let evaluator = Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, film.episodes, 1)?
+        .with(cfg.eval_fresh_starts, false);
+    let stats = evaluator.film(&mean_action(&agent.actor, Some(cfg.agent.stddev)), film);
+    stats
 }

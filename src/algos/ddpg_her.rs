@@ -915,6 +915,30 @@ pub fn trace(cfg: &HerJobConfig, actions: &[(usize, Vec<f64>)]) -> Result<()> {
     crate::envs::fetch::trace(&cfg.env, cfg.seed, actions)
 }
 
+/// `hammerlab render --policy RUN_DIR`: the checkpoint's deterministic
+/// episodes on the goals of `hammerlab eval`'s stream, filmed with the goal
+/// drawn (the evaluation videos' camera), in one MP4.
+pub fn render_checkpoint(
+    cfg: &HerJobConfig,
+    dir: &std::path::Path,
+    film: &crate::evaluate::Filming,
+) -> Result<Vec<EpisodeStats>> {
+    film.own_view("her", "from the Fetch table's fixed camera")?;
+    let mut agent = Agent::new(cfg)?;
+    agent.load(&dir.join("checkpoint.safetensors"))?;
+    let model = crate::envs::fetch::load_model(cfg.env.name)?;
+    let mut env = FetchEnv::with_model(Arc::clone(&model), &cfg.env, derive(cfg.seed, "eval_checkpoint", 0))?;
+    let mut camera = Film::new(&model, &film.out)?;
+    let mut episodes = Vec::new();
+    for _ in 0..film.episodes {
+        let mut f = |e: &mut FetchEnv| camera.frame(e);
+        let out = evaluate(&agent, &mut env, 1, Some(&mut f))?;
+        episodes.push(EpisodeStats { reward: out.reward, success: out.success > 0.5, length: cfg.env.max_episode_steps });
+    }
+    camera.writer.finish()?;
+    Ok(episodes)
+}
+
 /// `hammerlab eval RUN_DIR`: the checkpoint's deterministic episodes on
 /// goals of their own stream (`eval_checkpoint` of the seed), one line each.
 pub fn eval_checkpoint(cfg: &HerJobConfig, dir: &std::path::Path) -> Result<EvalResult> {

@@ -361,7 +361,7 @@ pub fn evaluate_policy(
     let t0 = std::time::Instant::now();
     let (mut ret, mut succ, mut len, mut mines, mut base) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for k in 0..n {
-        let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy)?;
+        let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy, &mut |_: &GridEnv| Ok(()))?;
         ret += e.reward;
         succ += f64::from(u8::from(e.success));
         len += e.length as f64;
@@ -401,15 +401,18 @@ pub fn eval_episode(
     seed: u64,
     k: usize,
     policy: &mut impl FnMut(&[f32]) -> Result<usize>,
+    frame: &mut impl FnMut(&GridEnv) -> Result<()>,
 ) -> Result<EvalEpisode> {
     let mut env = GridEnv::new(env_cfg, reward, gamma, derive(seed, "eval", k as u64));
     let mut obs = env.reset();
+    frame(&env)?;
     let mut e = EvalEpisode { reward: 0.0, success: false, length: 0, mines: 0.0, baseline_mines: 0.0 };
     if let GridEnv::Mines(m) = &env {
         e.baseline_mines = m.baseline_mines() as f64;
     }
     loop {
         let out = env.step(policy(&obs)?)?;
+        frame(&env)?;
         e.reward += out.reward;
         e.mines += f64::from(u8::from(out.mine));
         obs = out.obs;
@@ -449,11 +452,49 @@ pub fn eval_episodes(
 ) -> Result<crate::evaluate::EvalResult> {
     let episodes = (0..n)
         .map(|k| {
-            let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy)?;
+            let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy, &mut |_: &GridEnv| Ok(()))?;
             Ok(crate::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length })
         })
         .collect::<Result<Vec<_>>>()?;
     Ok(crate::evaluate::EvalResult::of(episodes))
+}
+
+/// Evaluation episodes 0..n under `policy`, filmed one after another into one
+/// MP4 at `out` (`hammerlab render` of the gridworld jobs): a frame at reset
+/// and one per step, [`crate::envs::picture::FPS`] a second.
+pub fn film_episodes(
+    env_cfg: &GridEnvConfig,
+    reward: RewardMode,
+    gamma: f64,
+    seed: u64,
+    n: usize,
+    mut policy: impl FnMut(&[f32]) -> Result<usize>,
+    out: &std::path::Path,
+) -> Result<Vec<crate::evaluate::EpisodeStats>> {
+    let (_, w, h) = GridEnv::new(env_cfg, reward, gamma, 0).render_rgb();
+    let mut video = crate::sim::video::VideoWriter::new(out, w, h, crate::envs::picture::FPS)?;
+    let mut episodes = Vec::new();
+    for k in 0..n {
+        let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy, &mut |env: &GridEnv| video.push(&env.render_rgb().0))?;
+        episodes.push(crate::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length });
+    }
+    video.finish()?;
+    Ok(episodes)
+}
+
+/// `hammerlab render --policy RUN_DIR` of a dqn run: the checkpoint's greedy
+/// policy on the first evaluation layouts, ties as `hammerlab eval`'s.
+pub fn render_checkpoint(
+    cfg: &DqnConfig,
+    dir: &std::path::Path,
+    film: &crate::evaluate::Filming,
+) -> Result<Vec<crate::evaluate::EpisodeStats>> {
+    film.own_view("dqn", "a picture of the grid")?;
+    let mut agent = Agent::new(cfg)?;
+    agent.load(&dir.join(CHECKPOINT))?;
+    let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
+    let policy = |o: &[f32]| agent.greedy(o, &mut ties);
+    film_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, film.episodes, policy, &film.out)
 }
 
 /// A greedy episode on evaluation layout 0, as text frames.

@@ -32,7 +32,7 @@ use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
 use crate::envs::vec::{VecEnv, Workers};
 use crate::error::{at_least, within, ConfigError};
-use crate::evaluate::{mean_action, EvalResult};
+use crate::evaluate::{mean_action, EpisodeStats, EvalResult, Filming};
 use crate::harness::demos::{pretrain, Demos};
 use crate::harness::episodes::Episodes;
 use crate::harness::eval::{At, Evaluator};
@@ -823,6 +823,17 @@ pub fn eval_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path) -> Result<EvalResul
             .with(cfg.eval_fresh_starts, cfg.save_video);
     let r = evaluator.reevaluate(run_dir, &mean_action(&agent.actor, None));
     r
+}
+
+/// `hammerlab render --policy RUN_DIR`: the checkpoint's mean action filmed
+/// on the run's first evaluation episodes.
+pub fn render_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path, film: &Filming) -> Result<Vec<EpisodeStats>> {
+    let agent = Agent::new(&cfg.agent, cfg.seed)?;
+    agent.load(&run_dir.join("checkpoint.safetensors"))?;
+    let evaluator = Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, film.episodes, 1)?
+        .with(cfg.eval_fresh_starts, false);
+    let stats = evaluator.film(&mean_action(&agent.actor, None), film);
+    stats
 }
 
 #[cfg(test)]

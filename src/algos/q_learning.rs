@@ -195,12 +195,69 @@ fn save_tables(path: &std::path::Path, tables: &[(String, Vec<[f64; 4]>)]) -> Re
 /// its saved Q-table (ties broken on a stream of their own); success is
 /// reaching a goal.
 pub fn eval_checkpoint(cfg: &QLearningConfig, dir: &std::path::Path) -> Result<crate::evaluate::EvalResult> {
+    let rollouts = checkpoint_rollouts(cfg, dir, usize::MAX)?;
+    Ok(crate::evaluate::EvalResult::of(rollouts.into_iter().map(|(_, _, e)| e).collect()))
+}
+
+/// `hammerlab render --policy RUN_DIR` of a gridworld run: the greedy
+/// rollouts of `hammerlab eval` (one per scenario, in order; the first
+/// `film.episodes`), filmed one after another: start cell grey, goal 1 green,
+/// goal 2 gold, the agent blue.
+pub fn render_checkpoint(
+    cfg: &QLearningConfig,
+    dir: &std::path::Path,
+    film: &crate::evaluate::Filming,
+) -> Result<Vec<crate::evaluate::EpisodeStats>> {
+    film.own_view("gridworld", "a picture of the grid")?;
+    let picture = |world: &Gridworld, agent: Cell| {
+        let rows: Vec<Vec<char>> = (0..world.grid.height)
+            .rev()
+            .map(|y| {
+                (0..world.grid.width)
+                    .map(|x| match world.goal_at((x, y)) {
+                        _ if (x, y) == agent => 'A',
+                        Some(Outcome::Goal1) => '1',
+                        Some(Outcome::Goal2) => '2',
+                        _ if (x, y) == world.start() => 'S',
+                        _ => '.',
+                    })
+                    .collect()
+            })
+            .collect();
+        crate::envs::picture::grid_frame(&rows, |g| match g {
+            'A' => [40, 90, 220],
+            '1' => [60, 170, 70],
+            '2' => [230, 190, 40],
+            'S' => [200, 200, 200],
+            _ => [245, 245, 245],
+        })
+    };
+    let rollouts = checkpoint_rollouts(cfg, dir, film.episodes)?;
+    let Some((world, _, _)) = rollouts.first() else { bail!("no scenario to film") };
+    let (_, w, h) = picture(world, world.start());
+    let mut video = crate::sim::video::VideoWriter::new(&film.out, w, h, crate::envs::picture::FPS)?;
+    for (world, cells, _) in &rollouts {
+        for &c in cells {
+            video.push(&picture(world, c).0)?;
+        }
+    }
+    video.finish()?;
+    Ok(rollouts.into_iter().map(|(_, _, e)| e).collect())
+}
+
+/// The greedy rollouts of a run's saved Q-tables, one per selected scenario
+/// (at most `n`): the world, the cells visited from the start, the episode.
+fn checkpoint_rollouts(
+    cfg: &QLearningConfig,
+    dir: &std::path::Path,
+    n: usize,
+) -> Result<Vec<(Gridworld, Vec<Cell>, crate::evaluate::EpisodeStats)>> {
     let path = dir.join(CHECKPOINT);
     let map = candle_core::safetensors::load(&path, &candle_core::Device::Cpu)
         .map_err(|e| anyhow::anyhow!("cannot load checkpoint {}: {e}", path.display()))?;
     let mut rng = ChaCha8Rng::seed_from_u64(crate::seeding::derive(cfg.seed, "eval_ties", 0));
     let mut episodes = Vec::new();
-    for name in selected(cfg)? {
+    for name in selected(cfg)?.into_iter().take(n) {
         let world = Gridworld::new(cfg.grid.clone(), cfg.scenarios[&name])?;
         let key = format!("q/scenario_{name}");
         let t = map.get(&key).ok_or_else(|| anyhow::anyhow!("checkpoint {} lacks {key}", path.display()))?;
@@ -208,10 +265,11 @@ pub fn eval_checkpoint(cfg: &QLearningConfig, dir: &std::path::Path) -> Result<c
             bail!("checkpoint {key}: shape {:?}, the grid has {} states", t.dims(), world.num_states());
         }
         let q: Vec<[f64; 4]> = t.to_vec2::<f64>()?.into_iter().map(|r| [r[0], r[1], r[2], r[3]]).collect();
-        let (outcome, _, actions, reward) = greedy_rollout(&world, &q, cfg.horizon, &mut rng);
-        episodes.push(crate::evaluate::EpisodeStats { reward, success: outcome != Outcome::Timeout, length: actions.len() });
+        let (outcome, cells, actions, reward) = greedy_rollout(&world, &q, cfg.horizon, &mut rng);
+        let e = crate::evaluate::EpisodeStats { reward, success: outcome != Outcome::Timeout, length: actions.len() };
+        episodes.push((world, cells, e));
     }
-    Ok(crate::evaluate::EvalResult::of(episodes))
+    Ok(episodes)
 }
 
 /// The greedy policy drawn as arrows, top row first; goals as `1` and `2`.

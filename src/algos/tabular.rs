@@ -88,6 +88,28 @@ fn save_table(path: &std::path::Path, q: &HashMap<Vec<u8>, Vec<f64>>, obs_dim: u
 /// evaluation layouts, ties on the stream of the run's last evaluation (a
 /// finished run's re-evaluation repeats it).
 pub fn eval_checkpoint(cfg: &TabularConfig, dir: &std::path::Path) -> Result<crate::evaluate::EvalResult> {
+    let (q, n_actions) = (load_table(cfg, dir)?, cfg.env.dims().1);
+    let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
+    let policy = |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut ties));
+    crate::algos::dqn::eval_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, cfg.num_eval_episodes, policy)
+}
+
+/// `hammerlab render --policy RUN_DIR` of a tabular run: the saved table's
+/// greedy policy on the first evaluation layouts, ties as `hammerlab eval`'s.
+pub fn render_checkpoint(
+    cfg: &TabularConfig,
+    dir: &std::path::Path,
+    film: &crate::evaluate::Filming,
+) -> Result<Vec<crate::evaluate::EpisodeStats>> {
+    film.own_view("tabular", "a picture of the grid")?;
+    let (q, n_actions) = (load_table(cfg, dir)?, cfg.env.dims().1);
+    let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
+    let policy = |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut ties));
+    crate::algos::dqn::film_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, film.episodes, policy, &film.out)
+}
+
+/// The Q-table of a run's checkpoint, by observation.
+fn load_table(cfg: &TabularConfig, dir: &std::path::Path) -> Result<HashMap<Vec<u8>, Vec<f64>>> {
     let path = dir.join(CHECKPOINT);
     let (obs_dim, n_actions) = cfg.env.dims();
     let map = candle_core::safetensors::load(&path, &candle_core::Device::Cpu)
@@ -97,10 +119,7 @@ pub fn eval_checkpoint(cfg: &TabularConfig, dir: &std::path::Path) -> Result<cra
     if states.first().is_some_and(|s| s.len() != obs_dim) || values.first().is_some_and(|v| v.len() != n_actions) {
         anyhow::bail!("checkpoint {}: made for another env size or view", path.display());
     }
-    let q: HashMap<Vec<u8>, Vec<f64>> = states.into_iter().zip(values).collect();
-    let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
-    let policy = |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut ties));
-    crate::algos::dqn::eval_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, cfg.num_eval_episodes, policy)
+    Ok(states.into_iter().zip(values).collect())
 }
 
 /// The `tabular` job.

@@ -328,6 +328,24 @@ impl GridEnv {
         }
         out
     }
+
+    /// The grid as an RGB frame (pixels, width, height), drawn from
+    /// [`GridEnv::render_text`]'s glyphs: the agent blue (purple while it
+    /// carries slices), apple red, slices orange, plate grey, placed slices
+    /// and goal green, mines black, free cells white.
+    pub fn render_rgb(&self) -> (Vec<u8>, usize, usize) {
+        let rows: Vec<Vec<char>> = self.render_text().lines().map(|l| l.chars().collect()).collect();
+        crate::envs::picture::grid_frame(&rows, |g| match g {
+            'A' => [40, 90, 220],
+            'a' => [130, 60, 200],
+            '@' => [210, 40, 40],
+            '%' => [240, 150, 40],
+            'P' => [120, 120, 120],
+            '*' | 'G' => [60, 170, 70],
+            'x' => [25, 25, 25],
+            _ => [245, 245, 245],
+        })
+    }
 }
 
 /// Scenario A.

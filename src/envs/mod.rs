@@ -4,5 +4,6 @@ pub mod fetch;
 pub mod gridworld;
 pub mod gridworlds;
 pub mod hammer;
+pub mod picture;
 pub mod tape;
 pub mod vec;

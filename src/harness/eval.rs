@@ -11,7 +11,7 @@ use super::logs::{EvalRow, HammerLogs};
 use super::{save_snapshot, Clock};
 use crate::envs::hammer::HammerConfig;
 use crate::envs::vec::Workers;
-use crate::evaluate::{evaluate, record_episode, EvalResult};
+use crate::evaluate::{evaluate, film_episodes, EpisodeStats, EvalResult, Filming};
 use crate::logging::RunDir;
 use crate::seeding::derive;
 use crate::sim::Model;
@@ -128,7 +128,7 @@ impl Evaluator {
         if self.save_video {
             let path = run.file(&format!("videos/eval_{}.mp4", at.frame));
             let seed = seeds.first().copied().unwrap_or(0);
-            record_episode(&self.model, &self.env, &Default::default(), seed, policy, &path)?;
+            film_episodes(&self.model, &self.env, &Default::default(), &[seed], policy, &path)?;
         }
         if !at.last {
             save_snapshot(run, logs.marks()?, clock, parts)?;
@@ -151,11 +151,21 @@ impl Evaluator {
         if self.save_video {
             for (k, s) in seeds.iter().enumerate().take(3) {
                 let path = run_dir.join(format!("videos/reeval_{k}.mp4"));
-                record_episode(&self.model, &self.env, &Default::default(), *s, policy, &path)?;
+                film_episodes(&self.model, &self.env, &Default::default(), &[*s], policy, &path)?;
                 println!("video: {}", path.display());
             }
         }
         Ok(r)
+    }
+
+    /// `hammerlab render --policy RUN_DIR`: the first `film.episodes` of the
+    /// run's evaluation episodes (those of frame 0) in one MP4 at `film.out`.
+    pub fn film<P>(&self, policy: &P, film: &Filming) -> Result<Vec<EpisodeStats>>
+    where
+        P: Fn(&[f32; 39]) -> Result<[f32; 4]>,
+    {
+        let seeds = eval_seeds(self.seed, film.episodes, 0, self.fresh_starts);
+        film_episodes(&self.model, &self.env, &film.view, &seeds, policy, &film.out)
     }
 }
 
