@@ -370,10 +370,8 @@ impl Override {
                 let exists = lookup(tree, key).is_some();
                 match mode {
                     Mode::Plain if !exists => {
-                        return err(format!(
-                            "unknown key '{key}'{} (use +{key}=... to add a new key)",
-                            suggest(tree, key)
-                        ))
+                        let hint = same_thing(tree, key).unwrap_or_else(|| suggest(tree, key));
+                        return err(format!("unknown key '{key}'{hint}{}", add_hint(tree, key)))
                     }
                     Mode::Add if exists => {
                         return err(format!("key '{key}' already exists; override it with {key}=..."))
@@ -564,6 +562,41 @@ pub fn all_keys(tree: &Value) -> Vec<String> {
     let mut out = Vec::new();
     walk(tree, "", &mut out);
     out
+}
+
+/// Keys that name one concept in different jobs (each job keeps its course's
+/// name for it): an unknown key of a group is answered with this config's key
+/// of the same group.
+pub const SAME_THING: &[(&str, &[&str])] = &[
+    ("the run's length", &["num_train_frames", "num_train_steps", "n_epochs", "episodes", "num_episodes", "duration"]),
+    ("the discount", &["gamma", "discount", "agent.gamma"]),
+];
+
+/// "; the discount is 'discount' in this config" for a key of [`SAME_THING`]
+/// that this config names otherwise.
+fn same_thing(tree: &Value, key: &str) -> Option<String> {
+    let (what, keys) = SAME_THING.iter().find(|(_, keys)| keys.contains(&key))?;
+    let here = keys.iter().find(|k| **k != key && lookup(tree, k).is_some())?;
+    Some(format!("; {what} is '{here}' in this config"))
+}
+
+/// The `+key` hint, only where adding a key can work: a new entry of a table
+/// whose entries are all mappings (`+scenarios.4={...}`), named at the first
+/// level that does not exist yet. Elsewhere the job's typed config refuses a
+/// key it does not know, so `+` would only fail later.
+fn add_hint(tree: &Value, key: &str) -> String {
+    let parts: Vec<&str> = key.split('.').collect();
+    for n in (1..parts.len()).rev() {
+        let parent = parts[..n].join(".");
+        if let Some(node) = lookup(tree, &parent) {
+            let table = matches!(node, Value::Mapping(m) if !m.is_empty() && m.values().all(Value::is_mapping));
+            if table {
+                return format!(" (use +{parent}.{}={{...}} to add a new entry)", parts[n]);
+            }
+            break;
+        }
+    }
+    String::new()
 }
 
 fn suggest(tree: &Value, key: &str) -> String {

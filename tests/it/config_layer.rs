@@ -86,6 +86,30 @@ fn unknown_key_suggests_the_closest() {
     assert!(!e.to_string().contains('\n'));
 }
 
+/// A key of another job for the same concept (length, discount) is answered
+/// with this job's key; `+key` is suggested only where adding can work (a new
+/// entry of a table of mappings), never for a key the job's config refuses.
+#[test]
+fn a_key_of_another_job_names_this_jobs_key() {
+    let cfgs = Path::new(env!("CARGO_MANIFEST_DIR")).join("cfgs");
+    for (config, key, want) in [
+        ("a2c", "num_train_frames=100", "the run's length is 'episodes' in this config"),
+        ("her", "num_train_steps=100", "the run's length is 'n_epochs' in this config"),
+        ("dqn", "episodes=3", "the run's length is 'num_train_steps' in this config"),
+        ("off_policy", "gamma=0.9", "the discount is 'discount' in this config"),
+        ("on_policy", "gamma=0.9", "the discount is 'agent.gamma' in this config"),
+        ("dqn", "discount=0.9", "the discount is 'gamma' in this config"),
+    ] {
+        let e = compose(&cfgs, config, &ov(&[key])).unwrap_err().to_string();
+        assert!(e.contains(want), "{config} {key}: {e}");
+        assert!(!e.contains('+'), "{config} {key}: {e}");
+    }
+    let e = compose(&cfgs, "off_policy", &ov(&["agent.num_critic=3"])).unwrap_err().to_string();
+    assert!(e.contains("agent.num_critics") && !e.contains('+'), "{e}");
+    let e = compose(&cfgs, "gridworld", &ov(&["scenarios.4.r_step=1"])).unwrap_err().to_string();
+    assert!(e.contains("(use +scenarios.4={...} to add a new entry)"), "{e}");
+}
+
 #[test]
 fn wrong_type_names_key_expected_and_value() {
     let dir = fixture();
