@@ -8,9 +8,21 @@ APT_PKGS := libmujoco-dev libmujoco2.2.2 libosmesa6-dev ffmpeg fonts-dejavu-core
 ARGS ?=
 HOMEWORKS := cs224r-hw2-2026 cs224r-hw2-2025 csci699-hw2 fetch-her
 
-.PHONY: deps apt assets build analysis test gridworld off_policy ppo policy_iteration a2c her demos render bench mpc mutants $(HOMEWORKS)
+.PHONY: deps apt assets fast-physics physics-assets build analysis test gridworld off_policy ppo policy_iteration a2c her demos render bench mpc mutants $(HOMEWORKS)
 
-deps: apt assets
+# PHYSICS=fast (any target): MuJoCo 2.2.2's own AVX build from the PyPI wheel
+# instead of Debian's, fetched by `make fast-physics` into assets/physics/
+# (docs/physics.md). The binary is the same; the loader picks the library.
+PHYSICS ?= debian
+ifeq ($(PHYSICS),fast)
+export HAMMERLAB_PHYSICS := fast
+export LD_LIBRARY_PATH := $(CURDIR)/assets/physics$(if $(LD_LIBRARY_PATH),:$(LD_LIBRARY_PATH))
+FAST_DEP := physics-assets
+else ifneq ($(PHYSICS),debian)
+$(error PHYSICS=$(PHYSICS): choose debian (the default) or fast)
+endif
+
+deps: apt assets $(FAST_DEP)
 
 # Install missing Debian packages (quiet and quick when all are present).
 apt:
@@ -30,6 +42,13 @@ apt:
 assets:
 	@bash assets/fetch.sh
 
+# The fast physics library (opt-in): the mujoco==2.2.2 wheel's libmujoco.so.2.2.2, sha256-pinned.
+physics-assets:
+	@bash assets/fetch.sh physics
+
+fast-physics: physics-assets
+	@echo "fast physics: assets/physics/libmujoco.so.2.2.2; use it with PHYSICS=fast (make) or HAMMERLAB_PHYSICS=fast (hammerlab)"
+
 build: deps
 	$(CARGO) build --release -j$(JOBS)
 
@@ -43,7 +62,8 @@ analysis: deps
 # artifacts would match neither `build` nor `analysis` and polars and candle
 # would each be compiled twice.
 # The analysis binary first: the SLURM sweep test runs `hammerlab summary` on its jobs.
-test: deps
+# The fast physics library too: tests/it/physics.rs runs both libraries.
+test: deps physics-assets
 	$(CARGO) build --release -j$(JOBS) -p hammerlab-analysis
 	$(CARGO) test --release -j$(JOBS)
 	$(CARGO) test --release -j$(JOBS) -p hammerlab-analysis

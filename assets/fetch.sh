@@ -5,9 +5,11 @@
 #   fetch/      Gymnasium-Robotics 1.4.2: the Fetch scenes, their meshes and textures
 #   hand/       Gymnasium-Robotics 1.4.2: the Shadow hand (manipulate_block) and its meshes
 #   dm_control/ dm-control 1.0.53: suite/quadruped.xml and suite/common/
+#   physics/    MuJoCo 2.2.2's own build (the mujoco==2.2.2 cp310 manylinux wheel):
+#               libmujoco.so.2.2.2 with AVX, opt-in (`make fast-physics`), not in the default set
 # Idempotent: when a folder is there, its MANIFEST.sha256 is checked (a missing or
 # changed file is one line naming it) and nothing is downloaded.
-# Usage: assets/fetch.sh [metaworld|fetch|hand|dm_control ...]   (default: all)
+# Usage: assets/fetch.sh [metaworld|fetch|hand|dm_control|physics ...]   (default: the four scene sets)
 # Env: HAMMERLAB_WHEELS=DIR takes the wheels from DIR instead of pip (the checksum
 #      is still checked); HAMMERLAB_WHEEL=FILE does the same for Meta-World alone.
 set -euo pipefail
@@ -31,7 +33,11 @@ wheel() {
   else
     command -v python3 >/dev/null 2>&1 || die "python3 not found: run 'make deps' (apt-get install python3 python3-pip)"
     python3 -m pip --version >/dev/null 2>&1 || die "pip for python3 not found: run 'make deps' (apt-get install python3-pip)"
-    python3 -m pip download --quiet --no-deps "$pkg==$ver" -d "$tmp" >"$tmp/pip.log" 2>&1 \
+    # The MuJoCo wheel holds a compiled library: ask for the one pinned build
+    # (CPython 3.10, manylinux2014 x86-64) whatever this machine's Python is.
+    local only=()
+    [ "$pkg" = mujoco ] && only=(--only-binary=:all: --python-version 3.10 --platform manylinux2014_x86_64)
+    python3 -m pip download --quiet --no-deps "${only[@]}" "$pkg==$ver" -d "$tmp" >"$tmp/pip.log" 2>&1 \
       || die "pip download $pkg==$ver failed: $(tail -n 1 "$tmp/pip.log")"
     path="$tmp/$file"
     [ -f "$path" ] || die "pip download $pkg==$ver did not produce $file"
@@ -116,6 +122,7 @@ fetch() {
 }
 
 GR=gymnasium_robotics-1.4.2-py3-none-any.whl
+MJ=mujoco-2.2.2-cp310-cp310-manylinux_2_17_x86_64.manylinux2014_x86_64.whl
 want=("$@")
 [ ${#want[@]} -gt 0 ] || want=(metaworld fetch hand dm_control)
 for w in "${want[@]}"; do
@@ -124,6 +131,7 @@ for w in "${want[@]}"; do
     fetch) fetch fetch gymnasium_robotics 1.4.2 "$GR" gymnasium_robotics/envs/assets/ tree fetch stls/fetch textures/block.png LICENSE.md ;;
     hand) fetch hand gymnasium_robotics 1.4.2 "$GR" gymnasium_robotics/envs/assets/ tree hand stls/hand textures LICENSE.md ;;
     dm_control) fetch dm_control dm_control 1.0.53 dm_control-1.0.53-py3-none-any.whl dm_control/ tree suite/quadruped.xml suite/common ;;
-    *) die "unknown asset set '$w' (metaworld, fetch, hand, dm_control)" ;;
+    physics) fetch physics mujoco 2.2.2 "$MJ" mujoco/ tree libmujoco.so.2.2.2 ;;
+    *) die "unknown asset set '$w' (metaworld, fetch, hand, dm_control, physics)" ;;
   esac
 done

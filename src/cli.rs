@@ -126,7 +126,10 @@ pub fn main() -> i32 {
         config::shipped_note(&dir),
         config_table(&dir)
     );
-    let matches = match Cli::command().after_help(help).try_get_matches() {
+    // `--version` names the MuJoCo library this process runs on (Debian's or the fast one).
+    let version: &'static str =
+        Box::leak(format!("{} · {}", env!("CARGO_PKG_VERSION"), crate::sim::physics::describe()).into_boxed_str());
+    let matches = match Cli::command().version(version).after_help(help).try_get_matches() {
         Ok(m) => m,
         Err(e) => {
             let _ = e.print();

@@ -314,6 +314,7 @@ pub fn open_run_dir(composed: &Composed, explicit: Option<PathBuf>) -> Result<Ru
     let mut run = RunDir::create(path, &composed.to_yaml())?;
     run.say(&format!("run directory: {}", run.path.display()))?;
     run.log(&format!("command: {}", std::env::args().collect::<Vec<_>>().join(" ")))?;
+    run.log(&crate::sim::physics::describe())?;
     if let Some(line) = crate::jobs::expected_line(composed) {
         run.say(&line)?;
     }

@@ -12,5 +12,10 @@ fn main() {
             unsafe { std::env::set_var(var, "1") };
         }
     }
+    // HAMMERLAB_PHYSICS=fast: MuJoCo's own AVX build (`make fast-physics`); may execute this program again.
+    if let Err(e) = hammerlab::sim::physics::select() {
+        eprintln!("hammerlab: {e}");
+        std::process::exit(2);
+    }
     std::process::exit(hammerlab::cli::main());
 }

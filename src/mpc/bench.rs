@@ -60,6 +60,13 @@ fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> 
     let (mut t_plan, mut t_bare, mut t_multi, mut t_system) = (0.0, 0.0, 0.0, 0.0);
     let mut ratios = Vec::with_capacity(plans);
     let mut u = vec![0.0; model.nu()];
+    // The same bare rollouts on the planner's threads, each thread with its own
+    // start state and Data: what this machine's cores allow these rollouts.
+    let threads = r.planner.threads.max(1);
+    let mut side_by_side =
+        (0..threads).map(|_| Ok((Data::new(&model)?, Data::new(&model)?))).collect::<Result<Vec<_>>>()?;
+    let mut t_bare_multi = 0.0;
+    let nu = model.nu();
     for i in 0..plans {
         task.prepare(&mut data);
         let cands = planner.candidates(data.time());
@@ -99,6 +106,34 @@ fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> 
         t_plan += plan;
         t_bare += bare;
         ratios.push(plan / bare);
+        for (start, _) in side_by_side.iter_mut() {
+            start.copy_state_from(&data);
+        }
+        let block = seqs.len().div_ceil(threads);
+        let s = Instant::now();
+        std::thread::scope(|scope| -> Result<()> {
+            let handles: Vec<_> = side_by_side
+                .iter_mut()
+                .zip(seqs.chunks(block))
+                .map(|((start, w), chunk)| {
+                    scope.spawn(move || -> Result<()> {
+                        for seq in chunk {
+                            w.copy_state_from(start);
+                            for k in 0..steps {
+                                w.ctrl_mut().copy_from_slice(&seq[k * nu..(k + 1) * nu]);
+                                w.step()?;
+                            }
+                        }
+                        Ok(())
+                    })
+                })
+                .collect();
+            for h in handles {
+                h.join().map_err(|_| anyhow::anyhow!("a bare rollout thread panicked"))??;
+            }
+            Ok(())
+        })?;
+        t_bare_multi += s.elapsed().as_secs_f64();
         let s = Instant::now();
         for _ in 0..substeps {
             planner.action(data.time(), &mut u);
@@ -144,10 +179,19 @@ fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> 
     )?;
     writeln!(
         report,
-        "    real-time factor: {:.3} with 1 thread, {:.3} with {} threads (simulated s / wall s, system steps included)",
+        "    bare mj_steps of the rollouts on {threads} threads side by side: speed-up {:.2}× over one thread (this machine's ceiling for them); the planner reaches {:.2} of it",
+        t_bare / t_bare_multi,
+        t_bare_multi / t_multi
+    )?;
+    let (rtf_planner, rtf_bare) = (sim / (t_multi + t_system), sim / (t_bare_multi + t_system));
+    writeln!(
+        report,
+        "    real-time factor: {:.3} with 1 thread, {:.3} with {} threads (simulated s / wall s, system steps included); the bare rollouts on {threads} threads allow {:.3} ({:.2} of it reached)",
         sim / (t_plan + t_system),
-        sim / (t_multi + t_system),
-        r.planner.threads
+        rtf_planner,
+        r.planner.threads,
+        rtf_bare,
+        rtf_planner / rtf_bare
     )?;
     Ok(())
 }

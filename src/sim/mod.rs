@@ -8,6 +8,7 @@
 //! [`SimError::Mujoco`] instead of exiting the process.
 
 pub mod ffi;
+pub mod physics;
 pub mod render;
 pub mod video;
 

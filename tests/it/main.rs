@@ -25,6 +25,7 @@ mod her_update;
 mod learning;
 mod links;
 mod mpc;
+mod physics;
 mod policy_iteration;
 mod prerun;
 mod profile;
