@@ -15,7 +15,7 @@ use crate::algos::tabular::{self, TabularConfig};
 use crate::algos::{ac, ac::OffPolicyConfig, ppo, ppo::OnPolicyConfig, q_learning, q_learning::QLearningConfig};
 use crate::config::{self, Composed};
 use crate::error::{one_line, ConfigError};
-use crate::evaluate::{EpisodeStats, EvalResult, Filming};
+use crate::harness::evaluate::{EpisodeStats, EvalResult, Filming};
 use crate::harness::JobConfig;
 use crate::logging::RunDir;
 use crate::mpc::{self, MpcConfig};

@@ -165,7 +165,7 @@ impl State {
         }
         // On disk before it replaces the old snapshot, and the rename on disk
         // too, so that a power cut leaves one whole snapshot or the other.
-        crate::durable::replace_with(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+        crate::base::durable::replace_with(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
         Ok(())
     }
 

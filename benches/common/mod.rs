@@ -3,7 +3,7 @@
 
 pub fn report() {
     let rounds = std::env::var("BENCH_ROUNDS").ok().and_then(|s| s.parse().ok()).unwrap_or(5);
-    match hammerlab::bench_learner::bench_learner(rounds) {
+    match hammerlab::bench::learner::bench_learner(rounds) {
         Ok(report) => println!("{report}"),
         Err(e) => {
             eprintln!("bench learner: {e:#}");

@@ -275,16 +275,16 @@ impl Agent {
 /// `hammerlab eval` of an a2c run: its checkpoint's greedy policy for
 /// `test_episodes` episodes on the test env stream (the same episodes as the
 /// run's own greedy tests).
-pub fn eval_checkpoint(cfg: &A2cConfig, dir: &std::path::Path) -> Result<crate::evaluate::EvalResult> {
+pub fn eval_checkpoint(cfg: &A2cConfig, dir: &std::path::Path) -> Result<crate::harness::evaluate::EvalResult> {
     let mut agent = Agent::new(cfg)?;
     agent.load(&dir.join(CHECKPOINT))?;
     let mut env = CartPole::new(&cfg.env, derive(cfg.seed, "test_env", 0));
     let mut episodes = Vec::new();
     for _ in 0..cfg.test_episodes {
         let (len, full) = test_episode(&mut agent, &mut env, true, |_| Ok(()))?;
-        episodes.push(crate::evaluate::EpisodeStats { reward: len as f64, success: full, length: len });
+        episodes.push(crate::harness::evaluate::EpisodeStats { reward: len as f64, success: full, length: len });
     }
-    Ok(crate::evaluate::EvalResult::of(episodes))
+    Ok(crate::harness::evaluate::EvalResult::of(episodes))
 }
 
 /// `hammerlab render --policy RUN_DIR` of an a2c run: the checkpoint's greedy
@@ -293,8 +293,8 @@ pub fn eval_checkpoint(cfg: &A2cConfig, dir: &std::path::Path) -> Result<crate::
 pub fn render_checkpoint(
     cfg: &A2cConfig,
     dir: &std::path::Path,
-    film: &crate::evaluate::Filming,
-) -> Result<Vec<crate::evaluate::EpisodeStats>> {
+    film: &crate::harness::evaluate::Filming,
+) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
     film.own_view("a2c", "the cart-pole's own drawing")?;
     let mut agent = Agent::new(cfg)?;
     agent.load(&dir.join(CHECKPOINT))?;
@@ -303,7 +303,7 @@ pub fn render_checkpoint(
     let mut episodes = Vec::new();
     for _ in 0..film.episodes {
         let (len, full) = test_episode(&mut agent, &mut env, true, |e| video.push(&e.render(600, 400)))?;
-        episodes.push(crate::evaluate::EpisodeStats { reward: len as f64, success: full, length: len });
+        episodes.push(crate::harness::evaluate::EpisodeStats { reward: len as f64, success: full, length: len });
     }
     video.finish()?;
     Ok(episodes)
@@ -432,6 +432,7 @@ pub fn run(cfg: &A2cConfig, run: &mut RunDir) -> Result<()> {
     }
     if let Some((w, path)) = video {
         w.finish()?;
+        run.note_video(&path)?;
         run.say(&format!("video: {}", path.display()))?;
     }
     Ok(())

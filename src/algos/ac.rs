@@ -16,7 +16,7 @@ use crate::buffers::replay::{Batch, ReplayConfig};
 use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
 use crate::error::{at_least, within, ConfigError};
-use crate::evaluate::{mean_action, EpisodeStats, EvalResult, Filming};
+use crate::harness::evaluate::{mean_action, EpisodeStats, EvalResult, Filming};
 use crate::harness::{
     demos::{pretrain, Demos},
     episodes::Episodes,

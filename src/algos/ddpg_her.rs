@@ -22,7 +22,7 @@
 use crate::buffers::her::{Episode, HerBatch, HerBuffer, HerConfig, HerStrategy};
 use crate::envs::fetch::{compute_reward, FetchConfig, FetchEnv, GoalObs, ACT_DIM, GOAL_DIM};
 use crate::error::{within, ConfigError};
-use crate::evaluate::{EpisodeStats, EvalResult};
+use crate::harness::evaluate::{EpisodeStats, EvalResult};
 use crate::harness::{require, restore, save_snapshot, say_done, Clock, JobConfig};
 use crate::logging::{check_interrupt, Mean, Progress, Row, RunDir};
 use crate::nets::mlp::{Mlp, MlpConfig};
@@ -759,19 +759,21 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
     let mut explore_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "explore", 0));
     let mut sample_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "her_sample", 0));
     let mut ls = LoopState { last_success: f64::NAN, ..Default::default() };
-    let marks = restore(
-        run,
-        &mut clock,
-        &mut [
-            ("agent", &mut agent),
-            ("buffer", &mut buffer),
-            ("explore_rng", &mut explore_rng),
-            ("sample_rng", &mut sample_rng),
-            ("env", &mut env),
-            ("eval_env", &mut eval_env),
-            ("loop", &mut ls),
-        ],
-    )?;
+    // The loop's resumable parts, named once: restored here, saved after each epoch's evaluation.
+    macro_rules! parts {
+        ($($m:tt)?) => {
+            [
+                ("agent", &$($m)? agent as &$($m)? dyn crate::snapshot::Resumable),
+                ("buffer", &$($m)? buffer),
+                ("explore_rng", &$($m)? explore_rng),
+                ("sample_rng", &$($m)? sample_rng),
+                ("env", &$($m)? env),
+                ("eval_env", &$($m)? eval_env),
+                ("loop", &$($m)? ls),
+            ]
+        };
+    }
+    let marks = restore(run, &mut clock, &mut parts!(mut))?;
     if marks.is_some() {
         crate::snapshot::ensure_before_end(ls.epoch, cfg.n_epochs)?;
         let snap = run.file(crate::snapshot::FILE);
@@ -865,6 +867,7 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
             let mut f = |e: &mut FetchEnv| film.frame(e);
             let out = evaluate(&agent, &mut eval_env, cfg.num_eval_episodes, Some(&mut f))?;
             film.writer.finish()?;
+            run.note_video(&path)?;
             out
         } else {
             evaluate(&agent, &mut eval_env, cfg.num_eval_episodes, None)?
@@ -890,20 +893,7 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
         agent.save(&run.file("checkpoint.safetensors"))?;
         if ls.epoch < cfg.n_epochs {
             let marks = CsvMarks::of(&[&train, &eval, &learner])?;
-            save_snapshot(
-                run,
-                marks,
-                &clock,
-                &[
-                    ("agent", &agent),
-                    ("buffer", &buffer),
-                    ("explore_rng", &explore_rng),
-                    ("sample_rng", &sample_rng),
-                    ("env", &env),
-                    ("eval_env", &eval_env),
-                    ("loop", &ls),
-                ],
-            )?;
+            save_snapshot(run, marks, &clock, &parts!())?;
         }
     }
     bar.finish();
@@ -921,7 +911,7 @@ pub fn trace(cfg: &HerJobConfig, actions: &[(usize, Vec<f64>)]) -> Result<()> {
 pub fn render_checkpoint(
     cfg: &HerJobConfig,
     dir: &std::path::Path,
-    film: &crate::evaluate::Filming,
+    film: &crate::harness::evaluate::Filming,
 ) -> Result<Vec<EpisodeStats>> {
     film.own_view("her", "from the Fetch table's fixed camera")?;
     let mut agent = Agent::new(cfg)?;

@@ -430,7 +430,7 @@ pub const CHECKPOINT: &str = "checkpoint.safetensors";
 /// `hammerlab eval` of a dqn run: its checkpoint's greedy policy on the
 /// `num_eval_episodes` evaluation layouts, ties broken on the stream of the
 /// run's last evaluation (so a finished run's re-evaluation repeats it).
-pub fn eval_checkpoint(cfg: &DqnConfig, dir: &std::path::Path) -> Result<crate::evaluate::EvalResult> {
+pub fn eval_checkpoint(cfg: &DqnConfig, dir: &std::path::Path) -> Result<crate::harness::evaluate::EvalResult> {
     let mut agent = Agent::new(cfg)?;
     agent.load(&dir.join(CHECKPOINT))?;
     let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
@@ -441,7 +441,7 @@ pub fn eval_checkpoint(cfg: &DqnConfig, dir: &std::path::Path) -> Result<crate::
 /// Evaluation episodes 0..n under `policy`, one [`EpisodeStats`] each
 /// (`hammerlab eval` of the gridworld jobs).
 ///
-/// [`EpisodeStats`]: crate::evaluate::EpisodeStats
+/// [`EpisodeStats`]: crate::harness::evaluate::EpisodeStats
 pub fn eval_episodes(
     env_cfg: &GridEnvConfig,
     reward: RewardMode,
@@ -449,14 +449,14 @@ pub fn eval_episodes(
     seed: u64,
     n: usize,
     mut policy: impl FnMut(&[f32]) -> Result<usize>,
-) -> Result<crate::evaluate::EvalResult> {
+) -> Result<crate::harness::evaluate::EvalResult> {
     let episodes = (0..n)
         .map(|k| {
             let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy, &mut |_: &GridEnv| Ok(()))?;
-            Ok(crate::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length })
+            Ok(crate::harness::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length })
         })
         .collect::<Result<Vec<_>>>()?;
-    Ok(crate::evaluate::EvalResult::of(episodes))
+    Ok(crate::harness::evaluate::EvalResult::of(episodes))
 }
 
 /// Evaluation episodes 0..n under `policy`, filmed one after another into one
@@ -470,13 +470,13 @@ pub fn film_episodes(
     n: usize,
     mut policy: impl FnMut(&[f32]) -> Result<usize>,
     out: &std::path::Path,
-) -> Result<Vec<crate::evaluate::EpisodeStats>> {
+) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
     let (_, w, h) = GridEnv::new(env_cfg, reward, gamma, 0).render_rgb();
     let mut video = crate::sim::video::VideoWriter::new(out, w, h, crate::envs::picture::FPS)?;
     let mut episodes = Vec::new();
     for k in 0..n {
         let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy, &mut |env: &GridEnv| video.push(&env.render_rgb().0))?;
-        episodes.push(crate::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length });
+        episodes.push(crate::harness::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length });
     }
     video.finish()?;
     Ok(episodes)
@@ -487,8 +487,8 @@ pub fn film_episodes(
 pub fn render_checkpoint(
     cfg: &DqnConfig,
     dir: &std::path::Path,
-    film: &crate::evaluate::Filming,
-) -> Result<Vec<crate::evaluate::EpisodeStats>> {
+    film: &crate::harness::evaluate::Filming,
+) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
     film.own_view("dqn", "a picture of the grid")?;
     let mut agent = Agent::new(cfg)?;
     agent.load(&dir.join(CHECKPOINT))?;

@@ -32,7 +32,7 @@ use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
 use crate::envs::vec::{VecEnv, Workers};
 use crate::error::{at_least, within, ConfigError};
-use crate::evaluate::{mean_action, EpisodeStats, EvalResult, Filming};
+use crate::harness::evaluate::{mean_action, EpisodeStats, EvalResult, Filming};
 use crate::harness::demos::{pretrain, Demos};
 use crate::harness::episodes::Episodes;
 use crate::harness::eval::{At, Evaluator};

@@ -194,9 +194,9 @@ fn save_tables(path: &std::path::Path, tables: &[(String, Vec<[f64; 4]>)]) -> Re
 /// `hammerlab eval` of a gridworld run: each scenario's greedy rollout from
 /// its saved Q-table (ties broken on a stream of their own); success is
 /// reaching a goal.
-pub fn eval_checkpoint(cfg: &QLearningConfig, dir: &std::path::Path) -> Result<crate::evaluate::EvalResult> {
+pub fn eval_checkpoint(cfg: &QLearningConfig, dir: &std::path::Path) -> Result<crate::harness::evaluate::EvalResult> {
     let rollouts = checkpoint_rollouts(cfg, dir, usize::MAX)?;
-    Ok(crate::evaluate::EvalResult::of(rollouts.into_iter().map(|(_, _, e)| e).collect()))
+    Ok(crate::harness::evaluate::EvalResult::of(rollouts.into_iter().map(|(_, _, e)| e).collect()))
 }
 
 /// `hammerlab render --policy RUN_DIR` of a gridworld run: the greedy
@@ -206,8 +206,8 @@ pub fn eval_checkpoint(cfg: &QLearningConfig, dir: &std::path::Path) -> Result<c
 pub fn render_checkpoint(
     cfg: &QLearningConfig,
     dir: &std::path::Path,
-    film: &crate::evaluate::Filming,
-) -> Result<Vec<crate::evaluate::EpisodeStats>> {
+    film: &crate::harness::evaluate::Filming,
+) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
     film.own_view("gridworld", "a picture of the grid")?;
     let picture = |world: &Gridworld, agent: Cell| {
         let rows: Vec<Vec<char>> = (0..world.grid.height)
@@ -251,7 +251,7 @@ fn checkpoint_rollouts(
     cfg: &QLearningConfig,
     dir: &std::path::Path,
     n: usize,
-) -> Result<Vec<(Gridworld, Vec<Cell>, crate::evaluate::EpisodeStats)>> {
+) -> Result<Vec<(Gridworld, Vec<Cell>, crate::harness::evaluate::EpisodeStats)>> {
     let path = dir.join(CHECKPOINT);
     let map = candle_core::safetensors::load(&path, &candle_core::Device::Cpu)
         .map_err(|e| anyhow::anyhow!("cannot load checkpoint {}: {e}", path.display()))?;
@@ -266,7 +266,7 @@ fn checkpoint_rollouts(
         }
         let q: Vec<[f64; 4]> = t.to_vec2::<f64>()?.into_iter().map(|r| [r[0], r[1], r[2], r[3]]).collect();
         let (outcome, cells, actions, reward) = greedy_rollout(&world, &q, cfg.horizon, &mut rng);
-        let e = crate::evaluate::EpisodeStats { reward, success: outcome != Outcome::Timeout, length: actions.len() };
+        let e = crate::harness::evaluate::EpisodeStats { reward, success: outcome != Outcome::Timeout, length: actions.len() };
         episodes.push((world, cells, e));
     }
     Ok(episodes)

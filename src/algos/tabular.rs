@@ -87,7 +87,7 @@ fn save_table(path: &std::path::Path, q: &HashMap<Vec<u8>, Vec<f64>>, obs_dim: u
 /// `hammerlab eval` of a tabular run: the saved table's greedy policy on the
 /// evaluation layouts, ties on the stream of the run's last evaluation (a
 /// finished run's re-evaluation repeats it).
-pub fn eval_checkpoint(cfg: &TabularConfig, dir: &std::path::Path) -> Result<crate::evaluate::EvalResult> {
+pub fn eval_checkpoint(cfg: &TabularConfig, dir: &std::path::Path) -> Result<crate::harness::evaluate::EvalResult> {
     let (q, n_actions) = (load_table(cfg, dir)?, cfg.env.dims().1);
     let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
     let policy = |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut ties));
@@ -99,8 +99,8 @@ pub fn eval_checkpoint(cfg: &TabularConfig, dir: &std::path::Path) -> Result<cra
 pub fn render_checkpoint(
     cfg: &TabularConfig,
     dir: &std::path::Path,
-    film: &crate::evaluate::Filming,
-) -> Result<Vec<crate::evaluate::EpisodeStats>> {
+    film: &crate::harness::evaluate::Filming,
+) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
     film.own_view("tabular", "a picture of the grid")?;
     let (q, n_actions) = (load_table(cfg, dir)?, cfg.env.dims().1);
     let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));

@@ -3,7 +3,7 @@
 //! Actions are not clipped (as in the course demos); the env clips.
 
 use crate::envs::hammer::{HammerConfig, HammerEnv};
-use crate::npz::{save_demo, Demo};
+use crate::base::npz::{save_demo, Demo};
 use crate::sim::render::{RenderConfig, Renderer};
 use crate::sim::video::VideoWriter;
 use anyhow::{ensure, Context, Result};
@@ -44,7 +44,7 @@ pub fn expert_action(obs: &[f32; 39]) -> [f32; 4] {
 /// episodes are skipped. Existing `demo_*.npz` in `out_dir` are removed first.
 pub fn write_demos(cfg: &HammerConfig, num_demos: usize, seed: u64, out_dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
-    for old in crate::npz::demo_files(out_dir)? {
+    for old in crate::base::npz::demo_files(out_dir)? {
         if old.file_name().is_some_and(|n| n.to_string_lossy().starts_with("demo_")) {
             std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
         }

@@ -15,7 +15,7 @@ use crate::snapshot::{Resumable, State};
 use anyhow::{bail, Result};
 use std::sync::Arc;
 
-pub use crate::workers::Workers;
+pub use crate::base::workers::Workers;
 
 /// An env as the vectorised workers step it.
 pub trait Env: Send {

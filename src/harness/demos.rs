@@ -2,7 +2,7 @@
 
 use crate::buffers::replay::{ReplayBuffer, ReplayConfig};
 use crate::logging::{check_interrupt, CsvLog, Progress};
-use crate::npz::Demo;
+use crate::base::npz::Demo;
 use crate::snapshot::{Resumable, State};
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
@@ -21,7 +21,7 @@ impl Demos {
     /// Load the folder `dir` (relative paths as [`crate::sim::resolve_path`] finds them).
     pub fn load(dir: &str) -> Result<Self> {
         let dir = crate::sim::resolve_path(Path::new(dir));
-        let demos = crate::npz::load_demos(&dir)?;
+        let demos = crate::base::npz::load_demos(&dir)?;
         if demos.is_empty() {
             bail!("no demo_*.npz files in {} (run `hammerlab demos`)", dir.display());
         }

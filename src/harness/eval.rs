@@ -11,7 +11,7 @@ use super::logs::{EvalRow, HammerLogs};
 use super::{save_snapshot, Clock};
 use crate::envs::hammer::HammerConfig;
 use crate::envs::vec::Workers;
-use crate::evaluate::{evaluate, film_episodes, EpisodeStats, EvalResult, Filming};
+use crate::harness::evaluate::{evaluate, film_episodes, EpisodeStats, EvalResult, Filming};
 use crate::logging::RunDir;
 use crate::seeding::derive;
 use crate::sim::Model;
@@ -25,7 +25,7 @@ use std::time::Instant;
 /// default) or new per evaluation.
 pub fn eval_seeds(seed: u64, episodes: usize, frame: u64, fresh: bool) -> Vec<u64> {
     let base = if fresh { derive(seed, "eval_fresh", frame) } else { seed };
-    crate::evaluate::eval_seeds(base, episodes)
+    crate::harness::evaluate::eval_seeds(base, episodes)
 }
 
 /// How a run evaluates.
@@ -65,7 +65,7 @@ impl Evaluator {
     /// Episodes evaluated at once for `eval_workers` = `workers` (0: every
     /// core), never more than there are episodes.
     pub fn threads(workers: usize, episodes: usize) -> usize {
-        crate::evaluate::workers(workers).min(episodes.max(1))
+        crate::harness::evaluate::workers(workers).min(episodes.max(1))
     }
 
     /// As [`Evaluator::new`], on `pool` (shared with the run's env workers):
@@ -129,6 +129,7 @@ impl Evaluator {
             let path = run.file(&format!("videos/eval_{}.mp4", at.frame));
             let seed = seeds.first().copied().unwrap_or(0);
             film_episodes(&self.model, &self.env, &Default::default(), &[seed], policy, &path)?;
+            run.note_video(&path)?;
         }
         if !at.last {
             save_snapshot(run, logs.marks()?, clock, parts)?;
@@ -176,7 +177,7 @@ mod tests {
     #[test]
     fn fixed_start_states_unless_fresh() {
         assert_eq!(eval_seeds(1, 5, 0, false), eval_seeds(1, 5, 2000, false));
-        assert_eq!(eval_seeds(1, 5, 0, false), crate::evaluate::eval_seeds(1, 5));
+        assert_eq!(eval_seeds(1, 5, 0, false), crate::harness::evaluate::eval_seeds(1, 5));
         assert_ne!(eval_seeds(1, 5, 2000, true), eval_seeds(1, 5, 4000, true));
         assert_eq!(eval_seeds(1, 5, 2000, true), eval_seeds(1, 5, 2000, true));
         assert_ne!(eval_seeds(1, 5, 0, true), eval_seeds(1, 5, 0, false));

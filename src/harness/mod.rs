@@ -7,6 +7,8 @@
 //! - [`schedule`]: the frame budget (`until`) and periodic events (`every`).
 //! - [`episodes`]: the training-episode accumulator behind `train.csv`.
 //! - [`logs`]: a hammer job's CSV set, opened at its resume marks.
+//! - [`evaluate`]: evaluation episodes split over the worker pool, episode videos, what
+//!   `hammerlab render --policy RUN_DIR` asks of a job.
 //! - [`eval`]: one evaluate → checkpoint → video → snapshot step.
 //! - [`demos`]: the demo files, BC pretraining.
 //! - [`restore`] / [`save_snapshot`]: a loop's resumable parts, listed once.
@@ -14,6 +16,7 @@
 pub mod demos;
 pub mod episodes;
 pub mod eval;
+pub mod evaluate;
 pub mod logs;
 pub mod schedule;
 

@@ -254,7 +254,7 @@ pub fn write(hw: &Homework, dir: &Path, sweep: &Sweep) -> Result<PathBuf> {
     let path = dir.join("README.md");
     let tmp = dir.join(".README.md.tmp");
     std::fs::write(&tmp, md).with_context(|| format!("cannot write {}", tmp.display()))?;
-    crate::durable::replace_with(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))?;
+    crate::base::durable::replace_with(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(path)
 }
 

@@ -108,7 +108,7 @@ impl CsvLog {
     pub fn resume(path: impl AsRef<Path>, columns: &[&'static str], bytes: u64) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         let header = columns.join(",");
-        let (file, kept) = crate::durable::reopen_at_mark(&path, bytes, |kept| {
+        let (file, kept) = crate::base::durable::reopen_at_mark(&path, bytes, |kept| {
             let text = String::from_utf8_lossy(kept);
             match text.lines().next() {
                 Some(h) if h == header && text.ends_with('\n') => Ok(()),

@@ -85,6 +85,12 @@ impl RunDir {
         self.log(line)
     }
 
+    /// A video this run wrote, named in its TensorBoard event file (a text
+    /// summary `videos`: the path inside the run, at the last row's step).
+    pub fn note_video(&self, path: &Path) -> Result<()> {
+        super::tensorboard::note_file("videos", path)
+    }
+
     /// Print a line and append it to `log.txt`.
     pub fn say(&mut self, line: &str) -> Result<()> {
         println!("{line}");

@@ -211,7 +211,7 @@ impl EventFile {
     /// [`EventFile::bytes`] returned); what follows is cut off.
     pub fn resume(path: &Path, bytes: u64) -> Result<Self> {
         let mut last_step = 0;
-        let (file, _) = crate::durable::reopen_at_mark(path, bytes, |kept| {
+        let (file, _) = crate::base::durable::reopen_at_mark(path, bytes, |kept| {
             let events = parse(kept).context("not an event file up to the resume point")?;
             last_step = events.last().map_or(0, |e| e.step);
             Ok(())

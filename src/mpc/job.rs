@@ -129,6 +129,7 @@ pub fn run(cfg: &MpcConfig, run: &mut RunDir) -> Result<()> {
     let sim = data.time();
     if let Some((_, writer, _)) = video {
         let path = writer.finish()?;
+        run.note_video(&path)?;
         run.say(&format!("video: {}", path.display()))?;
     }
     match end {

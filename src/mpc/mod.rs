@@ -5,7 +5,6 @@
 //! - [`spline`], [`norm`]: its control splines and MJPC's cost norms.
 //! - [`task`]: what a task provides; [`hand`] and [`quadruped`], the course's two tasks.
 //! - [`job`]: `hammerlab --config mpc task=hand|quadruped`, its logs and video.
-//! - [`bench`]: `hammerlab bench mpc`, the planner against its bare `mj_step`s.
 //!
 //! Config: `cfgs/mpc.yaml` with the `task` group (`cfgs/task/hand.yaml`,
 //! `cfgs/task/quadruped.yaml`) holding each task's planner and cost values
@@ -13,7 +12,6 @@
 //! and `duration` are null (the task's value) unless set on the command line,
 //! so `cost.w=[20,3,10,1] planner.horizon=2.5` overrides either task.
 
-pub mod bench;
 pub mod hand;
 pub mod job;
 pub mod norm;

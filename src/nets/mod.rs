@@ -73,7 +73,7 @@ pub trait Checkpoint {
 }
 
 /// Save several networks into one safetensors file, each under `{name}/`
-/// (atomically and durably, see [`crate::durable`]).
+/// (atomically and durably, see [`crate::base::durable`]).
 pub fn save_checkpoint(path: impl AsRef<Path>, nets: &[(&str, &dyn Params)]) -> Result<()> {
     let mut map: HashMap<String, Tensor> = HashMap::new();
     for (name, net) in nets {
@@ -94,7 +94,7 @@ pub fn save_tensors(path: impl AsRef<Path>, map: &HashMap<String, Tensor>) -> Re
         let _ = std::fs::remove_file(&tmp);
         return Err(e);
     }
-    crate::durable::replace_with(&tmp, path)?;
+    crate::base::durable::replace_with(&tmp, path)?;
     Ok(())
 }
 
@@ -159,7 +159,7 @@ where
     RA: Send,
     RB: Send,
 {
-    static POOL: std::sync::OnceLock<crate::workers::Workers> = std::sync::OnceLock::new();
-    let pool = POOL.get_or_init(|| crate::workers::Workers::named(2, "learner").expect("two learner threads"));
+    static POOL: std::sync::OnceLock<crate::base::workers::Workers> = std::sync::OnceLock::new();
+    let pool = POOL.get_or_init(|| crate::base::workers::Workers::named(2, "learner").expect("two learner threads"));
     pool.join(a, b)
 }

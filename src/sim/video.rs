@@ -66,8 +66,6 @@ impl VideoWriter {
         if !out.status.success() {
             bail!("ffmpeg failed writing {}: {}", self.path.display(), String::from_utf8_lossy(&out.stderr).trim());
         }
-        // A run's event file names its videos.
-        crate::logging::tensorboard::note_file("videos", &self.path)?;
         Ok(self.path.clone())
     }
 }

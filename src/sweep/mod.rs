@@ -210,13 +210,13 @@ impl Sweep {
         serde_yaml::from_str(&text).with_context(|| format!("{}: not a valid {SWEEP_FILE}", path.display()))
     }
 
-    /// Write `DIR/sweep.yaml` (atomically and durably, see [`crate::durable`]).
+    /// Write `DIR/sweep.yaml` (atomically and durably, see [`crate::base::durable`]).
     pub fn save(&self, dir: &Path) -> Result<()> {
         let path = dir.join(SWEEP_FILE);
         let tmp = dir.join(format!(".{SWEEP_FILE}.tmp"));
         let text = serde_yaml::to_string(self).context("cannot serialize sweep.yaml")?;
         std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-        crate::durable::replace_with(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))
+        crate::base::durable::replace_with(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))
     }
 
     /// Jobs are done exactly when their run dir has a `done` marker (one

@@ -162,7 +162,7 @@ fn print_config_round_trips() {
 #[test]
 fn demos_config_regenerates_the_committed_demos() {
     // `make demos` must write what tests/it/demos.rs checks: course env, seed 1.
-    let c: hammerlab::commands::DemosConfig = compose(&repo_cfgs(), "demos", &[]).unwrap().typed().unwrap();
+    let c: hammerlab::cli::commands::DemosConfig = compose(&repo_cfgs(), "demos", &[]).unwrap().typed().unwrap();
     assert_eq!(c.seed, 1);
     assert_eq!(c.env, hammerlab::envs::hammer::HammerConfig::default());
     assert_eq!(c.num_demos, 20);

@@ -4,7 +4,7 @@
 
 use hammerlab::envs::expert::write_demos;
 use hammerlab::envs::hammer::HammerConfig;
-use hammerlab::npz::{self, load_demos, Demo};
+use hammerlab::base::npz::{self, load_demos, Demo};
 use std::path::Path;
 
 pub const DEMO_SEED: u64 = 1;

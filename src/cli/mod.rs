@@ -1,12 +1,14 @@
 //! Command-line entry: parse arguments, compose the config, hand the run to
 //! its job (`crate::jobs`, `crate::launch`) or a subcommand to
-//! `crate::commands`, and turn every error into one line on stderr with its
+//! `crate::cli::commands`, and turn every error into one line on stderr with its
 //! exit code (`crate::error`). Nothing below this module imports it.
 
 use crate::config::{self, ConfigError};
 use crate::error::{exit_code, one_line};
 use crate::launch::{self, RunOptions};
-use crate::{commands, jobs, logging};
+use crate::{jobs, logging};
+
+pub mod commands;
 use anyhow::Result;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -59,8 +61,8 @@ pub enum Command {
     /// `her` (Fetch physics, env, HER sampling, DDPG updates; a push run's time budget),
     /// `mpc` (the MPC planner vs the bare mj_steps of its rollouts).
     Bench {
-        #[arg(value_parser = ["env", "learner", "rollout", "her", "mpc"])]
-        what: String,
+        #[arg(value_enum)]
+        what: crate::bench::Bench,
         /// Seconds per case (env, her), rounds (learner), agent steps per case (rollout) or planning steps per task (mpc).
         #[arg(long)]
         amount: Option<f64>,
@@ -267,7 +269,7 @@ fn dispatch(cmd: Command, dir: &Path) -> Result<()> {
     match cmd {
         Command::Demos { overrides } => commands::demos(dir, &overrides),
         Command::Render { policy, overrides } => commands::render(dir, &policy, &overrides),
-        Command::Bench { what, amount } => commands::bench(dir, &what, amount),
+        Command::Bench { what, amount } => commands::bench(dir, what, amount),
         Command::Eval { run_dir, overrides } => commands::eval(&run_dir, dir, &overrides),
         Command::Resume { run_dir } => launch::resume(&run_dir, dir),
         Command::Trace { config, actions, overrides } => commands::trace(dir, &config, &actions, &overrides),

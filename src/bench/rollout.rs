@@ -18,7 +18,7 @@ use crate::buffers::rollout::RolloutBuffer;
 use crate::envs::hammer::{HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
 use crate::envs::vec::{VecEnv, Workers};
-use crate::evaluate::{eval_seeds, evaluate, mean_action};
+use crate::harness::evaluate::{eval_seeds, evaluate, mean_action};
 use crate::sim::{Data, Model};
 use anyhow::Result;
 use std::fmt::Write;
@@ -102,7 +102,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn bench_rollout(cfg: &OnPolicyConfig, steps: usize) -> Result<String> {
     let env_cfg = &cfg.env;
     let model = HammerEnv::load_model(env_cfg)?;
-    let cores = crate::evaluate::workers(0);
+    let cores = crate::harness::evaluate::workers(0);
     let per_agent_step = (env_cfg.frame_skip * env_cfg.action_repeat) as f64;
     let cases: [(usize, usize); 3] = [(1, 1), (2, 2), (4, 2)];
     let mut agent = ppo::Agent::new(&cfg.agent, 7)?;

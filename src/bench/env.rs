@@ -1,5 +1,5 @@
 //! Hammer env throughput against raw `mj_step` on the same model, and the cost
-//! of a rendered frame. Not a test: a printable report for `hammerlab bench-env`.
+//! of a rendered frame. Not a test: a printable report for `hammerlab bench env`.
 
 use crate::envs::expert::expert_action;
 use crate::envs::hammer::{HammerConfig, HammerEnv};

@@ -84,7 +84,7 @@ fn render_run(run_dir: &Path, dir: &Path, cfg: &RenderJobConfig, overrides: &[St
     } else {
         (1..).map(|n| run_dir.join(format!("videos/render_{n}.mp4"))).find(|p| !p.exists()).expect("some render_N.mp4 is free")
     };
-    let film = crate::evaluate::Filming {
+    let film = crate::harness::evaluate::Filming {
         episodes: cfg.episodes,
         out,
         view: cfg.render.clone(),
@@ -102,22 +102,9 @@ fn render_run(run_dir: &Path, dir: &Path, cfg: &RenderJobConfig, overrides: &[St
     Ok(())
 }
 
-/// `hammerlab bench env|learner|rollout|her|mpc`.
-pub fn bench(dir: &Path, what: &str, amount: Option<f64>) -> Result<()> {
-    let report = match what {
-        "env" => crate::bench_env::bench_env(&HammerConfig::default(), amount.unwrap_or(3.0))?,
-        "her" => {
-            let cfg: crate::algos::ddpg_her::HerJobConfig = config::compose(dir, "her", &[])?.typed()?;
-            crate::bench_her::bench_her(&cfg, amount.unwrap_or(2.0))?
-        }
-        "rollout" => {
-            let cfg: crate::algos::ppo::OnPolicyConfig = config::compose(dir, "on_policy", &[])?.typed()?;
-            crate::bench_rollout::bench_rollout(&cfg, amount.map(|a| a as usize).unwrap_or(8000))?
-        }
-        "mpc" => crate::mpc::bench::bench_mpc(dir, amount.map(|a| a as usize).unwrap_or(100))?,
-        _ => crate::bench_learner::bench_learner(amount.map(|a| a as usize).unwrap_or(20))?,
-    };
-    println!("{report}");
+/// `hammerlab bench WHAT`: prints the report.
+pub fn bench(dir: &Path, what: crate::bench::Bench, amount: Option<f64>) -> Result<()> {
+    println!("{}", crate::bench::run(dir, what, amount)?);
     Ok(())
 }
 
@@ -200,7 +187,7 @@ pub const REEVAL_COLUMNS: &[&str] = &["episode", "episode_reward", "episode_succ
 
 /// Write `r`'s episodes to the first free `reeval_N.csv` (N from 1) in
 /// `run_dir`; an earlier one is never overwritten.
-pub fn write_reeval_csv(run_dir: &Path, r: &crate::evaluate::EvalResult) -> Result<PathBuf> {
+pub fn write_reeval_csv(run_dir: &Path, r: &crate::harness::evaluate::EvalResult) -> Result<PathBuf> {
     use std::io::Write;
     let mut text = REEVAL_COLUMNS.join(",");
     text.push('\n');
@@ -251,7 +238,7 @@ pub fn trace(dir: &Path, name: &str, actions: &Path, overrides: &[String]) -> Re
 
 #[cfg(test)]
 mod tests {
-    use crate::evaluate::{EpisodeStats, EvalResult};
+    use crate::harness::evaluate::{EpisodeStats, EvalResult};
 
     #[test]
     fn a_reevaluation_csv_never_overwrites_an_earlier_one() {

@@ -5,7 +5,7 @@
 //! run at the baselines' settings. Not a test: a printable report.
 
 use crate::algos::ddpg_her::{Agent, HerJobConfig};
-use crate::bench_env::timed;
+use super::env::timed;
 use crate::buffers::her::HerBuffer;
 use crate::envs::fetch::{compute_reward, FetchEnv, FetchTask, ACT_DIM, N_SUBSTEPS};
 use crate::sim::Data;

@@ -17,9 +17,9 @@
 //! (planning steps plus the system's own steps), with 1 thread and with
 //! `threads` from the config.
 
-use super::planner::Planner;
-use super::spline::Spline;
-use super::MpcConfig;
+use crate::mpc::planner::Planner;
+use crate::mpc::spline::Spline;
+use crate::mpc::MpcConfig;
 use crate::config;
 use crate::sim::Data;
 use anyhow::Result;
@@ -49,7 +49,7 @@ fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> 
     let (task, mut data) = cfg.start()?;
     let model = task.model().clone();
     let task = &*task;
-    let one = super::planner::PlannerConfig { threads: 1, ..r.planner.clone() };
+    let one = crate::mpc::planner::PlannerConfig { threads: 1, ..r.planner.clone() };
     let rng = || cfg.planner_rng();
     let mut planner = Planner::new(&one, task, data.time(), rng())?;
     let mut multi = Planner::new(&r.planner, task, data.time(), rng())?;
