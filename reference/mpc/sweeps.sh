@@ -9,6 +9,8 @@ HL=${HL:-target/release/hammerlab}
 # The bars: the defaults on 3 seeds.
 $HL --config mpc -m 'seed=range(1,4)' save_video=true --jobs 1 run_dir=results/mpc/hand_default
 $HL --config mpc task=quadruped -m 'seed=range(1,4)' save_video=true --jobs 1 run_dir=results/mpc/quadruped_default
+# The hand's bar over seeds 1-20 (no videos).
+$HL --config mpc -m 'seed=range(1,21)' --jobs 1 run_dir=results/mpc/hand_seeds
 # The handout's three hand runs (2a: [20,3,10,0.1] horizon 2.5; 2b: [20,3,10,1] horizon 0.25;
 # 2c: [0,0,0,1] horizon 2.5), as the product of the weights with both horizons.
 $HL --config mpc -m 'cost.w=[20,3,10,0.1],[20,3,10,1],[0,0,0,1]' planner.horizon=0.25,2.5 save_video=true --jobs 1 run_dir=results/mpc/hand_handout
