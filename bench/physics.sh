@@ -19,7 +19,7 @@ for r in $(seq 1 "$rounds"); do
   [ $((r % 2)) -eq 0 ] && order=(fast debian)
   for b in "${benches[@]}"; do
     for lib in "${order[@]}"; do
-      echo "--- round $r · bench $b · $(env -u LD_LIBRARY_PATH HAMMERLAB_PHYSICS=$lib "$bin" --version | cut -d'·' -f2 | cut -d'(' -f1 | xargs)"
+      echo "--- round $r · bench $b · $(env -u LD_LIBRARY_PATH HAMMERLAB_PHYSICS=$lib "$bin" --version | sed 's/^[^:]*: //; s/ (.*//')"
       env -u LD_LIBRARY_PATH HAMMERLAB_PHYSICS="$lib" "$bin" bench "$b"
     done
   done
