@@ -438,48 +438,56 @@ pub fn eval_checkpoint(cfg: &DqnConfig, dir: &std::path::Path) -> Result<crate::
     eval_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, cfg.num_eval_episodes, policy)
 }
 
-/// Evaluation episodes 0..n under `policy`, one [`EpisodeStats`] each
-/// (`hammerlab eval` of the gridworld jobs).
+/// Evaluation episodes 0..n under `policy`, one [`EpisodeStats`] each, every
+/// state passed to `frame` (the reset's and one per step).
 ///
 /// [`EpisodeStats`]: crate::harness::evaluate::EpisodeStats
+fn episodes(
+    env_cfg: &GridEnvConfig,
+    reward: RewardMode,
+    gamma: f64,
+    seed: u64,
+    n: usize,
+    mut policy: impl FnMut(&[f32]) -> Result<usize>,
+    frame: &mut impl FnMut(&GridEnv) -> Result<()>,
+) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
+    (0..n)
+        .map(|k| {
+            let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy, frame)?;
+            Ok(crate::harness::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length })
+        })
+        .collect()
+}
+
+/// Evaluation episodes 0..n under `policy` (`hammerlab eval` of the gridworld jobs).
 pub fn eval_episodes(
     env_cfg: &GridEnvConfig,
     reward: RewardMode,
     gamma: f64,
     seed: u64,
     n: usize,
-    mut policy: impl FnMut(&[f32]) -> Result<usize>,
+    policy: impl FnMut(&[f32]) -> Result<usize>,
 ) -> Result<crate::harness::evaluate::EvalResult> {
-    let episodes = (0..n)
-        .map(|k| {
-            let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy, &mut |_: &GridEnv| Ok(()))?;
-            Ok(crate::harness::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length })
-        })
-        .collect::<Result<Vec<_>>>()?;
-    Ok(crate::harness::evaluate::EvalResult::of(episodes))
+    let stats = episodes(env_cfg, reward, gamma, seed, n, policy, &mut |_: &GridEnv| Ok(()))?;
+    Ok(crate::harness::evaluate::EvalResult::of(stats))
 }
 
-/// Evaluation episodes 0..n under `policy`, filmed one after another into one
-/// MP4 at `out` (`hammerlab render` of the gridworld jobs): a frame at reset
-/// and one per step, [`crate::envs::picture::FPS`] a second.
+/// The same episodes filmed one after another into one MP4 at `out`
+/// (`hammerlab render` of the gridworld jobs), [`crate::envs::picture::FPS`] frames a second.
 pub fn film_episodes(
     env_cfg: &GridEnvConfig,
     reward: RewardMode,
     gamma: f64,
     seed: u64,
     n: usize,
-    mut policy: impl FnMut(&[f32]) -> Result<usize>,
+    policy: impl FnMut(&[f32]) -> Result<usize>,
     out: &std::path::Path,
 ) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
     let (_, w, h) = GridEnv::new(env_cfg, reward, gamma, 0).render_rgb();
     let mut video = crate::sim::video::VideoWriter::new(out, w, h, crate::envs::picture::FPS)?;
-    let mut episodes = Vec::new();
-    for k in 0..n {
-        let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy, &mut |env: &GridEnv| video.push(&env.render_rgb().0))?;
-        episodes.push(crate::harness::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length });
-    }
+    let stats = episodes(env_cfg, reward, gamma, seed, n, policy, &mut |env: &GridEnv| video.push(&env.render_rgb().0))?;
     video.finish()?;
-    Ok(episodes)
+    Ok(stats)
 }
 
 /// `hammerlab render --policy RUN_DIR` of a dqn run: the checkpoint's greedy
