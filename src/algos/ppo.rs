@@ -496,6 +496,13 @@ pub struct LoopState {
     collected: u64,
 }
 
+impl LoopState {
+    /// Agent steps taken so far (over every env).
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+}
+
 impl PlainState for LoopState {}
 
 crate::csv_row! {

@@ -124,13 +124,16 @@ fn ppo_collection_keeps_each_episodes_last_observation() {
     std::fs::create_dir_all(&dir).unwrap();
     let mut logs = HammerLogs::open::<PpoRow>(&dir, None, "ppo.csv").unwrap();
     let until = Until::frames(cfg.num_train_frames, cfg.env.action_repeat);
-    let steps = 2 * (cfg.env.episode_length + 7);
-    let segments =
-        collect(&mut agent, &mut venv, steps, &mut LoopState::default(), &mut logs, (&until, &Clock::start())).unwrap();
+    // An odd count: env 0 takes the one step over (steps / 2 + 1, then steps / 2).
+    let steps = 2 * (cfg.env.episode_length + 7) + 1;
+    let mut ls = LoopState::default();
+    let segments = collect(&mut agent, &mut venv, steps, &mut ls, &mut logs, (&until, &Clock::start())).unwrap();
+    assert_eq!(ls.step(), steps as u64, "every agent step is counted once");
     let mut ends = 0;
     for (k, seg) in segments.iter().enumerate() {
         let mut lone = make(k as u64);
-        assert_eq!(seg.rows.len(), steps / 2);
+        assert_eq!(seg.rows.len(), steps / 2 + usize::from(k == 0), "env {k}'s share of {steps} steps");
+        assert_eq!(seg.next_obs.len(), seg.rows.len() * OBS);
         for (t, (obs, act, _, reward, done)) in seg.rows.iter().enumerate() {
             assert_eq!(obs, lone.obs(), "env {k}, step {t}: the observation acted on");
             let out = lone.step(act).unwrap();
