@@ -276,14 +276,7 @@ impl Agent {
 /// `test_episodes` episodes on the test env stream (the same episodes as the
 /// run's own greedy tests).
 pub fn eval_checkpoint(cfg: &A2cConfig, dir: &std::path::Path) -> Result<crate::harness::evaluate::EvalResult> {
-    let mut agent = Agent::new(cfg)?;
-    agent.load(&dir.join(CHECKPOINT))?;
-    let mut env = CartPole::new(&cfg.env, derive(cfg.seed, "test_env", 0));
-    let mut episodes = Vec::new();
-    for _ in 0..cfg.test_episodes {
-        let (len, full) = test_episode(&mut agent, &mut env, true, |_| Ok(()))?;
-        episodes.push(crate::harness::evaluate::EpisodeStats { reward: len as f64, success: full, length: len });
-    }
+    let episodes = checkpoint_episodes(cfg, dir, cfg.test_episodes, |_| Ok(()))?;
     Ok(crate::harness::evaluate::EvalResult::of(episodes))
 }
 
@@ -296,17 +289,29 @@ pub fn render_checkpoint(
     film: &crate::harness::evaluate::Filming,
 ) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
     film.own_view("a2c", "the cart-pole's own drawing")?;
+    let mut video = crate::sim::video::VideoWriter::new(&film.out, 600, 400, 50)?;
+    let episodes = checkpoint_episodes(cfg, dir, film.episodes, |e| video.push(&e.render(600, 400)))?;
+    video.finish()?;
+    Ok(episodes)
+}
+
+/// The checkpoint's greedy policy on test episodes 0..n of the test env
+/// stream, every state passed to `frame`.
+fn checkpoint_episodes(
+    cfg: &A2cConfig,
+    dir: &std::path::Path,
+    n: usize,
+    mut frame: impl FnMut(&CartPole) -> Result<()>,
+) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
     let mut agent = Agent::new(cfg)?;
     agent.load(&dir.join(CHECKPOINT))?;
     let mut env = CartPole::new(&cfg.env, derive(cfg.seed, "test_env", 0));
-    let mut video = crate::sim::video::VideoWriter::new(&film.out, 600, 400, 50)?;
-    let mut episodes = Vec::new();
-    for _ in 0..film.episodes {
-        let (len, full) = test_episode(&mut agent, &mut env, true, |e| video.push(&e.render(600, 400)))?;
-        episodes.push(crate::harness::evaluate::EpisodeStats { reward: len as f64, success: full, length: len });
-    }
-    video.finish()?;
-    Ok(episodes)
+    (0..n)
+        .map(|_| {
+            let (len, full) = test_episode(&mut agent, &mut env, true, &mut frame)?;
+            Ok(crate::harness::evaluate::EpisodeStats { reward: len as f64, success: full, length: len })
+        })
+        .collect()
 }
 
 /// One test episode: (steps survived, lasted `max_steps`).

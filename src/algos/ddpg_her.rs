@@ -914,17 +914,10 @@ pub fn render_checkpoint(
     film: &crate::harness::evaluate::Filming,
 ) -> Result<Vec<EpisodeStats>> {
     film.own_view("her", "from the Fetch table's fixed camera")?;
-    let mut agent = Agent::new(cfg)?;
-    agent.load(&dir.join("checkpoint.safetensors"))?;
     let model = crate::envs::fetch::load_model(cfg.env.name)?;
-    let mut env = FetchEnv::with_model(Arc::clone(&model), &cfg.env, derive(cfg.seed, "eval_checkpoint", 0))?;
     let mut camera = Film::new(&model, &film.out)?;
-    let mut episodes = Vec::new();
-    for _ in 0..film.episodes {
-        let mut f = |e: &mut FetchEnv| camera.frame(e);
-        let out = evaluate(&agent, &mut env, 1, Some(&mut f))?;
-        episodes.push(EpisodeStats { reward: out.reward, success: out.success > 0.5, length: cfg.env.max_episode_steps });
-    }
+    let mut f = |e: &mut FetchEnv| camera.frame(e);
+    let episodes = checkpoint_episodes(cfg, dir, &model, film.episodes, Some(&mut f))?;
     camera.writer.finish()?;
     Ok(episodes)
 }
@@ -932,17 +925,27 @@ pub fn render_checkpoint(
 /// `hammerlab eval RUN_DIR`: the checkpoint's deterministic episodes on
 /// goals of their own stream (`eval_checkpoint` of the seed), one line each.
 pub fn eval_checkpoint(cfg: &HerJobConfig, dir: &std::path::Path) -> Result<EvalResult> {
+    let model = crate::envs::fetch::load_model(cfg.env.name)?;
+    Ok(EvalResult::of(checkpoint_episodes(cfg, dir, &model, cfg.num_eval_episodes, None)?))
+}
+
+/// The checkpoint's deterministic episodes 0..n on the `eval_checkpoint` goal
+/// stream, every state passed to `video` when given.
+fn checkpoint_episodes(
+    cfg: &HerJobConfig,
+    dir: &std::path::Path,
+    model: &Arc<crate::sim::Model>,
+    n: usize,
+    mut video: Option<&mut dyn FnMut(&mut FetchEnv) -> Result<()>>,
+) -> Result<Vec<EpisodeStats>> {
     let mut agent = Agent::new(cfg)?;
     agent.load(&dir.join("checkpoint.safetensors"))?;
-    let mut env = FetchEnv::new(&cfg.env, derive(cfg.seed, "eval_checkpoint", 0))?;
-    let mut episodes = Vec::new();
-    for _ in 0..cfg.num_eval_episodes {
-        let out = evaluate(&agent, &mut env, 1, None)?;
-        episodes.push(EpisodeStats {
-            reward: out.reward,
-            success: out.success > 0.5,
-            length: cfg.env.max_episode_steps,
-        });
+    let mut env = FetchEnv::with_model(Arc::clone(model), &cfg.env, derive(cfg.seed, "eval_checkpoint", 0))?;
+    let mut episodes = Vec::with_capacity(n);
+    for _ in 0..n {
+        let frame = video.as_mut().map(|v| &mut **v as &mut dyn FnMut(&mut FetchEnv) -> Result<()>);
+        let out = evaluate(&agent, &mut env, 1, frame)?;
+        episodes.push(EpisodeStats { reward: out.reward, success: out.success > 0.5, length: cfg.env.max_episode_steps });
     }
-    Ok(EvalResult::of(episodes))
+    Ok(episodes)
 }

@@ -431,11 +431,16 @@ pub const CHECKPOINT: &str = "checkpoint.safetensors";
 /// `num_eval_episodes` evaluation layouts, ties broken on the stream of the
 /// run's last evaluation (so a finished run's re-evaluation repeats it).
 pub fn eval_checkpoint(cfg: &DqnConfig, dir: &std::path::Path) -> Result<crate::harness::evaluate::EvalResult> {
+    let policy = checkpoint_policy(cfg, dir)?;
+    eval_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, cfg.num_eval_episodes, policy)
+}
+
+/// The checkpoint's greedy policy, ties on the stream of the run's last evaluation.
+fn checkpoint_policy(cfg: &DqnConfig, dir: &std::path::Path) -> Result<impl FnMut(&[f32]) -> Result<usize>> {
     let mut agent = Agent::new(cfg)?;
     agent.load(&dir.join(CHECKPOINT))?;
     let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
-    let policy = |o: &[f32]| agent.greedy(o, &mut ties);
-    eval_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, cfg.num_eval_episodes, policy)
+    Ok(move |o: &[f32]| agent.greedy(o, &mut ties))
 }
 
 /// Evaluation episodes 0..n under `policy`, one [`EpisodeStats`] each, every
@@ -498,10 +503,7 @@ pub fn render_checkpoint(
     film: &crate::harness::evaluate::Filming,
 ) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
     film.own_view("dqn", "a picture of the grid")?;
-    let mut agent = Agent::new(cfg)?;
-    agent.load(&dir.join(CHECKPOINT))?;
-    let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
-    let policy = |o: &[f32]| agent.greedy(o, &mut ties);
+    let policy = checkpoint_policy(cfg, dir)?;
     film_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, film.episodes, policy, &film.out)
 }
 

@@ -88,9 +88,7 @@ fn save_table(path: &std::path::Path, q: &HashMap<Vec<u8>, Vec<f64>>, obs_dim: u
 /// evaluation layouts, ties on the stream of the run's last evaluation (a
 /// finished run's re-evaluation repeats it).
 pub fn eval_checkpoint(cfg: &TabularConfig, dir: &std::path::Path) -> Result<crate::harness::evaluate::EvalResult> {
-    let (q, n_actions) = (load_table(cfg, dir)?, cfg.env.dims().1);
-    let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
-    let policy = |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut ties));
+    let policy = checkpoint_policy(cfg, dir)?;
     crate::algos::dqn::eval_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, cfg.num_eval_episodes, policy)
 }
 
@@ -102,10 +100,15 @@ pub fn render_checkpoint(
     film: &crate::harness::evaluate::Filming,
 ) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
     film.own_view("tabular", "a picture of the grid")?;
+    let policy = checkpoint_policy(cfg, dir)?;
+    crate::algos::dqn::film_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, film.episodes, policy, &film.out)
+}
+
+/// The saved table's greedy policy, ties on the stream of the run's last evaluation.
+fn checkpoint_policy(cfg: &TabularConfig, dir: &std::path::Path) -> Result<impl FnMut(&[f32]) -> Result<usize>> {
     let (q, n_actions) = (load_table(cfg, dir)?, cfg.env.dims().1);
     let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
-    let policy = |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut ties));
-    crate::algos::dqn::film_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, film.episodes, policy, &film.out)
+    Ok(move |o: &[f32]| Ok(greedy(q.get(&key(o)), n_actions, &mut ties)))
 }
 
 /// The Q-table of a run's checkpoint, by observation.
