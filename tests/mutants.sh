@@ -94,7 +94,7 @@ for g in $groups; do
   echo "mutants: group $g (${FILES[*]})"
   # Exit status 2 means "some mutants were missed": the counts say it, keep going.
   status=0
-  cargo mutants "${A[@]}" --in-place --profile mutants --baseline skip --timeout 600 --output "$out" \
+  cargo mutants "${A[@]}" --in-place --profile mutants --baseline skip --timeout "${MUTANTS_TIMEOUT:-120}" --output "$out" \
     -- --test it -- "${TESTS[@]}" || status=$?
   [ "$status" -le 3 ] || die "cargo-mutants failed on group $g (exit $status)"
   counts=""

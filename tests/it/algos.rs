@@ -153,6 +153,42 @@ fn reverse_kl_is_zero_at_the_reference_and_positive_after_a_change() {
     assert!(kl > 1e-3, "reverse KL after a change: {kl}");
 }
 
+#[test]
+fn fill_stops_gae_at_each_envs_stream_end_and_masks_terminals_by_the_time_limit_switch() {
+    // Two envs' segments: env 0 ends an episode on its 2nd step and starts another,
+    // env 1 runs on. GAE must stop at the episode end and at each stream's end (env
+    // 0's last step must not reach into env 1's first), and a `done` cuts the
+    // bootstrap only when time limits are not bootstrapped.
+    use hammerlab::buffers::rollout::RolloutBuffer;
+    use hammerlab::envs::hammer::{ACT, OBS};
+    let row = |r: f32, done: bool| ([r; OBS], [0.5; ACT], -1.0f32, r, done);
+    let segments = [
+        ppo::Segment { rows: vec![row(1.0, false), row(2.0, true), row(3.0, false)], next_obs: vec![] },
+        ppo::Segment { rows: vec![row(-1.0, false), row(0.5, false)], next_obs: vec![] },
+    ];
+    let v = [0.5f32, 0.25, -0.5, 0.1, 0.2];
+    let nv = [0.75f32, 4.0, 1.5, 0.3, 2.0];
+    let (g, l) = (0.9f32, 0.8f32);
+    for bootstrap_time_limit in [false, true] {
+        let mut roll = RolloutBuffer::new(OBS, ACT, 5);
+        ppo::fill(&mut roll, &segments, &v, &nv, bootstrap_time_limit).unwrap();
+        let adv = roll.finish(g, l).to_vec();
+        // env 0: row 2 ends the stream (bootstraps from V(s′), no recursion);
+        // row 1 ends the episode (V(s′) only when time limits bootstrap).
+        let a2 = 3.0 + g * 1.5 + 0.5;
+        let a1 = 2.0 + if bootstrap_time_limit { g * 4.0 } else { 0.0 } - 0.25;
+        let a0 = 1.0 + g * 0.75 - 0.5 + g * l * a1;
+        // env 1: its own recursion from its last step.
+        let b1 = 0.5 + g * 2.0 - 0.2;
+        let b0 = -1.0 + g * 0.3 - 0.1 + g * l * b1;
+        let want = [a0, a1, a2, b0, b1];
+        for (k, (got, want)) in adv.iter().zip(want).enumerate() {
+            assert!((got - want).abs() < 1e-5, "bootstrap_time_limit={bootstrap_time_limit}, row {k}: {got} vs {want}");
+        }
+        assert_eq!(roll.rewards(), &[1.0, 2.0, 3.0, -1.0, 0.5]);
+    }
+}
+
 // ---- end-to-end smoke runs of the binary ----
 
 fn csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
