@@ -38,7 +38,7 @@ for j in "${jobs[@]}"; do
   python3 - "$out/old/$name" "$out/new/$name" "$name" <<'PY' || fail=1
 import csv, re, sys, pathlib
 a, b, name = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2]), sys.argv[3]
-timing = re.compile(r"time|per_s|_s$|fps|elapsed|wall")
+timing = re.compile(r"time|per_s|_s$|_ms|fps|elapsed|wall")
 fa = sorted(p.relative_to(a) for p in a.rglob("*.csv"))
 fb = sorted(p.relative_to(b) for p in b.rglob("*.csv"))
 if fa != fb:
