@@ -39,8 +39,8 @@ group() {
     gridworlds) FILES=(src/envs/gridworlds.rs)
       RE='AppleWorld::step|AppleWorld::potential|MinesWorld::step|MinesWorld::potential|moved|manhattan|mine_count_range'
       TESTS=(gridworlds::) ;;
-    her) FILES=(src/algos/ddpg_her.rs)
-      RE='Agent::update_on|Agent::td_target|Agent::update_targets|explore|evaluate'
+    her) FILES=(src/algos/ddpg_her.rs src/algos/ddpg_her/io.rs src/nets/ddpg.rs)
+      RE='Agent::update_on|Agent::td_target|Agent::update_targets|explore|evaluate|Job::cycle|q_regression|q_ascent|CriticGrads::step'
       TESTS=(her_update:: her::) ;;
     her_buffer) FILES=(src/buffers/her.rs)
       RE='HerBuffer::sample|HerConfig::relabel_p|HerBuffer::ag_at'

@@ -92,6 +92,17 @@ pub fn restore(
     Ok(Some(st.meta(CSV_KEY)?))
 }
 
+/// [`save_snapshot`] of parts named once as `(&str, &mut dyn Resumable)` (as [`restore`] takes them).
+pub fn save_snapshot_of(
+    run: &RunDir,
+    marks: CsvMarks,
+    clock: &Clock,
+    parts: &mut [(&str, &mut dyn Resumable)],
+) -> Result<()> {
+    let parts: Vec<(&str, &dyn Resumable)> = parts.iter().map(|(k, p)| (*k, &**p as &dyn Resumable)).collect();
+    save_snapshot(run, marks, clock, &parts)
+}
+
 /// Write the run's snapshot of `parts` (after syncing the CSVs whose lengths it marks).
 pub fn save_snapshot(run: &RunDir, marks: CsvMarks, clock: &Clock, parts: &[(&str, &dyn Resumable)]) -> Result<()> {
     let mut st = State::new();

@@ -19,6 +19,7 @@
 
 pub mod actor;
 pub mod critic;
+pub mod ddpg;
 pub mod dist;
 pub mod ema;
 pub mod fused;

@@ -4,7 +4,9 @@
 
 use crate::common::{bin, tmp};
 use candle_core::{Device, Tensor};
-use hammerlab::algos::dqn::{epsilon, Agent, DqnBatch, DqnConfig, Replay};
+use hammerlab::algos::dqn::{argmax_ties, epsilon, Agent, DqnBatch, DqnConfig, Replay};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use hammerlab::config::compose;
 use hammerlab::envs::gridworlds::GridEnv;
 use hammerlab::nets::Grad;
@@ -228,4 +230,68 @@ fn the_checkpoint_reevaluates_to_the_final_evaluation() {
     assert!((mean(3) - col("episode_length")).abs() < 1e-9, "length {} vs {}", mean(3), col("episode_length"));
     assert!((mean(1) - col("episode_reward")).abs() < 1e-9, "return {} vs {}", mean(1), col("episode_reward"));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn argmax_ties_takes_the_best_and_draws_only_among_equal_bests() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let untouched = rng.clone();
+    assert_eq!(argmax_ties(&[0.1, 0.3, 0.9, 0.2], &mut rng), 2);
+    assert_eq!(argmax_ties(&[-1.0, -3.0, -2.0], &mut rng), 0);
+    assert_eq!(rng.gen::<u64>(), untouched.clone().gen::<u64>(), "a unique best draws nothing");
+    let mut seen = [0usize; 4];
+    for _ in 0..4000 {
+        seen[argmax_ties(&[1.0, 0.0, 1.0, 1.0], &mut rng)] += 1;
+    }
+    assert_eq!(seen[1], 0, "{seen:?}");
+    for a in [0, 2, 3] {
+        assert!((1200..1470).contains(&seen[a]), "ties drawn uniformly: {seen:?}");
+    }
+}
+
+#[test]
+fn epsilon_greedy_explores_at_rate_epsilon_and_greedy_is_the_argmax() {
+    let cfg = dqn_config(&["seed=4"]);
+    let (obs_dim, n) = cfg.env.dims();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    // Inputs spread wide enough that the untrained net's argmax varies.
+    let inputs: Vec<Vec<f32>> =
+        (0..200).map(|_| (0..obs_dim).map(|_| rng.gen_range(-20.0f32..20.0)).collect()).collect();
+    let mut agent = Agent::new(&cfg).unwrap();
+    let best = |agent: &Agent, o: &[f32]| {
+        let q = agent.q_values(o).unwrap();
+        (0..n).max_by(|&a, &b| q[a].total_cmp(&q[b])).unwrap()
+    };
+    let argmaxes: std::collections::BTreeSet<usize> = inputs.iter().map(|o| best(&agent, o)).collect();
+    assert!(argmaxes.len() >= 3, "the inputs must tell actions apart: {argmaxes:?}");
+    let mut eval_rng = ChaCha8Rng::seed_from_u64(5);
+    for o in &inputs {
+        assert_eq!(agent.greedy(o, &mut eval_rng).unwrap(), best(&agent, o));
+        assert_eq!(agent.act(o, 0.0).unwrap(), best(&agent, o), "ε = 0 is greedy");
+    }
+    // ε = 1: uniform over every action; ε = 0.25: a non-greedy action 0.25·(n − 1)/n of the time.
+    for (eps, want) in [(1.0, (n - 1) as f64 / n as f64), (0.25, 0.25 * (n - 1) as f64 / n as f64)] {
+        let mut counts = vec![0usize; n];
+        let mut other = 0;
+        let draws = 8000;
+        for k in 0..draws {
+            let o = &inputs[k % inputs.len()];
+            let a = agent.act(o, eps).unwrap();
+            counts[a] += 1;
+            other += usize::from(a != best(&agent, o));
+        }
+        let rate = other as f64 / draws as f64;
+        assert!((rate - want).abs() < 0.025, "ε = {eps}: non-greedy share {rate:.3}, want {want:.3}");
+        assert!(counts.iter().all(|&c| c > 0), "ε = {eps}: {counts:?}");
+    }
+    // ε = 0 leaves the agent's stream alone: the exploring actions after greedy ones
+    // are those of a fresh agent.
+    let mut fresh = Agent::new(&cfg).unwrap();
+    let mut used = Agent::new(&cfg).unwrap();
+    for o in &inputs[..20] {
+        used.act(o, 0.0).unwrap();
+    }
+    let a: Vec<usize> = inputs.iter().map(|o| fresh.act(o, 1.0).unwrap()).collect();
+    let b: Vec<usize> = inputs.iter().map(|o| used.act(o, 1.0).unwrap()).collect();
+    assert_eq!(a, b);
 }
