@@ -45,8 +45,8 @@ group() {
     her_buffer) FILES=(src/buffers/her.rs)
       RE='HerBuffer::sample|HerConfig::relabel_p|HerBuffer::ag_at'
       TESTS=(her_update:: her:: buffers::) ;;
-    ppo) FILES=(src/algos/ppo.rs)
-      RE='fill|collect|Agent::minibatch_loss|reverse_kl'
+    ppo) FILES=(src/algos/ppo.rs src/nets/optim.rs)
+      RE='fill|collect|Agent::minibatch_loss|reverse_kl|Agent::update|Agent::epoch_step|iteration|GradSum::'
       TESTS=(agents:: vec_env::ppo algos:: learning::) ;;
     gae) FILES=(src/buffers/rollout.rs)
       RE='compute_gae|normalize_advantages|ppo_clip_loss'

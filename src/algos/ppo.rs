@@ -27,203 +27,37 @@
 //! (the estimate reaches 10²–10⁸), which wrecks standard-cadence PPO. `agent.min_std=1e-5`
 //! is the course's actor.
 
+mod config;
+mod io;
+
+pub use config::{AgentConfig, KlEstimator, OnPolicyConfig, PpoChoices};
+use io::mean_std;
+pub use io::{eval_checkpoint, eval_frames, render_checkpoint, std_profile, AgentState, PpoRow};
+
 use crate::buffers::rollout::{ppo_clip_loss, RolloutBatch, RolloutBuffer, RolloutStep};
-use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
+use crate::envs::hammer::{HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
 use crate::envs::vec::{VecEnv, Workers};
-use crate::error::{at_least, within, ConfigError};
-use crate::harness::evaluate::{mean_action, EpisodeStats, EvalResult, Filming};
 use crate::harness::demos::{pretrain, Demos};
 use crate::harness::episodes::Episodes;
 use crate::harness::eval::{At, Evaluator};
+use crate::harness::evaluate::mean_action;
 use crate::harness::logs::HammerLogs;
 use crate::harness::schedule::{Every, Until};
-use crate::harness::{require, restore, stall_hook, Clock, JobConfig};
+use crate::harness::{restore, stall_hook, Clock};
 use crate::logging::{check_interrupt, Progress, RunDir};
 use crate::nets::{
-    clip_grad_norm, Actor, ActorConfig, Adam, AdamConfig, Checkpoint, Grad, Params, Std, StdBounds, StdMode, ValueNet,
+    clip_grad_norm, Actor, ActorConfig, Adam, AdamConfig, Checkpoint, Grad, GradSum, Params, StdMode, ValueNet,
 };
-use crate::seeding::{derive, RngState};
-use crate::snapshot::{PlainState, Resumable, State};
+use crate::seeding::derive;
+use crate::snapshot::{PlainState, Resumable};
 use anyhow::{bail, Result};
 use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
-
-/// `agent.*` of `cfgs/on_policy.yaml`.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct AgentConfig {
-    pub lr: f64,
-    /// Hidden width of actor and value net.
-    pub hidden_dim: usize,
-    /// PPO ratio clip ε.
-    pub clip_eps: f64,
-    pub ppo_epochs: usize,
-    pub value_coef: f64,
-    pub entropy_coef: f64,
-    pub reverse_kl_coef: f64,
-    pub gae_lambda: f64,
-    pub gamma: f64,
-    pub max_grad_norm: f64,
-    /// Lower bound of the learned σ (course: 1e-5). Absent in run configs
-    /// written before the key existed: the course's value.
-    #[serde(default = "course_min_std")]
-    pub min_std: f64,
-    /// Upper bound of the learned σ (course: 1).
-    #[serde(default = "course_max_std")]
-    pub max_std: f64,
-    /// `false`: σ = exp(head).clamp(min_std, max_std) (course); `true`: a
-    /// sigmoid between the bounds in log space, which keeps a gradient over a
-    /// far wider range of the head than the clamp (see `nets::StdBounds`).
-    #[serde(default)]
-    pub soft_std_bounds: bool,
-    /// How the reverse-KL term is computed: `sampled` (the course's estimate
-    /// on rollout actions, mean(ρ·(log π(a) − log π_ref(a)))) or `analytic`
-    /// (the closed-form KL between the two diagonal Gaussians, summed over
-    /// dimensions: finite for any actions, no sampling noise). Absent in run
-    /// configs written before the key existed: `sampled`.
-    #[serde(default)]
-    pub kl_estimator: KlEstimator,
-    /// `true`: the σ clamp passes its gradient through at `max_std` (a
-    /// dimension whose head starts above it is pulled back instead of staying
-    /// at σ = max_std for good, which weakens BC on some seeds); `false`: the
-    /// course's clamp.
-    /// Absent in run configs written before the key existed: `false`.
-    #[serde(default)]
-    pub std_straight_through: bool,
-}
-
-/// See [`AgentConfig::kl_estimator`].
-#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
-pub enum KlEstimator {
-    #[default]
-    Sampled,
-    Analytic,
-}
-
-fn course_min_std() -> f64 {
-    StdBounds::COURSE.min
-}
-
-fn course_max_std() -> f64 {
-    StdBounds::COURSE.max
-}
-
-impl AgentConfig {
-    /// The actor's σ bounds, checked (see [`StdBounds::checked`]).
-    pub fn std_bounds(&self) -> Result<StdBounds> {
-        Ok(StdBounds::checked(self.min_std, self.max_std, self.soft_std_bounds)?
-            .with_straight_through(self.std_straight_through))
-    }
-}
-
-/// `ppo.*`: implementation choices the course fixes one way.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct PpoChoices {
-    /// `false`: accumulate all minibatches' gradients, one step per epoch (course);
-    /// `true`: one step per minibatch (standard PPO).
-    pub step_per_minibatch: bool,
-    /// `false`: a time-limit end masks the bootstrap too (course: done = episode end);
-    /// `true`: bootstrap from V(s_T) at time limits.
-    pub bootstrap_time_limit: bool,
-}
-
-/// `cfgs/on_policy.yaml`.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct OnPolicyConfig {
-    pub job: String,
-    pub seed: u64,
-    pub env: HammerConfig,
-    pub agent: AgentConfig,
-    pub ppo: PpoChoices,
-    /// Agent steps per rollout (spanning episodes).
-    pub rollout_length: usize,
-    /// PPO minibatch size.
-    pub batch_size: usize,
-    pub pretrain_steps: usize,
-    pub pretrain_batch_size: usize,
-    pub num_train_frames: u64,
-    pub eval_every_frames: u64,
-    pub num_eval_episodes: usize,
-    pub demos: String,
-    pub save_video: bool,
-    pub eval_workers: usize,
-    /// `false` (default): every evaluation starts from the same seeded start
-    /// states; `true`: new ones per evaluation.
-    #[serde(default)]
-    pub eval_fresh_starts: bool,
-    /// Envs stepped in lockstep, each with its own seed (1 = the course). A
-    /// rollout's `rollout_length` steps are split evenly across them, one
-    /// stream each for GAE; acting for all of them is one batched forward.
-    /// Part of the algorithm: it changes the data. Absent in run configs
-    /// written before the key existed: 1.
-    #[serde(default = "one")]
-    pub num_envs: usize,
-    /// Threads stepping the envs (shared with the evaluation): speed only,
-    /// the CSVs are the same for any value. Absent in older run configs: 1.
-    #[serde(default = "one")]
-    pub env_threads: usize,
-}
-
-fn one() -> usize {
-    1
-}
-
-impl JobConfig for OnPolicyConfig {
-    fn validate(&self) -> Result<(), ConfigError> {
-        let a = &self.agent;
-        let counts = [("rollout_length", self.rollout_length), ("batch_size", self.batch_size)];
-        let more = [("agent.ppo_epochs", a.ppo_epochs), ("agent.hidden_dim", a.hidden_dim)];
-        let rest = [("pretrain_batch_size", self.pretrain_batch_size), ("num_eval_episodes", self.num_eval_episodes)];
-        within("seed", self.seed as f64, "[0, inf)")?;
-        for (key, v) in counts.into_iter().chain(more).chain(rest) {
-            at_least(key, v as f64, 1)?;
-        }
-        at_least("eval_every_frames", self.eval_every_frames as f64, 1)?;
-        at_least("num_train_frames", self.num_train_frames as f64, 0)?;
-        at_least("pretrain_steps", self.pretrain_steps as f64, 0)?;
-        at_least("eval_workers", self.eval_workers as f64, 0)?;
-        within("num_envs", self.num_envs as f64, "[1, 1024]")?;
-        within("env_threads", self.env_threads as f64, "[1, 1024]")?;
-        require(
-            self.rollout_length.is_multiple_of(self.num_envs),
-            "num_envs",
-            &format!(
-                "must divide rollout_length ({}) so that every env gets the same share of a rollout",
-                self.rollout_length
-            ),
-        )?;
-        within("agent.lr", a.lr, "(0, inf)")?;
-        within("agent.clip_eps", a.clip_eps, "(0, 1)")?;
-        for (key, v) in [("agent.value_coef", a.value_coef), ("agent.entropy_coef", a.entropy_coef)] {
-            within(key, v, "[0, inf)")?;
-        }
-        within("agent.reverse_kl_coef", a.reverse_kl_coef, "[0, inf)")?;
-        within("agent.gae_lambda", a.gae_lambda, "[0, 1]")?;
-        within("agent.gamma", a.gamma, "[0, 1]")?;
-        within("agent.max_grad_norm", a.max_grad_norm, "(0, inf)")?;
-        let key = Some("agent.min_std".to_string());
-        self.agent.std_bounds().map_err(|e| ConfigError { key, message: e.to_string() })?;
-        let both = a.std_straight_through && a.soft_std_bounds;
-        require(
-            !both,
-            "agent.std_straight_through",
-            "applies to the clamp: it cannot be combined with agent.soft_std_bounds=true",
-        )?;
-        // std_bounds() said what is wrong with the two together; these record their ranges.
-        within("agent.min_std", a.min_std, "(0, inf)")?;
-        within("agent.max_std", a.max_std, "(0, inf)")?;
-        self.env.validate()
-    }
-}
 
 /// Actor, value net, the frozen reference and one Adam over actor + value.
 pub struct Agent {
@@ -386,7 +220,7 @@ impl Agent {
     /// Adam step per minibatch (standard PPO); without (the course), the
     /// minibatches' gradients summed, clipped as a whole, one step.
     pub fn epoch_step(&mut self, batches: &[RolloutBatch], cfg: &OnPolicyConfig, sum: &mut Sums) -> Result<()> {
-        let mut acc: Vec<Option<Tensor>> = vec![None; self.params.len()];
+        let mut acc = GradSum::new(&self.params);
         for b in batches {
             let (loss, m) = self.minibatch_loss(b, &cfg.agent)?;
             let grads = loss.backward()?;
@@ -401,32 +235,13 @@ impl Agent {
                 sum.steps += 1;
                 self.opt.step_scaled(&[&grads], scale)?;
             } else {
-                for (slot, var) in acc.iter_mut().zip(&self.params) {
-                    if let Some(g) = grads.get(var.as_tensor()) {
-                        *slot = Some(match slot.take() {
-                            Some(s) => (s + g)?,
-                            None => g.clone(),
-                        });
-                    }
-                }
+                acc.add(&grads)?;
             }
         }
         if cfg.ppo.step_per_minibatch {
             return Ok(());
         }
-        // A surrogate whose gradient is the accumulated one: Σ_v ⟨v, sg(g_v)⟩.
-        let mut total: Option<Tensor> = None;
-        for (g, var) in acc.iter().zip(&self.params) {
-            if let Some(g) = g {
-                let term = (var.as_tensor() * g.detach())?.sum_all()?;
-                total = Some(match total {
-                    Some(t) => (t + term)?,
-                    None => term,
-                });
-            }
-        }
-        if let Some(total) = total {
-            let grads = total.backward()?;
+        if let Some(grads) = acc.total()? {
             let (norm, scale) = clip_grad_norm(&grads, &self.params, cfg.agent.max_grad_norm)?;
             sum.m.grad_norm += norm;
             sum.steps += 1;
@@ -434,54 +249,6 @@ impl Agent {
         }
         Ok(())
     }
-
-    /// The parameters the optimiser steps (actor, then value net).
-    pub fn params(&self) -> &[Var] {
-        &self.params
-    }
-
-    /// σ of the policy on a batch of observations: (mean over all, smallest
-    /// per-dimension mean), the second to spot a dimension whose σ shrinks.
-    pub fn actor_std(&self, obs: &Tensor) -> Result<(f64, f64)> {
-        match self.actor.dist_with(obs, None, Grad::Frozen)?.std() {
-            Std::Tensor(s) => {
-                let per_dim = s.mean(0)?.to_vec1::<f32>()?;
-                let min = per_dim.iter().copied().fold(f32::INFINITY, f32::min) as f64;
-                Ok((s.mean_all()?.to_scalar::<f32>()? as f64, min))
-            }
-            Std::Fixed(s) => Ok((*s, *s)),
-        }
-    }
-}
-
-impl Checkpoint for Agent {
-    fn nets(&self) -> Vec<(&'static str, &dyn Params)> {
-        vec![("actor", &self.actor), ("value", &self.value), ("reference", &self.reference)]
-    }
-}
-
-/// Networks (reference included), Adam moments and RNG.
-impl Resumable for Agent {
-    fn save_state(&self, st: &mut State, key: &str) -> Result<()> {
-        st.put_nets(key, &self.nets());
-        let adam = st.put_adam(&format!("{key}/adam"), &self.opt)?;
-        st.put_meta(key, &AgentState { rng: RngState::of(&self.rng), adam })
-    }
-
-    fn load_state(&mut self, st: &State, key: &str) -> Result<()> {
-        let s: AgentState = st.meta(key)?;
-        st.load_nets(key, &self.nets())?;
-        st.load_adam(&format!("{key}/adam"), &mut self.opt, &s.adam)?;
-        self.rng = s.rng.restore()?;
-        Ok(())
-    }
-}
-
-/// The agent's non-array resume state.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct AgentState {
-    rng: RngState,
-    adam: Vec<u64>,
 }
 
 /// The loop's own counters (saved after each evaluation, which falls between rollouts).
@@ -505,48 +272,12 @@ impl LoopState {
 
 impl PlainState for LoopState {}
 
-crate::csv_row! {
-    /// `ppo.csv`: one row per PPO update (means over its minibatches).
-    pub struct PpoRow {
-        pub frame: u64,
-        pub step: u64,
-        pub policy_loss: f64,
-        pub value_loss: f64,
-        pub entropy: f64,
-        pub reverse_kl: f64,
-        /// Mean reward per step of the rollout.
-        pub batch_reward: f64,
-        /// Of the normalised advantages.
-        pub advantage_mean: f64,
-        pub advantage_std: f64,
-        /// Of the advantages before normalisation.
-        pub raw_advantage_mean: f64,
-        pub raw_advantage_std: f64,
-        pub returns_mean: f64,
-        pub returns_std: f64,
-        /// σ of the policy on the rollout's first 256 observations (env 0's
-        /// when `num_envs` > 1): the mean, and the smallest per-dimension mean.
-        pub actor_std: f64,
-        pub actor_std_min: f64,
-        pub grad_norm: f64,
-    }
-}
-
-fn mean_std(x: &[f32]) -> (f64, f64) {
-    let n = x.len().max(1) as f64;
-    let m = x.iter().map(|&v| v as f64).sum::<f64>() / n;
-    let var = x.iter().map(|&v| (v as f64 - m).powi(2)).sum::<f64>() / n;
-    (m, var.sqrt())
-}
-
 /// The `on_policy` job.
 pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     let mut clock = Clock::start();
     let model = HammerEnv::load_model(&cfg.env)?;
     let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
-    let device = Device::Cpu;
-    let (demo_obs, demo_act) = Demos::load(&cfg.demos)?.pairs();
-    let n_demo = demo_act.len() / ACT;
+    let demos = Demos::load(&cfg.demos)?.pairs();
     let until = Until::frames(cfg.num_train_frames, cfg.env.action_repeat);
     let eval_every = Every::new(cfg.eval_every_frames);
     // One pool for the env workers and the evaluation episodes.
@@ -564,49 +295,11 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         crate::snapshot::ensure_before_end(ls.step, until.total_steps)?;
     }
     let mut logs = HammerLogs::open::<PpoRow>(&run.path, marks.as_ref(), "ppo.csv")?;
-    let envs = if cfg.num_envs > 1 {
-        format!(
-            " ({} envs × {} steps, env_threads={})",
-            cfg.num_envs,
-            cfg.rollout_length / cfg.num_envs,
-            cfg.env_threads
-        )
-    } else {
-        String::new()
-    };
-    run.say(&format!(
-        "on_policy: {n_demo} demo pairs, rollout {} steps{envs}, {} frames",
-        cfg.rollout_length, cfg.num_train_frames
-    ))?;
-    let rollout_frames = cfg.rollout_length as u64 * cfg.env.action_repeat as u64;
-    if cfg.eval_every_frames % rollout_frames != 0 {
-        let at = eval_frames(rollout_frames, cfg.eval_every_frames, cfg.num_train_frames, 4);
-        let at: Vec<String> = at.iter().map(u64::to_string).collect();
-        run.say(&format!(
-            "note: eval_every_frames={} is not a multiple of a rollout ({rollout_frames} frames): evaluations fall \
-             at the first rollout boundary at least that far after the last one, frames {}, …",
-            cfg.eval_every_frames,
-            at.join(", ")
-        ))?;
-    }
-    if resumed {
-        let at = (until.frame(ls.step), ls.step, crate::snapshot::FILE);
-        run.say(&format!("resuming at frame {} (step {}) from {}", at.0, at.1, at.2))?;
-    }
+    io::announce(cfg, run, demos.1.len() / ACT, resumed.then_some((until.frame(ls.step), ls.step)))?;
 
     // 1. BC pretraining, then freeze the reference (done already when resuming).
-    let mut bc_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "bc", 0));
-    let steps = if resumed { 0 } else { cfg.pretrain_steps };
-    pretrain(steps, &mut logs.pretrain, || {
-        let idx: Vec<usize> =
-            (0..cfg.pretrain_batch_size).map(|_| rand::Rng::gen_range(&mut bc_rng, 0..n_demo)).collect();
-        let o: Vec<f32> = idx.iter().flat_map(|&k| demo_obs[k * OBS..(k + 1) * OBS].iter().copied()).collect();
-        let a: Vec<f32> = idx.iter().flat_map(|&k| demo_act[k * ACT..(k + 1) * ACT].iter().copied()).collect();
-        let b = idx.len();
-        agent.bc(&Tensor::from_vec(o, (b, OBS), &device)?, &Tensor::from_vec(a, (b, ACT), &device)?)
-    })?;
     if !resumed {
-        agent.freeze_reference()?;
+        pretrain_reference(&mut agent, cfg, &demos, &mut logs)?;
     }
 
     // 2. PPO.
@@ -638,55 +331,92 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
         if last {
             break;
         }
-
-        // Collect a rollout (sampled actions, old log-probs), then values under no gradient.
-        let t0 = Instant::now();
-        roll.clear();
-        let steps_this = (cfg.rollout_length as u64).min(until.total_steps - ls.step) as usize;
-        let segments = collect(&mut agent, &mut env, steps_this, &mut ls, &mut logs, (&until, &clock))?;
-        let obs_all: Vec<f32> = segments.iter().flat_map(|s| s.rows.iter().flat_map(|r| r.0)).collect();
-        let next_obs: Vec<f32> = segments.iter().flat_map(|s| s.next_obs.iter().copied()).collect();
-        let values = agent.values(&obs_all)?;
-        let next_values = agent.values(&next_obs)?;
-        fill(&mut roll, &segments, &values, &next_values, cfg.ppo.bootstrap_time_limit)?;
-        ls.collect_time += t0.elapsed().as_secs_f64();
-        ls.collected += steps_this as u64;
-
-        // GAE and the update.
-        let raw = roll.finish(cfg.agent.gamma as f32, cfg.agent.gae_lambda as f32).to_vec();
-        let (raw_advantage_mean, raw_advantage_std) = mean_std(&raw);
-        let (returns_mean, returns_std) = mean_std(roll.returns());
-        let batch_reward = roll.rewards().iter().map(|&r| r as f64).sum::<f64>() / roll.len().max(1) as f64;
-        roll.normalize_advantages();
-        let (advantage_mean, advantage_std) = mean_std(roll.advantages());
-        let m = agent.update(&roll, cfg)?;
-        let n_probe = roll.len().min(256);
-        let probe = Tensor::from_slice(&roll.observations()[..OBS * n_probe], (n_probe, OBS), &device)?;
-        let (actor_std, actor_std_min) = agent.actor_std(&probe)?;
-        logs.learner.write(&PpoRow {
-            frame: until.frame(ls.step),
-            step: ls.step,
-            policy_loss: m.policy_loss,
-            value_loss: m.value_loss,
-            entropy: m.entropy,
-            reverse_kl: m.reverse_kl,
-            batch_reward,
-            advantage_mean,
-            advantage_std,
-            raw_advantage_mean,
-            raw_advantage_std,
-            returns_mean,
-            returns_std,
-            actor_std,
-            actor_std_min,
-            grad_norm: m.grad_norm,
-        })?;
+        let steps = (cfg.rollout_length as u64).min(until.total_steps - ls.step) as usize;
+        iteration(&mut agent, &mut env, &mut roll, steps, cfg, &mut ls, &mut logs, (&until, &clock))?;
         bar.set(until.frame(ls.step));
     }
     bar.finish();
     let collection =
         format!("; rollout collection {:.0} agent steps/s", ls.collected as f64 / ls.collect_time.max(1e-9));
     crate::harness::say_done(run, "on_policy", cfg.num_train_frames, &clock, last_success, &collection)?;
+    Ok(())
+}
+
+/// `pretrain_steps` BC steps on minibatches of demo pairs drawn with
+/// replacement, then the actor is frozen as the reference.
+fn pretrain_reference(
+    agent: &mut Agent,
+    cfg: &OnPolicyConfig,
+    (demo_obs, demo_act): &(Vec<f32>, Vec<f32>),
+    logs: &mut HammerLogs,
+) -> Result<()> {
+    let n_demo = demo_act.len() / ACT;
+    let mut bc_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "bc", 0));
+    let device = Device::Cpu;
+    pretrain(cfg.pretrain_steps, &mut logs.pretrain, || {
+        let idx: Vec<usize> =
+            (0..cfg.pretrain_batch_size).map(|_| rand::Rng::gen_range(&mut bc_rng, 0..n_demo)).collect();
+        let o: Vec<f32> = idx.iter().flat_map(|&k| demo_obs[k * OBS..(k + 1) * OBS].iter().copied()).collect();
+        let a: Vec<f32> = idx.iter().flat_map(|&k| demo_act[k * ACT..(k + 1) * ACT].iter().copied()).collect();
+        let b = idx.len();
+        agent.bc(&Tensor::from_vec(o, (b, OBS), &device)?, &Tensor::from_vec(a, (b, ACT), &device)?)
+    })?;
+    agent.freeze_reference()
+}
+
+/// One PPO iteration: collect `steps` agent steps (sampled actions, old
+/// log-probs), values under no gradient, GAE, normalised advantages, the
+/// update; one `ppo.csv` row.
+#[allow(clippy::too_many_arguments)]
+fn iteration(
+    agent: &mut Agent,
+    env: &mut VecEnv<TapedEnv>,
+    roll: &mut RolloutBuffer,
+    steps: usize,
+    cfg: &OnPolicyConfig,
+    ls: &mut LoopState,
+    logs: &mut HammerLogs,
+    (until, clock): (&Until, &Clock),
+) -> Result<()> {
+    let t0 = Instant::now();
+    roll.clear();
+    let segments = collect(agent, env, steps, ls, logs, (until, clock))?;
+    let obs_all: Vec<f32> = segments.iter().flat_map(|s| s.rows.iter().flat_map(|r| r.0)).collect();
+    let next_obs: Vec<f32> = segments.iter().flat_map(|s| s.next_obs.iter().copied()).collect();
+    let values = agent.values(&obs_all)?;
+    let next_values = agent.values(&next_obs)?;
+    fill(roll, &segments, &values, &next_values, cfg.ppo.bootstrap_time_limit)?;
+    ls.collect_time += t0.elapsed().as_secs_f64();
+    ls.collected += steps as u64;
+
+    let raw = roll.finish(cfg.agent.gamma as f32, cfg.agent.gae_lambda as f32).to_vec();
+    let (raw_advantage_mean, raw_advantage_std) = mean_std(&raw);
+    let (returns_mean, returns_std) = mean_std(roll.returns());
+    let batch_reward = roll.rewards().iter().map(|&r| r as f64).sum::<f64>() / roll.len().max(1) as f64;
+    roll.normalize_advantages();
+    let (advantage_mean, advantage_std) = mean_std(roll.advantages());
+    let m = agent.update(roll, cfg)?;
+    let n_probe = roll.len().min(256);
+    let probe = Tensor::from_slice(&roll.observations()[..OBS * n_probe], (n_probe, OBS), &Device::Cpu)?;
+    let (actor_std, actor_std_min) = agent.actor_std(&probe)?;
+    logs.learner.write(&PpoRow {
+        frame: until.frame(ls.step),
+        step: ls.step,
+        policy_loss: m.policy_loss,
+        value_loss: m.value_loss,
+        entropy: m.entropy,
+        reverse_kl: m.reverse_kl,
+        batch_reward,
+        advantage_mean,
+        advantage_std,
+        raw_advantage_mean,
+        raw_advantage_std,
+        returns_mean,
+        returns_std,
+        actor_std,
+        actor_std_min,
+        grad_norm: m.grad_norm,
+    })?;
     Ok(())
 }
 
@@ -767,111 +497,4 @@ pub fn collect(
         }
     }
     Ok(segments)
-}
-
-/// Per action dimension, the median and the minimum of σ(s) over observations
-/// `obs` (row-major `[n, 39]`): how far BC shrank each dimension's σ.
-pub fn std_profile(actor: &Actor, obs: &[f32]) -> Result<Vec<(f64, f64)>> {
-    let n = obs.len() / OBS;
-    if n == 0 {
-        bail!("no observations to measure σ on");
-    }
-    let o = Tensor::from_slice(&obs[..n * OBS], (n, OBS), &Device::Cpu)?;
-    let s = match actor.dist_with(&o, None, Grad::Frozen)?.std() {
-        Std::Tensor(t) => t.broadcast_as((n, ACT))?.to_vec2::<f32>()?,
-        Std::Fixed(v) => vec![vec![*v as f32; ACT]; n],
-    };
-    Ok((0..ACT)
-        .map(|d| {
-            let mut col: Vec<f32> = s.iter().map(|row| row[d]).collect();
-            col.sort_by(f32::total_cmp);
-            (col[col.len() / 2] as f64, col[0] as f64)
-        })
-        .collect())
-}
-
-/// The first `n` frames PPO evaluates at: 0, then the first rollout boundary
-/// (every `rollout_frames`) at least `every` frames after the previous evaluation.
-pub fn eval_frames(rollout_frames: u64, every: u64, total: u64, n: usize) -> Vec<u64> {
-    let (mut f, mut next, mut at) = (0u64, every, vec![0]);
-    while at.len() < n && f < total {
-        f = (f + rollout_frames).min(total);
-        if f >= next || f == total {
-            at.push(f);
-            next = f + every;
-        }
-    }
-    at
-}
-
-/// `hammerlab eval RUN_DIR` for PPO runs; also prints σ per action dimension
-/// of the policy and of the BC reference on the demo states.
-pub fn eval_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path) -> Result<EvalResult> {
-    let agent = Agent::new(&cfg.agent, cfg.seed)?;
-    agent.load(&run_dir.join("checkpoint.safetensors"))?;
-    // The σ lines are extra information: without the demos they are skipped
-    // with a warning, and the evaluation itself still runs.
-    match Demos::load(&cfg.demos) {
-        Ok(demos) => {
-            let (demo_obs, _) = demos.pairs();
-            for (name, actor) in [("policy", &agent.actor), ("reference", &agent.reference)] {
-                let cells: Vec<String> = std_profile(actor, &demo_obs)?
-                    .iter()
-                    .zip(["x", "y", "z", "grip"])
-                    .map(|((med, min), d)| format!("{d} {med:.4} (min {min:.5})"))
-                    .collect();
-                println!("{name} σ on the demo states, median per dimension: {}", cells.join(", "));
-            }
-        }
-        Err(e) => eprintln!("hammerlab: σ per dimension skipped: {}", crate::error::one_line(&e)),
-    }
-    let evaluator =
-        Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)?
-            .with(cfg.eval_fresh_starts, cfg.save_video);
-    let r = evaluator.reevaluate(run_dir, &mean_action(&agent.actor, None));
-    r
-}
-
-/// `hammerlab render --policy RUN_DIR`: the checkpoint's mean action filmed
-/// on the run's first evaluation episodes.
-pub fn render_checkpoint(cfg: &OnPolicyConfig, run_dir: &Path, film: &Filming) -> Result<Vec<EpisodeStats>> {
-    let agent = Agent::new(&cfg.agent, cfg.seed)?;
-    agent.load(&run_dir.join("checkpoint.safetensors"))?;
-    let evaluator = Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, film.episodes, 1)?
-        .with(cfg.eval_fresh_starts, false);
-    let stats = evaluator.film(&mean_action(&agent.actor, None), film);
-    stats
-}
-
-#[cfg(test)]
-mod tests {
-    use super::{fill, Segment, ACT, OBS};
-    use crate::buffers::rollout::RolloutBuffer;
-
-    fn segment(rewards: &[f32], done_at: Option<usize>) -> Segment {
-        let rows =
-            rewards.iter().enumerate().map(|(t, &r)| ([0.0; OBS], [0.0; ACT], 0.0, r, done_at == Some(t))).collect();
-        Segment { rows, next_obs: vec![0.0; rewards.len() * OBS] }
-    }
-
-    /// Two env streams of two steps, V ≡ 0 except V(s′) = 10 at the first
-    /// stream's last step, γ = λ = 1: each stream's advantages are its own
-    /// rewards-to-go plus its own bootstrap; the second stream's rewards never
-    /// reach the first one.
-    #[test]
-    fn gae_runs_per_env_stream() {
-        let segs = [segment(&[0.0, 0.0], None), segment(&[1.0, 1.0], None)];
-        let mut roll = RolloutBuffer::new(OBS, ACT, 4);
-        fill(&mut roll, &segs, &[0.0; 4], &[0.0, 10.0, 0.0, 0.0], false).unwrap();
-        let adv = roll.finish(1.0, 1.0).to_vec();
-        assert_eq!(adv, [10.0, 10.0, 2.0, 1.0]);
-        // An episode end inside a stream masks its bootstrap (course: time limits too) and cuts the recursion.
-        let segs = [segment(&[0.0, 3.0, 0.0], Some(1))];
-        let mut roll = RolloutBuffer::new(OBS, ACT, 3);
-        fill(&mut roll, &segs, &[0.0; 3], &[0.0, 5.0, 7.0], false).unwrap();
-        assert_eq!(roll.finish(1.0, 1.0).to_vec(), [3.0, 3.0, 7.0]);
-        let mut roll = RolloutBuffer::new(OBS, ACT, 3);
-        fill(&mut roll, &segs, &[0.0; 3], &[0.0, 5.0, 7.0], true).unwrap();
-        assert_eq!(roll.finish(1.0, 1.0).to_vec(), [8.0, 8.0, 7.0], "bootstrap_time_limit bootstraps at the end");
-    }
 }

@@ -35,7 +35,7 @@ pub use critic::{CriticConfig, CriticEnsemble, ValueNet};
 pub use dist::{Std, TruncatedNormal};
 pub use ema::{hard_update, soft_update};
 pub use linear::Grad;
-pub use optim::{clip_grad_norm, grad_norm, Adam, AdamConfig};
+pub use optim::{clip_grad_norm, grad_norm, Adam, AdamConfig, GradSum};
 
 use std::collections::HashMap;
 use std::path::Path;

@@ -307,3 +307,46 @@ mod tests {
         }
     }
 }
+
+/// Gradients of several losses summed per parameter (a course cadence: one
+/// optimiser step per epoch over the minibatches' gradients). [`GradSum::total`]
+/// gives them back as one [`GradStore`], the gradients of the surrogate
+/// Σ_v ⟨v, sg(g_v)⟩, so clipping and Adam take them as they take any other.
+pub struct GradSum<'a> {
+    vars: &'a [Var],
+    acc: Vec<Option<Tensor>>,
+}
+
+impl<'a> GradSum<'a> {
+    pub fn new(vars: &'a [Var]) -> Self {
+        GradSum { vars, acc: vec![None; vars.len()] }
+    }
+
+    /// Adds each variable's gradient in `grads` (those without one are skipped).
+    pub fn add(&mut self, grads: &GradStore) -> Result<()> {
+        for (slot, var) in self.acc.iter_mut().zip(self.vars) {
+            if let Some(g) = grads.get(var.as_tensor()) {
+                *slot = Some(match slot.take() {
+                    Some(s) => (s + g)?,
+                    None => g.clone(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The summed gradients (`None` when no variable got one).
+    pub fn total(self) -> Result<Option<GradStore>> {
+        let mut total: Option<Tensor> = None;
+        for (g, var) in self.acc.iter().zip(self.vars) {
+            if let Some(g) = g {
+                let term = (var.as_tensor() * g.detach())?.sum_all()?;
+                total = Some(match total {
+                    Some(t) => (t + term)?,
+                    None => term,
+                });
+            }
+        }
+        total.map(|t| t.backward()).transpose()
+    }
+}
