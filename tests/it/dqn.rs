@@ -182,6 +182,11 @@ fn evaluation_settings_leave_the_training_run_as_it_is() {
         let greedy = std::fs::read_to_string(other.join("greedy_episode.txt")).unwrap();
         assert_eq!(greedy, std::fs::read_to_string(a.join("greedy_episode.txt")).unwrap());
     }
+    // learner.csv: a row every log_every env steps, at that step.
+    let learner = without_time(&a.join("learner.csv"));
+    assert_eq!(learner[0][..2], ["frame", "step"]);
+    let at: Vec<(&str, &str)> = learner[1..].iter().map(|r| (r[0].as_str(), r[1].as_str())).collect();
+    assert_eq!(at, [("200", "200"), ("400", "400"), ("600", "600")]);
     // The evaluation at 600 with the same episodes does not depend on the ones before it.
     let (ea, ec) = (without_time(&a.join("eval.csv")), without_time(&c.join("eval.csv")));
     assert_eq!((ea.len(), ec.len()), (4, 3), "evaluations at 0, 300, 600 and at 0, 600");
