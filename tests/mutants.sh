@@ -51,8 +51,8 @@ group() {
     gae) FILES=(src/buffers/rollout.rs)
       RE='compute_gae|normalize_advantages|ppo_clip_loss'
       TESTS=(buffers:: agents:: learning::) ;;
-    ac) FILES=(src/algos/ac.rs)
-      RE='Agent::td_target|Agent::critic_update|Agent::actor_update|action_grad'
+    ac) FILES=(src/algos/ac.rs src/nets/ensemble.rs)
+      RE='Agent::td_target|Agent::critic_update|Agent::actor_update|action_grad|Members::|in learn$'
       TESTS=(agents:: algos:: learning::) ;;
     replay) FILES=(src/buffers/replay.rs)
       RE='ReplayBuffer::nstep|ReplayBuffer::sample|ReplayBuffer::window'

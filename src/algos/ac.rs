@@ -12,129 +12,38 @@
 //!   batches and, after `warmup` frames, one actor update, plus a BC step every
 //!   `bc_freq` agent steps. The replay buffer starts with the demos.
 
-use crate::buffers::replay::{Batch, ReplayConfig};
-use crate::envs::hammer::{HammerConfig, HammerEnv, ACT, OBS};
+mod config;
+mod io;
+
+pub use config::{AgentConfig, OffPolicyConfig};
+pub use io::{eval_checkpoint, render_checkpoint, AgentState, LearnerRow};
+
+use crate::buffers::replay::{Batch, ReplayBuffer, ReplayConfig};
+use crate::envs::hammer::{HammerEnv, ACT, OBS};
 use crate::envs::tape::TapedEnv;
-use crate::error::{at_least, within, ConfigError};
-use crate::harness::evaluate::{mean_action, EpisodeStats, EvalResult, Filming};
+use crate::harness::evaluate::mean_action;
 use crate::harness::{
     demos::{pretrain, Demos},
     episodes::Episodes,
     eval::{At, Evaluator},
     logs::HammerLogs,
-    require, restore,
+    restore,
     schedule::{Every, Until},
-    stall_hook, Clock, JobConfig,
+    stall_hook, Clock,
 };
-use crate::logging::{check_interrupt, Mean, Progress, RunDir};
+use crate::logging::{check_interrupt, Progress, RunDir};
 use crate::nets::{
-    join, soft_update,
-    tape::{Tape, Want},
+    ensemble::{action_grad, Members},
+    join,
+    tape::Tape,
     Actor, ActorConfig, Adam, AdamConfig, Checkpoint, CriticConfig, CriticEnsemble, Grad, Params,
 };
-use crate::{seeding::derive, seeding::RngState, snapshot::PlainState, snapshot::Resumable, snapshot::State};
+use crate::{seeding::derive, snapshot::PlainState, snapshot::Resumable};
 use anyhow::{bail, Result};
 use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
-
-/// `agent.*` of `cfgs/off_policy.yaml`.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct AgentConfig {
-    /// Adam learning rate of actor and critics.
-    pub lr: f64,
-    /// Width of the hidden layers of actor and critics.
-    pub hidden_dim: usize,
-    /// Ensemble size N.
-    pub num_critics: usize,
-    /// EMA rate τ of the target critics.
-    pub critic_target_tau: f64,
-    /// Fixed σ of the actor's TruncatedNormal.
-    pub stddev: f64,
-    /// Noise clip of sampled actions in the critic and actor updates.
-    pub stddev_clip: f64,
-    /// Threads of the learner (1 or 2): with 2, the two target critics, the
-    /// two halves of the ensemble and the actor loss's critics run in parallel.
-    /// The result equals that of 1 thread up to float rounding (tested).
-    pub learner_threads: usize,
-}
-
-/// `cfgs/off_policy.yaml`.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct OffPolicyConfig {
-    pub job: String,
-    /// Seeds networks, replay sampling, exploration and the envs.
-    pub seed: u64,
-    pub env: HammerConfig,
-    pub agent: AgentConfig,
-    /// Critic updates per agent step (update-to-data ratio).
-    pub utd: usize,
-    pub batch_size: usize,
-    /// n of the n-step return.
-    pub nstep: usize,
-    /// γ.
-    pub discount: f64,
-    /// Training length in frames (frames = action_repeat × agent steps).
-    pub num_train_frames: u64,
-    pub eval_every_frames: u64,
-    pub num_eval_episodes: usize,
-    /// One BC step every `bc_freq` agent steps (after `warmup`).
-    pub bc_freq: u64,
-    /// Frames before actor and BC updates start (critic updates start at once).
-    pub warmup: u64,
-    /// BC steps on the demos before RL.
-    pub pretrain_steps: usize,
-    pub replay_buffer_size: usize,
-    /// Folder of `demo_*.npz` files.
-    pub demos: String,
-    /// Write an MP4 of one evaluation episode at each evaluation.
-    pub save_video: bool,
-    /// Threads for evaluation episodes (0 = all cores).
-    pub eval_workers: usize,
-    /// Learner metrics are averaged and written every this many frames.
-    pub log_every_frames: u64,
-    /// `false` (default): every evaluation starts from the same seeded start
-    /// states; `true`: new ones per evaluation.
-    #[serde(default)]
-    pub eval_fresh_starts: bool,
-}
-
-impl JobConfig for OffPolicyConfig {
-    fn validate(&self) -> Result<(), ConfigError> {
-        // (the target takes a min over two critics)
-        at_least("agent.num_critics", self.agent.num_critics as f64, 2)?;
-        let a = &self.agent;
-        within("seed", self.seed as f64, "[0, inf)")?;
-        within("agent.learner_threads", a.learner_threads as f64, "[1, 2]")?;
-        let counts = [("utd", self.utd), ("batch_size", self.batch_size), ("nstep", self.nstep)];
-        let more = [("agent.hidden_dim", a.hidden_dim), ("num_eval_episodes", self.num_eval_episodes)];
-        for (key, v) in counts.into_iter().chain(more) {
-            at_least(key, v as f64, 1)?;
-        }
-        // Frames; agent steps for bc_freq.
-        for (key, v) in [("eval_every_frames", self.eval_every_frames), ("log_every_frames", self.log_every_frames)] {
-            at_least(key, v as f64, 1)?;
-        }
-        at_least("bc_freq", self.bc_freq as f64, 1)?;
-        for (key, v) in [("num_train_frames", self.num_train_frames), ("warmup", self.warmup)] {
-            at_least(key, v as f64, 0)?;
-        }
-        at_least("pretrain_steps", self.pretrain_steps as f64, 0)?;
-        at_least("eval_workers", self.eval_workers as f64, 0)?;
-        at_least("replay_buffer_size", self.replay_buffer_size as f64, 1)?;
-        require(self.replay_buffer_size >= self.batch_size, "replay_buffer_size", "must be ≥ batch_size")?;
-        within("agent.lr", a.lr, "(0, inf)")?;
-        within("agent.critic_target_tau", a.critic_target_tau, "(0, 1]")?;
-        within("agent.stddev", a.stddev, "(0, inf)")?;
-        within("agent.stddev_clip", a.stddev_clip, "[0, inf)")?;
-        within("discount", self.discount, "[0, 1]")?;
-        self.env.validate()
-    }
-}
 
 /// Actor, critics, targets and their optimisers.
 pub struct Agent {
@@ -372,127 +281,6 @@ impl Agent {
     }
 }
 
-/// What a critic update's members share: the networks, the input
-/// `x = concat(obs, act)` and the target `y` (tensors, and as slices).
-struct Members<'a> {
-    critics: &'a CriticEnsemble,
-    targets: &'a CriticEnsemble,
-    x: &'a Tensor,
-    y: &'a Tensor,
-    xs: Vec<f32>,
-    ys: Vec<f32>,
-    tau: f64,
-}
-
-impl Members<'_> {
-    /// Members lo..lo+opts.len(), each through its tape: (Σ losses, Σ mean Q).
-    fn update_taped(&self, lo: usize, opts: &mut [Adam], tape: &mut Tape) -> candle_core::Result<(f64, f64)> {
-        let bsz = self.ys.len();
-        // ∂/∂q of mean (q − y)² as candle's backward forms it: the mean's
-        // gradient 1·(1/B) + 0, times (q − y), times 2, plus 0.
-        let r = 1.0f32 * (1.0 / bsz as f64) as f32 + 0.0;
-        let mut dq = vec![0f32; bsz];
-        let (mut total, mut qsum): (Option<Tensor>, f64) = (None, 0.0);
-        for (k, opt) in opts.iter_mut().enumerate() {
-            let member = self.critics.member(lo + k);
-            let q = member.forward_taped(&self.xs, bsz, tape)?;
-            for ((d, &q), &y) in dq.iter_mut().zip(q).zip(&self.ys) {
-                *d = ((q - y) * r) * 2.0 + 0.0;
-            }
-            // The loss and mean Q from the same candle ops as the graph path.
-            let q = Tensor::from_slice(q, (bsz, 1), self.x.device())?;
-            qsum += q.mean_all()?.to_scalar::<f32>()? as f64;
-            let l = (q - self.y)?.sqr()?.mean_all()?;
-            total = Some(match total {
-                None => l,
-                Some(t) => (t + l)?,
-            });
-            member.backward_taped(&self.xs, &dq, tape, Want::Params)?;
-            opt.step_slices_ema(&tape.grads, &self.targets.member_vars(lo + k), self.tau)?;
-        }
-        let Some(total) = total else { return Ok((0.0, 0.0)) };
-        Ok((total.to_scalar::<f32>()? as f64, qsum))
-    }
-
-    /// The same through one candle graph and `backward()`.
-    fn update_graph(&self, lo: usize, opts: &mut [Adam]) -> candle_core::Result<(f64, f64)> {
-        let (mut total, mut qsum): (Option<Tensor>, f64) = (None, 0.0);
-        for m in lo..lo + opts.len() {
-            let q = self.critics.forward_member(m, self.x, Grad::Track)?;
-            qsum += q.mean_all()?.to_scalar::<f32>()? as f64;
-            let l = (q - self.y)?.sqr()?.mean_all()?;
-            total = Some(match total {
-                None => l,
-                Some(t) => (t + l)?,
-            });
-        }
-        let Some(total) = total else { return Ok((0.0, 0.0)) };
-        let grads = total.backward()?;
-        for (k, opt) in opts.iter_mut().enumerate() {
-            opt.step(&grads)?;
-            soft_update(&self.critics.member_vars(lo + k), &self.targets.member_vars(lo + k), self.tau)?;
-        }
-        Ok((total.to_scalar::<f32>()? as f64, qsum))
-    }
-}
-
-/// Networks, targets, optimiser moments and RNG.
-impl Resumable for Agent {
-    fn save_state(&self, st: &mut State, key: &str) -> Result<()> {
-        st.put_nets(key, &self.nets());
-        let actor_adam = st.put_adam(&format!("{key}/adam/actor"), &self.actor_opt)?;
-        let critic_adams = self
-            .critic_opts
-            .iter()
-            .enumerate()
-            .map(|(i, o)| st.put_adam(&format!("{key}/adam/critic{i}"), o))
-            .collect::<Result<Vec<_>>>()?;
-        st.put_meta(key, &AgentState { rng: RngState::of(&self.rng), actor_adam, critic_adams })
-    }
-
-    fn load_state(&mut self, st: &State, key: &str) -> Result<()> {
-        let s: AgentState = st.meta(key)?;
-        st.load_nets(key, &self.nets())?;
-        st.load_adam(&format!("{key}/adam/actor"), &mut self.actor_opt, &s.actor_adam)?;
-        if s.critic_adams.len() != self.critic_opts.len() {
-            bail!("resume state has {} critic optimisers, the agent {}", s.critic_adams.len(), self.critic_opts.len());
-        }
-        for (i, (o, t)) in self.critic_opts.iter_mut().zip(&s.critic_adams).enumerate() {
-            st.load_adam(&format!("{key}/adam/critic{i}"), o, t)?;
-        }
-        self.rng = s.rng.restore()?;
-        Ok(())
-    }
-}
-
-/// The agent's non-array resume state.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct AgentState {
-    rng: RngState,
-    actor_adam: Vec<u64>,
-    critic_adams: Vec<Vec<u64>>,
-}
-
-impl Checkpoint for Agent {
-    fn nets(&self) -> Vec<(&'static str, &dyn Params)> {
-        vec![("actor", &self.actor), ("critic", &self.critics), ("critic_target", &self.targets)]
-    }
-}
-
-crate::csv_row! {
-    /// `learner.csv`: learner metrics, averaged over the steps since the last row.
-    #[derive(Debug, Default, Clone, Serialize, Deserialize)]
-    pub struct LearnerRow {
-        pub frame: u64,
-        pub step: u64,
-        pub critic_loss: Mean,
-        pub critic_q_mean: Mean,
-        pub target_q_mean: Mean,
-        pub actor_loss: Mean,
-        pub bc_loss: Mean,
-    }
-}
-
 /// The loop's own counters (saved after each evaluation).
 #[derive(Debug, Default, Serialize, Deserialize)]
 struct LoopState {
@@ -505,40 +293,6 @@ struct LoopState {
 
 impl PlainState for LoopState {}
 
-/// Σ over `members` of ∂(Σ_b dq·Q_m)/∂a at `xs = concat(obs, a)` (`[bsz, act]`;
-/// the members' input gradients summed last member first, the order in which
-/// candle's backward accumulates them), and each member's Q (`[bsz, 1]`, in
-/// member order).
-fn action_grad(
-    critics: &CriticEnsemble,
-    xs: &[f32],
-    bsz: usize,
-    members: std::ops::Range<usize>,
-    dq: f32,
-    tape: &mut Tape,
-) -> candle_core::Result<(Tensor, Vec<Tensor>)> {
-    let dq = vec![dq; bsz];
-    let (mut acc, mut qs): (Vec<f32>, Vec<Tensor>) = (Vec::new(), Vec::new());
-    for m in members.rev() {
-        let member = critics.member(m);
-        let q = member.forward_taped(xs, bsz, tape)?;
-        qs.push(Tensor::from_slice(q, (bsz, 1), &Device::Cpu)?);
-        let dx = member.backward_taped(xs, &dq, tape, Want::Input)?;
-        if acc.is_empty() {
-            acc = dx.iter().map(|&v| 0.0 + v).collect();
-        } else {
-            for (s, &v) in acc.iter_mut().zip(dx) {
-                *s += v;
-            }
-        }
-    }
-    qs.reverse();
-    let cols = xs.len() / bsz;
-    let obs_dim = critics.config().obs_dim;
-    let g: Vec<f32> = acc.chunks_exact(cols).flat_map(|row| row[obs_dim..].iter().copied()).collect();
-    Ok((Tensor::from_vec(g, (bsz, cols - obs_dim), &Device::Cpu)?, qs))
-}
-
 fn finite(t: &Tensor, name: &str) -> Result<f64> {
     let v = t.to_scalar::<f32>()? as f64;
     if !v.is_finite() {
@@ -547,40 +301,40 @@ fn finite(t: &Tensor, name: &str) -> Result<f64> {
     Ok(v)
 }
 
+/// The job's resumable parts, named once: `parts!(mut; agent, replay, demo_buf,
+/// demos, env, loop_state)` for the restore at the start, `parts!(ref; …)` for the snapshot at each evaluation (the replay buffer's unfinished
+/// episode with them; the demo buffer's sampling stream).
+macro_rules! parts {
+    (@r mut $x:expr) => { &mut $x };
+    (@r ref $x:expr) => { &$x };
+    (@dyn mut) => { &mut dyn Resumable };
+    (@dyn ref) => { &dyn Resumable };
+    (@rng mut $d:ident) => { $d.rng_mut() };
+    (@rng ref $d:ident) => { $d.rng() };
+    ($m:tt; $agent:ident, $replay:ident, $demo_buf:ident, $demos:ident, $env:ident, $ls:ident) => {
+        [
+            ("agent", parts!(@r $m $agent) as parts!(@dyn $m)),
+            ("replay", parts!(@r $m $replay)),
+            ("demo_rng", parts!(@rng $m $demo_buf)),
+            ("demos", parts!(@r $m $demos)),
+            ("env", parts!(@r $m $env)),
+            ("loop", parts!(@r $m $ls)),
+        ]
+    };
+}
+
 /// The `off_policy` job.
 pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     let mut clock = Clock::start();
     let model = HammerEnv::load_model(&cfg.env)?;
     let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
     let mut demos = Demos::load(&cfg.demos)?;
-    let replay_cfg = |stream: &str, nstep: usize| ReplayConfig {
-        obs_dim: OBS,
-        act_dim: ACT,
-        capacity: cfg.replay_buffer_size,
-        nstep,
-        gamma: cfg.discount,
-        seed: derive(cfg.seed, stream, 0),
-    };
-    let mut replay = demos.replay_buffer(replay_cfg("replay", cfg.nstep))?;
-    // BC batches come from the demos only (one-step windows: only (s, a) is used).
-    let mut demo_buf = demos.replay_buffer(replay_cfg("demos", 1))?;
+    let (mut replay, mut demo_buf) = buffers(cfg, &demos)?;
     let mut env = TapedEnv::new(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
     let until = Until::frames(cfg.num_train_frames, cfg.env.action_repeat);
     let (eval_every, log_every) = (Every::new(cfg.eval_every_frames), Every::new(cfg.log_every_frames));
     let mut ls = LoopState::default();
-    // The replay buffer's unfinished episode is in the snapshot too.
-    let marks = restore(
-        run,
-        &mut clock,
-        &mut [
-            ("agent", &mut agent),
-            ("replay", &mut replay),
-            ("demo_rng", demo_buf.rng_mut()),
-            ("demos", &mut demos),
-            ("env", &mut env),
-            ("loop", &mut ls),
-        ],
-    )?;
+    let marks = restore(run, &mut clock, &mut parts!(mut; agent, replay, demo_buf, demos, env, ls))?;
     let resumed = marks.is_some();
     if resumed {
         crate::snapshot::ensure_before_end(ls.step, until.total_steps)?;
@@ -588,18 +342,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
         replay.start_episode(env.obs())?;
     }
     let mut logs = HammerLogs::open::<LearnerRow>(&run.path, marks.as_ref(), "learner.csv")?;
-    run.say(&format!(
-        "off_policy: {} demos ({} transitions), N={} critics, utd={}, {} frames",
-        demo_buf.num_episodes(),
-        demo_buf.len(),
-        cfg.agent.num_critics,
-        cfg.utd,
-        cfg.num_train_frames
-    ))?;
-    if resumed {
-        let at = (until.frame(ls.step), ls.step, crate::snapshot::FILE);
-        run.say(&format!("resuming at frame {} (step {}) from {}", at.0, at.1, at.2))?;
-    }
+    io::announce(cfg, run, &demo_buf, resumed.then_some((until.frame(ls.step), ls.step)))?;
 
     // 1. Behaviour cloning on the demos (done already when resuming).
     let device = agent.device().clone();
@@ -624,14 +367,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
             ls.step = step;
             let at = At { frame, step, episode: ls.episodes.count, last };
             let policy = mean_action(&agent.actor, Some(cfg.agent.stddev));
-            let parts: [(&str, &dyn Resumable); 6] = [
-                ("agent", &agent),
-                ("replay", &replay),
-                ("demo_rng", demo_buf.rng()),
-                ("demos", &demos),
-                ("env", &env),
-                ("loop", &ls),
-            ];
+            let parts = parts!(ref; agent, replay, demo_buf, demos, env, ls);
             let r = evaluator.step(run, &mut logs, &policy, at, &clock, |p| agent.save(p), &parts)?;
             last_success = r.success_rate;
             bar.message(format!("eval success {:.2}", r.success_rate));
@@ -640,34 +376,18 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
             break;
         }
 
-        // Act and store.
+        // Act and store (an episode's end writes its train.csv row), then learn.
+        let next = until.frame(step + 1);
         let a = agent.act(env.obs(), false)?;
         let out = env.step(&a)?;
         replay.push(&a, out.reward, 1.0, &out.obs, out.done)?;
         ls.episodes.step(out.reward);
-        let next = until.frame(step + 1);
         if out.done {
             ls.episodes.end(&mut logs.train, (next, step + 1), until.repeat, clock.elapsed(), replay.len())?;
             replay.start_episode(env.reset()?)?;
         }
 
-        // Learn.
-        let mut last_batch = None;
-        for _ in 0..cfg.utd {
-            let batch = replay.sample(cfg.batch_size, &device)?;
-            let m = agent.update_critic(&batch)?;
-            ls.means.critic_loss.add(m.critic_loss);
-            ls.means.critic_q_mean.add(m.critic_q_mean);
-            ls.means.target_q_mean.add(m.target_q_mean);
-            last_batch = Some(batch);
-        }
-        if frame >= cfg.warmup {
-            let batch = last_batch.expect("utd ≥ 1");
-            ls.means.actor_loss.add(agent.update_actor(&batch.obs)?);
-            if step % cfg.bc_freq.max(1) == 0 {
-                ls.means.bc_loss.add(agent.bc(&demo_buf.sample(cfg.batch_size, &device)?)?);
-            }
-        }
+        learn(&mut agent, &mut replay, &mut demo_buf, &mut ls.means, cfg, (frame, step))?;
         if log_every.crossed(frame, next) {
             let means = std::mem::take(&mut ls.means);
             logs.learner.write(&LearnerRow { frame: next, step: step + 1, ..means })?;
@@ -679,24 +399,47 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     Ok(())
 }
 
-/// `hammerlab eval RUN_DIR`: re-evaluate a run's checkpoint.
-pub fn eval_checkpoint(cfg: &OffPolicyConfig, run_dir: &Path) -> Result<EvalResult> {
-    let agent = Agent::new(&cfg.agent, cfg.seed)?;
-    agent.load(&run_dir.join("checkpoint.safetensors"))?;
-    let evaluator =
-        Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, cfg.num_eval_episodes, cfg.eval_workers)?
-            .with(cfg.eval_fresh_starts, cfg.save_video);
-    let r = evaluator.reevaluate(run_dir, &mean_action(&agent.actor, Some(cfg.agent.stddev)));
-    r
+/// The replay buffer (the demos first, n-step windows) and the demo buffer BC
+/// samples from (the demos only; one-step windows: only (s, a) is used).
+fn buffers(cfg: &OffPolicyConfig, demos: &Demos) -> Result<(ReplayBuffer, ReplayBuffer)> {
+    let replay_cfg = |stream: &str, nstep: usize| ReplayConfig {
+        obs_dim: OBS,
+        act_dim: ACT,
+        capacity: cfg.replay_buffer_size,
+        nstep,
+        gamma: cfg.discount,
+        seed: derive(cfg.seed, stream, 0),
+    };
+    Ok((demos.replay_buffer(replay_cfg("replay", cfg.nstep))?, demos.replay_buffer(replay_cfg("demos", 1))?))
 }
 
-/// `hammerlab render --policy RUN_DIR`: the checkpoint's mean action filmed
-/// on the run's first evaluation episodes.
-pub fn render_checkpoint(cfg: &OffPolicyConfig, run_dir: &Path, film: &Filming) -> Result<Vec<EpisodeStats>> {
-    let agent = Agent::new(&cfg.agent, cfg.seed)?;
-    agent.load(&run_dir.join("checkpoint.safetensors"))?;
-    let evaluator = Evaluator::new(HammerEnv::load_model(&cfg.env)?, &cfg.env, cfg.seed, film.episodes, 1)?
-        .with(cfg.eval_fresh_starts, false);
-    let stats = evaluator.film(&mean_action(&agent.actor, Some(cfg.agent.stddev)), film);
-    stats
+/// The updates of one agent step: `utd` critic updates on fresh replay batches;
+/// from `warmup` frames on, one actor update on the last of them and, every
+/// `bc_freq` agent steps, a BC step on a demo batch. Their metrics go to `means`.
+fn learn(
+    agent: &mut Agent,
+    replay: &mut ReplayBuffer,
+    demo_buf: &mut ReplayBuffer,
+    means: &mut LearnerRow,
+    cfg: &OffPolicyConfig,
+    (frame, step): (u64, u64),
+) -> Result<()> {
+    let device = agent.device().clone();
+    let mut last_batch = None;
+    for _ in 0..cfg.utd {
+        let batch = replay.sample(cfg.batch_size, &device)?;
+        let m = agent.update_critic(&batch)?;
+        means.critic_loss.add(m.critic_loss);
+        means.critic_q_mean.add(m.critic_q_mean);
+        means.target_q_mean.add(m.target_q_mean);
+        last_batch = Some(batch);
+    }
+    if frame >= cfg.warmup {
+        let batch = last_batch.expect("utd ≥ 1");
+        means.actor_loss.add(agent.update_actor(&batch.obs)?);
+        if step % cfg.bc_freq.max(1) == 0 {
+            means.bc_loss.add(agent.bc(&demo_buf.sample(cfg.batch_size, &device)?)?);
+        }
+    }
+    Ok(())
 }

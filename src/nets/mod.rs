@@ -22,6 +22,7 @@ pub mod critic;
 pub mod ddpg;
 pub mod dist;
 pub mod ema;
+pub mod ensemble;
 pub mod fused;
 pub mod layernorm;
 pub mod linear;
