@@ -15,11 +15,18 @@
 //!   seeded layouts (never the training stream's), its tie-breaks drawn from a
 //!   stream of its own, so when and how often it runs leaves training as it is.
 
-use crate::envs::gridworlds::{GridEnv, GridEnvConfig, GridStep, RewardMode};
-use crate::error::ConfigError;
+mod config;
+mod io;
+
+pub use config::DqnConfig;
+pub use io::{
+    eval_checkpoint, eval_episode, eval_episodes, evaluate_policy, film_episodes, greedy_episode_text,
+    render_checkpoint, trace, EvalEpisode, EvalRow, LearnerRow, TrainRow, CHECKPOINT,
+};
+
+use crate::envs::gridworlds::{GridEnv, GridEnvConfig, GridStep};
 use crate::harness::schedule::Every;
-use crate::harness::{require, JobConfig};
-use crate::logging::{check_interrupt, CsvLog, Mean, Progress, Row, RunDir};
+use crate::logging::{check_interrupt, CsvLog, Progress, Row, RunDir};
 use crate::nets::mlp::{Mlp, MlpConfig};
 use crate::nets::{soft_update, Adam, AdamConfig, Grad};
 use crate::seeding::derive;
@@ -27,67 +34,7 @@ use anyhow::{bail, Context, Result};
 use candle_core::{Device, Tensor, D};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 use std::time::Instant;
-
-/// `cfgs/dqn.yaml`.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct DqnConfig {
-    pub job: String,
-    pub seed: u64,
-    pub env: GridEnvConfig,
-    pub reward: RewardMode,
-    pub gamma: f64,
-    /// Env steps of training.
-    pub num_train_steps: u64,
-    /// Env steps before the first update.
-    pub learning_starts: u64,
-    pub train_every: u64,
-    pub batch_size: usize,
-    pub buffer_size: usize,
-    pub lr: f64,
-    pub hidden_dim: usize,
-    pub double_dqn: bool,
-    pub target_update_every: u64,
-    pub target_tau: f64,
-    pub epsilon_start: f64,
-    pub epsilon_end: f64,
-    pub epsilon_decay_steps: u64,
-    /// Env steps between evaluations (and one at the end).
-    pub eval_every: u64,
-    pub num_eval_episodes: usize,
-    /// Learner metrics are averaged and written every this many env steps.
-    pub log_every: u64,
-}
-
-impl JobConfig for DqnConfig {
-    fn validate(&self) -> Result<(), ConfigError> {
-        use crate::error::{at_least, within};
-        self.env.validate()?;
-        within("seed", self.seed as f64, "[0, inf)")?;
-        within("gamma", self.gamma, "[0, 1]")?;
-        within("lr", self.lr, "(0, inf)")?;
-        for (k, v) in [("num_train_steps", self.num_train_steps), ("train_every", self.train_every)] {
-            at_least(k, v as f64, 1)?;
-        }
-        for (k, v) in [("target_update_every", self.target_update_every), ("eval_every", self.eval_every)] {
-            at_least(k, v as f64, 1)?;
-        }
-        at_least("log_every", self.log_every as f64, 1)?;
-        at_least("learning_starts", self.learning_starts as f64, 0)?;
-        at_least("epsilon_decay_steps", self.epsilon_decay_steps as f64, 0)?;
-        at_least("batch_size", self.batch_size as f64, 1)?;
-        at_least("buffer_size", self.buffer_size as f64, 1)?;
-        require(self.buffer_size >= self.batch_size, "buffer_size", "must be ≥ batch_size")?;
-        at_least("hidden_dim", self.hidden_dim as f64, 1)?;
-        within("target_tau", self.target_tau, "(0, 1]")?;
-        for (k, v) in [("epsilon_start", self.epsilon_start), ("epsilon_end", self.epsilon_end)] {
-            within(k, v, "[0, 1]")?;
-        }
-        at_least("num_eval_episodes", self.num_eval_episodes as f64, 1)
-    }
-}
 
 /// ε at env step `t` (0-based): `epsilon_start` at 0, `epsilon_end` from
 /// `epsilon_decay_steps` on.
@@ -300,248 +247,6 @@ impl Replay {
     }
 }
 
-crate::csv_row! {
-    /// `train.csv`: one row per training episode.
-    pub struct TrainRow {
-        pub frame: u64,
-        pub step: u64,
-        pub episode: u64,
-        pub episode_reward: f64,
-        pub episode_length: usize,
-        pub success: bool,
-        /// Scenario B: steps onto a mine.
-        pub mines_visited: Option<f64>,
-        pub epsilon: f64,
-        pub total_time: f64,
-    }
-}
-
-crate::csv_row! {
-    /// `eval.csv`: greedy episodes on the fixed evaluation layouts, means.
-    pub struct EvalRow {
-        pub frame: u64,
-        pub step: u64,
-        pub episode: u64,
-        pub episode_reward: f64,
-        pub episode_success: f64,
-        pub episode_length: f64,
-        /// Scenario B: mines visited, and those on the mine-blind shortest path.
-        pub mines_visited: Option<f64>,
-        pub baseline_mines: Option<f64>,
-        /// The run's wall time so far, s (as `train.csv`'s `total_time`).
-        pub total_time: f64,
-        /// Seconds this evaluation took.
-        pub eval_time: f64,
-    }
-}
-
-crate::csv_row! {
-    /// `learner.csv`: means since the last row.
-    #[derive(Default)]
-    pub struct LearnerRow {
-        pub frame: u64,
-        pub step: u64,
-        pub loss: Mean,
-        pub q_mean: Mean,
-    }
-}
-
-/// Greedy episodes of `policy` on the `n` evaluation layouts of `seed`: the
-/// `eval.csv` row for env step `step` (`episode` training episodes so far).
-#[allow(clippy::too_many_arguments)]
-pub fn evaluate_policy(
-    env_cfg: &GridEnvConfig,
-    reward: RewardMode,
-    gamma: f64,
-    seed: u64,
-    n: usize,
-    (step, episode, elapsed): (u64, u64, f64),
-    mut policy: impl FnMut(&[f32]) -> Result<usize>,
-) -> Result<EvalRow> {
-    let t0 = std::time::Instant::now();
-    let (mut ret, mut succ, mut len, mut mines, mut base) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for k in 0..n {
-        let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy, &mut |_: &GridEnv| Ok(()))?;
-        ret += e.reward;
-        succ += f64::from(u8::from(e.success));
-        len += e.length as f64;
-        mines += e.mines;
-        base += e.baseline_mines;
-    }
-    let nf = n as f64;
-    let b = matches!(env_cfg, GridEnvConfig::GridworldMines(_));
-    Ok(EvalRow {
-        frame: step,
-        step,
-        episode,
-        episode_reward: ret / nf,
-        episode_success: succ / nf,
-        episode_length: len / nf,
-        mines_visited: b.then_some(mines / nf),
-        baseline_mines: b.then_some(base / nf),
-        total_time: elapsed + t0.elapsed().as_secs_f64(),
-        eval_time: t0.elapsed().as_secs_f64(),
-    })
-}
-
-/// One evaluation episode, on layout `k` of the evaluation stream.
-pub struct EvalEpisode {
-    pub reward: f64,
-    pub success: bool,
-    pub length: usize,
-    pub mines: f64,
-    pub baseline_mines: f64,
-}
-
-/// Evaluation episode `k` (its layout from `derive(seed, "eval", k)`) under `policy`.
-pub fn eval_episode(
-    env_cfg: &GridEnvConfig,
-    reward: RewardMode,
-    gamma: f64,
-    seed: u64,
-    k: usize,
-    policy: &mut impl FnMut(&[f32]) -> Result<usize>,
-    frame: &mut impl FnMut(&GridEnv) -> Result<()>,
-) -> Result<EvalEpisode> {
-    let mut env = GridEnv::new(env_cfg, reward, gamma, derive(seed, "eval", k as u64));
-    let mut obs = env.reset();
-    frame(&env)?;
-    let mut e = EvalEpisode { reward: 0.0, success: false, length: 0, mines: 0.0, baseline_mines: 0.0 };
-    if let GridEnv::Mines(m) = &env {
-        e.baseline_mines = m.baseline_mines() as f64;
-    }
-    loop {
-        let out = env.step(policy(&obs)?)?;
-        frame(&env)?;
-        e.reward += out.reward;
-        e.mines += f64::from(u8::from(out.mine));
-        obs = out.obs;
-        if out.terminated || out.truncated {
-            e.success = out.terminated;
-            e.length = env.t();
-            return Ok(e);
-        }
-    }
-}
-
-/// The checkpoint, written at every evaluation: the online Q-network.
-pub const CHECKPOINT: &str = "checkpoint.safetensors";
-
-/// `hammerlab eval` of a dqn run: its checkpoint's greedy policy on the
-/// `num_eval_episodes` evaluation layouts, ties broken on the stream of the
-/// run's last evaluation (so a finished run's re-evaluation repeats it).
-pub fn eval_checkpoint(cfg: &DqnConfig, dir: &std::path::Path) -> Result<crate::harness::evaluate::EvalResult> {
-    let policy = checkpoint_policy(cfg, dir)?;
-    eval_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, cfg.num_eval_episodes, policy)
-}
-
-/// The checkpoint's greedy policy, ties on the stream of the run's last evaluation.
-fn checkpoint_policy(cfg: &DqnConfig, dir: &std::path::Path) -> Result<impl FnMut(&[f32]) -> Result<usize>> {
-    let mut agent = Agent::new(cfg)?;
-    agent.load(&dir.join(CHECKPOINT))?;
-    let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "eval_ties", cfg.num_train_steps));
-    Ok(move |o: &[f32]| agent.greedy(o, &mut ties))
-}
-
-/// Evaluation episodes 0..n under `policy`, one [`EpisodeStats`] each, every
-/// state passed to `frame` (the reset's and one per step).
-///
-/// [`EpisodeStats`]: crate::harness::evaluate::EpisodeStats
-fn episodes(
-    env_cfg: &GridEnvConfig,
-    reward: RewardMode,
-    gamma: f64,
-    seed: u64,
-    n: usize,
-    mut policy: impl FnMut(&[f32]) -> Result<usize>,
-    frame: &mut impl FnMut(&GridEnv) -> Result<()>,
-) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
-    (0..n)
-        .map(|k| {
-            let e = eval_episode(env_cfg, reward, gamma, seed, k, &mut policy, frame)?;
-            Ok(crate::harness::evaluate::EpisodeStats { reward: e.reward, success: e.success, length: e.length })
-        })
-        .collect()
-}
-
-/// Evaluation episodes 0..n under `policy` (`hammerlab eval` of the gridworld jobs).
-pub fn eval_episodes(
-    env_cfg: &GridEnvConfig,
-    reward: RewardMode,
-    gamma: f64,
-    seed: u64,
-    n: usize,
-    policy: impl FnMut(&[f32]) -> Result<usize>,
-) -> Result<crate::harness::evaluate::EvalResult> {
-    let stats = episodes(env_cfg, reward, gamma, seed, n, policy, &mut |_: &GridEnv| Ok(()))?;
-    Ok(crate::harness::evaluate::EvalResult::of(stats))
-}
-
-/// The same episodes filmed one after another into one MP4 at `out`
-/// (`hammerlab render` of the gridworld jobs), [`crate::envs::picture::FPS`] frames a second.
-pub fn film_episodes(
-    env_cfg: &GridEnvConfig,
-    reward: RewardMode,
-    gamma: f64,
-    seed: u64,
-    n: usize,
-    policy: impl FnMut(&[f32]) -> Result<usize>,
-    out: &std::path::Path,
-) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
-    let (_, w, h) = GridEnv::new(env_cfg, reward, gamma, 0).render_rgb();
-    let mut video = crate::sim::video::VideoWriter::new(out, w, h, crate::envs::picture::FPS)?;
-    let stats = episodes(env_cfg, reward, gamma, seed, n, policy, &mut |env: &GridEnv| video.push(&env.render_rgb().0))?;
-    video.finish()?;
-    Ok(stats)
-}
-
-/// `hammerlab render --policy RUN_DIR` of a dqn run: the checkpoint's greedy
-/// policy on the first evaluation layouts, ties as `hammerlab eval`'s.
-pub fn render_checkpoint(
-    cfg: &DqnConfig,
-    dir: &std::path::Path,
-    film: &crate::harness::evaluate::Filming,
-) -> Result<Vec<crate::harness::evaluate::EpisodeStats>> {
-    film.own_view("dqn", "a picture of the grid")?;
-    let policy = checkpoint_policy(cfg, dir)?;
-    film_episodes(&cfg.env, cfg.reward, cfg.gamma, cfg.seed, film.episodes, policy, &film.out)
-}
-
-/// A greedy episode on evaluation layout 0, as text frames.
-pub fn greedy_episode_text(agent: &Agent, cfg: &DqnConfig) -> Result<String> {
-    let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, derive(cfg.seed, "eval", 0));
-    let mut ties = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "greedy_episode_ties", 0));
-    let mut obs = env.reset();
-    let mut out = format!("step 0\n{}", env.render_text());
-    let names: &[&str] = match cfg.env {
-        GridEnvConfig::GridworldApple(_) => &["left", "right", "down", "up", "use"],
-        GridEnvConfig::GridworldMines(_) => &["left", "right", "down", "up"],
-    };
-    loop {
-        let a = agent.greedy(&obs, &mut ties)?;
-        let s = env.step(a)?;
-        let end = if s.terminated {
-            " (done)"
-        } else if s.truncated {
-            " (time limit)"
-        } else {
-            ""
-        };
-        let mine = if s.mine { ", on a mine" } else { "" };
-        out.push_str(&format!(
-            "step {}: {}, reward {:.3}{mine}{end}\n{}",
-            env.t(),
-            names[a],
-            s.reward,
-            env.render_text()
-        ));
-        obs = s.obs;
-        if s.terminated || s.truncated {
-            return Ok(out);
-        }
-    }
-}
-
 /// The `dqn` job.
 pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
     let start = Instant::now();
@@ -566,17 +271,9 @@ pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
     for step in 0..=cfg.num_train_steps {
         check_interrupt()?;
         if eval_every.at(step) || step == cfg.num_train_steps {
-            let at = (step, episode, start.elapsed().as_secs_f64());
-            let (n, seed) = (cfg.num_eval_episodes, cfg.seed);
-            // Its own stream (per evaluation, as the tabular job's): training never sees it.
-            let mut ties = ChaCha8Rng::seed_from_u64(derive(seed, "eval_ties", step));
-            let row = evaluate_policy(&cfg.env, cfg.reward, cfg.gamma, seed, n, at, |o| agent.greedy(o, &mut ties))?;
-            eval.write(&row)?;
-            agent.save(&run.file(CHECKPOINT))?;
-            let (s, r, l) = (row.episode_success, row.episode_reward, row.episode_length);
-            run.note(&format!("eval step {step}: success {s:.3} return {r:.3} length {l:.1}"))?;
-            bar.message(format!("eval success {s:.2}"));
-            last_success = s;
+            last_success =
+                io::evaluate_and_save(&agent, cfg, run, &mut eval, (step, episode, start.elapsed().as_secs_f64()))?;
+            bar.message(format!("eval success {last_success:.2}"));
         }
         if step == cfg.num_train_steps {
             break;
@@ -629,43 +326,4 @@ pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
         start.elapsed().as_secs_f64(),
         run.file("greedy_episode.txt").display()
     ))
-}
-
-/// `hammerlab trace` for the gridworlds: one CSV row per action (an integer)
-/// on stdout, the grid after each step on stderr.
-pub fn trace(cfg: &DqnConfig, actions: &[(usize, Vec<f64>)]) -> Result<()> {
-    use crate::logging::out_line;
-    let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, cfg.seed);
-    env.reset();
-    let (_, num_actions) = cfg.env.dims();
-    // stdout is the CSV alone; the grid after each step goes to stderr.
-    let picture = |text: String| {
-        use std::io::Write;
-        let _ = std::io::stderr().lock().write_all(text.as_bytes());
-    };
-    out_line("step,reward,terminated,truncated,mine")?;
-    picture(format!("step 0\n{}", env.render_text()));
-    for (line, a) in actions {
-        let action = match a.as_slice() {
-            [v] if v.fract() == 0.0 && *v >= 0.0 && (*v as usize) < num_actions => *v as usize,
-            _ => {
-                let msg = format!("actions line {line}: {a:?} is not an action of this gridworld (0..{num_actions})");
-                return Err(ConfigError::new(msg).into());
-            }
-        };
-        let s = env.step(action)?;
-        out_line(&format!(
-            "{},{:?},{},{},{}",
-            env.t(),
-            s.reward,
-            u8::from(s.terminated),
-            u8::from(s.truncated),
-            u8::from(s.mine)
-        ))?;
-        picture(format!("step {}\n{}", env.t(), env.render_text()));
-        if s.terminated || s.truncated {
-            break;
-        }
-    }
-    Ok(())
 }
