@@ -404,6 +404,13 @@ pub fn run(cfg: &A2cConfig, run: &mut RunDir) -> Result<()> {
     run.say(&format!("a2c: {above} of the last {} training episodes above 100", last20.len()))?;
 
     agent.save(&run.file(CHECKPOINT))?;
+    test_episodes(&mut agent, cfg, run, &mut eval, steps)
+}
+
+/// The test episodes after training, `test_episodes` greedy then as many
+/// sampled, on their own env stream: one `eval.csv` row each (at `steps`), a
+/// `log.txt` line per policy; with `save_video` the first greedy one is filmed.
+fn test_episodes(agent: &mut Agent, cfg: &A2cConfig, run: &mut RunDir, eval: &mut CsvLog, steps: u64) -> Result<()> {
     // Test episodes, greedy and sampled, on their own env stream.
     let mut test_env = CartPole::new(&cfg.env, derive(cfg.seed, "test_env", 0));
     let mut video = None;
@@ -417,7 +424,7 @@ pub fn run(cfg: &A2cConfig, run: &mut RunDir) -> Result<()> {
         for k in 0..cfg.test_episodes {
             let greedy = policy == "greedy";
             let record = greedy && k == 0;
-            let (len, full) = test_episode(&mut agent, &mut test_env, greedy, |e| match (&mut video, record) {
+            let (len, full) = test_episode(agent, &mut test_env, greedy, |e| match (&mut video, record) {
                 (Some((w, _)), true) => w.push(&e.render(600, 400)),
                 _ => Ok(()),
             })?;
