@@ -88,6 +88,35 @@ fn critic_update_uses_two_distinct_targets_and_moves_every_critic() {
 }
 
 #[test]
+fn critic_metrics_are_the_sums_and_means_they_name_on_one_or_two_threads() {
+    // critic_loss = Σ_i mean_b (Q_i(s, a) − y)² and critic_q_mean = mean_i mean_b Q_i(s, a),
+    // both of the critics before the step; y from an agent in the same state
+    // (its td_target draws what the update's draws).
+    use hammerlab::nets::CriticEnsemble;
+    let n = 5;
+    for threads in [1, 2] {
+        let cfg = ac::AgentConfig { learner_threads: threads, ..ac_cfg(n) };
+        let (mut probe, mut agent) = (ac::Agent::new(&cfg, 8).unwrap(), ac::Agent::new(&cfg, 8).unwrap());
+        let b = batch(16, 21);
+        let y = probe.td_target(&b).unwrap().y;
+        let x = CriticEnsemble::input(&b.obs, &b.act).unwrap();
+        let (mut loss, mut q_mean) = (0.0f64, 0.0f64);
+        for i in 0..n {
+            let q = probe.critics.forward_member(i, &x, Grad::Frozen).unwrap();
+            q_mean += q.mean_all().unwrap().to_scalar::<f32>().unwrap() as f64 / n as f64;
+            loss += (&q - &y).unwrap().sqr().unwrap().mean_all().unwrap().to_scalar::<f32>().unwrap() as f64;
+        }
+        let m = agent.update_critic(&b).unwrap();
+        assert!(
+            (m.critic_loss - loss).abs() < 1e-5 * loss.abs().max(1.0),
+            "threads {threads}: {} vs {loss}",
+            m.critic_loss
+        );
+        assert!((m.critic_q_mean - q_mean).abs() < 1e-6, "threads {threads}: {} vs {q_mean}", m.critic_q_mean);
+    }
+}
+
+#[test]
 fn actor_update_leaves_critics_alone_and_bc_lowers_its_loss() {
     let mut agent = ac::Agent::new(&ac_cfg(2), 4).unwrap();
     let critics = flat(&agent.critics);
