@@ -244,11 +244,11 @@ pub fn execute(job: &Job, composed: &Composed, opts: RunOptions) -> Result<()> {
         let _ = std::fs::remove_file(run.file(crate::snapshot::FILE));
     }
     if !opts.no_tensorboard {
-        crate::logging::tensorboard::attach(&run.path, &composed.to_yaml());
+        run.enable_tensorboard(&composed.to_yaml());
     }
     let t0 = std::time::Instant::now();
     let result = (job.run)(composed, &mut run);
-    let result = result.and(crate::logging::tensorboard::detach(&run.path));
+    let result = result.and(run.close_tensorboard());
     // The whole run's wall time, segments before a resume included.
     let wall = run.resumed_after_s + t0.elapsed().as_secs_f64();
     match &result {

@@ -25,7 +25,7 @@ use candle_core::{DType, Device, Tensor};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use crate::logging::CsvLog;
+use crate::logging::{CsvLog, RunDir};
 use crate::nets::{Adam, Params};
 
 /// The resume file inside a run directory.
@@ -201,23 +201,16 @@ impl CsvMarks {
             let name = l.path().file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             marks.insert(name, l.bytes());
         }
-        // The run's TensorBoard event file is cut back like the CSVs.
-        if let Some(dir) = logs.first().and_then(|l| l.path().parent()) {
-            if let Some((name, len)) = crate::logging::tensorboard::mark(dir)? {
-                marks.insert(name, len);
-            }
-        }
         Ok(CsvMarks(marks))
     }
 
-    /// Reopen `name` in `dir` cut back to its mark, or create it when there is no snapshot.
-    pub fn open(marks: Option<&CsvMarks>, dir: &Path, name: &str, columns: &[&'static str]) -> Result<CsvLog> {
+    /// Reopen the run's log `name` cut back to its mark, or create it when there is no snapshot.
+    pub fn open(marks: Option<&CsvMarks>, run: &mut RunDir, name: &str, columns: &[&'static str]) -> Result<CsvLog> {
         match marks {
-            None => CsvLog::create(dir.join(name), columns),
+            None => run.csv(name, columns),
             Some(m) => {
                 let Some(&len) = m.0.get(name) else { bail!("resume state has no length for {name}") };
-                crate::logging::tensorboard::resume(dir, &m.0)?;
-                CsvLog::resume(dir.join(name), columns, len)
+                run.csv_resumed(name, columns, len, &m.0)
             }
         }
     }

@@ -340,8 +340,8 @@ pub fn run(cfg: &A2cConfig, run: &mut RunDir) -> Result<()> {
     let mut env = CartPole::new(&cfg.env, derive(cfg.seed, "train_env", 0));
     let mut sample_rng = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "replay", 0));
     let mut buffer: VecDeque<Transition> = VecDeque::with_capacity(cfg.buffer_size);
-    let mut train = CsvLog::create(run.file("train.csv"), TrainRow::COLUMNS)?;
-    let mut eval = CsvLog::create(run.file("eval.csv"), EvalRow::COLUMNS)?;
+    let mut train = run.csv("train.csv", TrainRow::COLUMNS)?;
+    let mut eval = run.csv("eval.csv", EvalRow::COLUMNS)?;
     run.say(&format!(
         "a2c: cart-pole ({} steps), {} episodes, γ {}, batch {} of the last {} rows",
         cfg.env.max_steps, cfg.episodes, cfg.gamma, cfg.batch_size, cfg.buffer_size

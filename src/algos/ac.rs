@@ -341,7 +341,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     } else {
         replay.start_episode(env.obs())?;
     }
-    let mut logs = HammerLogs::open::<LearnerRow>(&run.path, marks.as_ref(), "learner.csv")?;
+    let mut logs = HammerLogs::open::<LearnerRow>(run, marks.as_ref(), "learner.csv")?;
     io::announce(cfg, run, &demo_buf, resumed.then_some((until.frame(ls.step), ls.step)))?;
 
     // 1. Behaviour cloning on the demos (done already when resuming).

@@ -432,10 +432,9 @@ pub fn run(cfg: &HerJobConfig, run: &mut RunDir) -> Result<()> {
         let snap = run.file(crate::snapshot::FILE);
         run.say(&format!("resuming at frame {} (epoch {}) from {}", job.ls.step, job.ls.epoch, snap.display()))?;
     }
-    let dir = run.path.clone();
-    let mut train = CsvMarks::open(marks.as_ref(), &dir, "train.csv", TrainRow::COLUMNS)?;
-    let mut eval = CsvMarks::open(marks.as_ref(), &dir, "eval.csv", EvalRow::COLUMNS)?;
-    let mut learner = CsvMarks::open(marks.as_ref(), &dir, "learner.csv", LearnerRow::COLUMNS)?;
+    let mut train = CsvMarks::open(marks.as_ref(), run, "train.csv", TrainRow::COLUMNS)?;
+    let mut eval = CsvMarks::open(marks.as_ref(), run, "eval.csv", EvalRow::COLUMNS)?;
+    let mut learner = CsvMarks::open(marks.as_ref(), run, "learner.csv", LearnerRow::COLUMNS)?;
     let (name, strategy) = (cfg.env.name.name(), format!("{:?}", cfg.her.strategy).to_lowercase());
     let (k, epochs, per_epoch) = (cfg.her.k, cfg.n_epochs, cfg.steps_per_epoch());
     run.say(&format!("her: {name} DDPG + HER ({strategy}, k={k}), {epochs} epochs × {per_epoch} env steps"))?;

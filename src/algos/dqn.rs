@@ -26,7 +26,7 @@ pub use io::{
 
 use crate::envs::gridworlds::{GridEnv, GridEnvConfig, GridStep};
 use crate::harness::schedule::Every;
-use crate::logging::{check_interrupt, CsvLog, Progress, Row, RunDir};
+use crate::logging::{check_interrupt, Progress, Row, RunDir};
 use crate::nets::mlp::{Mlp, MlpConfig};
 use crate::nets::{soft_update, Adam, AdamConfig, Grad};
 use crate::seeding::derive;
@@ -254,9 +254,9 @@ pub fn run(cfg: &DqnConfig, run: &mut RunDir) -> Result<()> {
     let (obs_dim, _) = cfg.env.dims();
     let mut replay = Replay::new(obs_dim, cfg.buffer_size, derive(cfg.seed, "replay", 0));
     let mut env = GridEnv::new(&cfg.env, cfg.reward, cfg.gamma, derive(cfg.seed, "train_env", 0));
-    let mut train = CsvLog::create(run.file("train.csv"), TrainRow::COLUMNS)?;
-    let mut eval = CsvLog::create(run.file("eval.csv"), EvalRow::COLUMNS)?;
-    let mut learner = CsvLog::create(run.file("learner.csv"), LearnerRow::COLUMNS)?;
+    let mut train = run.csv("train.csv", TrainRow::COLUMNS)?;
+    let mut eval = run.csv("eval.csv", EvalRow::COLUMNS)?;
+    let mut learner = run.csv("learner.csv", LearnerRow::COLUMNS)?;
     let scenario = match cfg.env {
         GridEnvConfig::GridworldApple(ref c) => format!("gridworld_apple {0}×{0}", c.size),
         GridEnvConfig::GridworldMines(ref c) => format!("gridworld_mines {0}×{0}", c.size),

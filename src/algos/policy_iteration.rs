@@ -9,7 +9,7 @@
 
 use crate::error::ConfigError;
 use crate::harness::{require, JobConfig};
-use crate::logging::{check_interrupt, CsvLog, Row, RunDir};
+use crate::logging::{check_interrupt, Row, RunDir};
 use anyhow::{bail, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -294,7 +294,7 @@ pub fn run(cfg: &PolicyIterationConfig, run: &mut RunDir) -> Result<()> {
         Method::PolicyIteration => policy_iteration(&mdp, cfg.initial(&mdp), cfg.max_iterations)?,
         Method::ValueIteration => value_iteration(&mdp, cfg.tolerance, cfg.max_iterations)?,
     };
-    let mut log = CsvLog::create(run.file("iterations.csv"), IterationRow::COLUMNS)?;
+    let mut log = run.csv("iterations.csv", IterationRow::COLUMNS)?;
     for (k, it) in iters.iter().enumerate() {
         check_interrupt()?;
         for s in 0..mdp.states.len() {
@@ -315,7 +315,7 @@ pub fn run(cfg: &PolicyIterationConfig, run: &mut RunDir) -> Result<()> {
         }
     }
     let last = iters.last().expect("at least one iteration");
-    let mut eval = CsvLog::create(run.file("eval.csv"), ValueRow::COLUMNS)?;
+    let mut eval = run.csv("eval.csv", ValueRow::COLUMNS)?;
     for s in 0..mdp.states.len() {
         let (state, action) = (mdp.states[s].clone(), mdp.actions[last.improved[s]].clone());
         eval.write(&ValueRow { state, value: last.v[s], action, iterations: iters.len() })?;

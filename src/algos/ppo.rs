@@ -294,7 +294,7 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     if resumed {
         crate::snapshot::ensure_before_end(ls.step, until.total_steps)?;
     }
-    let mut logs = HammerLogs::open::<PpoRow>(&run.path, marks.as_ref(), "ppo.csv")?;
+    let mut logs = HammerLogs::open::<PpoRow>(run, marks.as_ref(), "ppo.csv")?;
     io::announce(cfg, run, demos.1.len() / ACT, resumed.then_some((until.frame(ls.step), ls.step)))?;
 
     // 1. BC pretraining, then freeze the reference (done already when resuming).

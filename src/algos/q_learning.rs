@@ -5,7 +5,7 @@
 //! The horizon ends an episode without being a terminal (it bootstraps).
 
 use crate::envs::gridworld::{Action, Cell, GridConfig, Gridworld, Outcome, Rewards};
-use crate::logging::{check_interrupt, CsvLog, Progress, Row, RunDir};
+use crate::logging::{check_interrupt, Progress, Row, RunDir};
 use anyhow::{bail, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -387,8 +387,8 @@ crate::csv_row! {
 /// The `gridworld` job: train each selected scenario, print and log results.
 pub fn run(cfg: &QLearningConfig, run: &mut RunDir) -> Result<Vec<ScenarioResult>> {
     let names = selected(cfg)?;
-    let mut train = CsvLog::create(run.file("train.csv"), TrainRow::COLUMNS)?;
-    let mut eval = CsvLog::create(run.file("eval.csv"), EvalRow::COLUMNS)?;
+    let mut train = run.csv("train.csv", TrainRow::COLUMNS)?;
+    let mut eval = run.csv("eval.csv", EvalRow::COLUMNS)?;
     let mut results = Vec::new();
     for name in names {
         let rewards = cfg.scenarios[&name];

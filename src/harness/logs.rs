@@ -4,7 +4,7 @@
 use crate::logging::{CsvLog, Row};
 use crate::snapshot::CsvMarks;
 use anyhow::Result;
-use std::path::Path;
+use crate::logging::RunDir;
 
 pub use super::episodes::TrainRow;
 
@@ -50,8 +50,8 @@ pub struct HammerLogs {
 impl HammerLogs {
     /// Create the logs in `dir`, or with `marks` (a resume) reopen each cut
     /// back to its mark; the learner's log is `learner_file` with `L`'s columns.
-    pub fn open<L: Row>(dir: &Path, marks: Option<&CsvMarks>, learner_file: &str) -> Result<Self> {
-        let open = |name: &str, columns: &'static [&'static str]| CsvMarks::open(marks, dir, name, columns);
+    pub fn open<L: Row>(run: &mut RunDir, marks: Option<&CsvMarks>, learner_file: &str) -> Result<Self> {
+        let mut open = |name: &str, columns: &'static [&'static str]| CsvMarks::open(marks, run, name, columns);
         Ok(HammerLogs {
             train: open("train.csv", TrainRow::COLUMNS)?,
             eval: open("eval.csv", EvalRow::COLUMNS)?,

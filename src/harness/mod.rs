@@ -104,7 +104,11 @@ pub fn save_snapshot_of(
 }
 
 /// Write the run's snapshot of `parts` (after syncing the CSVs whose lengths it marks).
-pub fn save_snapshot(run: &RunDir, marks: CsvMarks, clock: &Clock, parts: &[(&str, &dyn Resumable)]) -> Result<()> {
+pub fn save_snapshot(run: &RunDir, mut marks: CsvMarks, clock: &Clock, parts: &[(&str, &dyn Resumable)]) -> Result<()> {
+    // The run's TensorBoard event file is cut back like the CSVs.
+    if let Some((name, len)) = run.board_mark()? {
+        marks.0.insert(name, len);
+    }
     let mut st = State::new();
     for (key, part) in parts {
         part.save_state(&mut st, key)?;

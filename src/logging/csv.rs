@@ -7,6 +7,8 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use super::tensorboard::Sink;
+
 /// One CSV value. Numbers are written as numbers; `Missing` (an absent value)
 /// is an empty field, which pandas and polars read as null.
 #[derive(Debug, Clone, PartialEq)]
@@ -85,15 +87,20 @@ pub struct CsvLog {
     /// Bytes in the file (header included): everything written is flushed.
     bytes: u64,
     /// The run's TensorBoard event file, which gets every row's numbers too.
-    tb: Option<super::tensorboard::Sink>,
+    tb: Option<Sink>,
 }
 
 impl CsvLog {
-    /// Create (truncate) `path` and write the header.
+    /// Create (truncate) `path` and write the header. (A run's logs come from
+    /// [`super::RunDir::csv`], which gives them the run's event file too.)
     pub fn create(path: impl AsRef<Path>, columns: &[&'static str]) -> Result<Self> {
+        Self::create_with(path, columns, None)
+    }
+
+    /// [`CsvLog::create`] whose rows also go to the event file `tb`.
+    pub fn create_with(path: impl AsRef<Path>, columns: &[&'static str], tb: Option<Sink>) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         let file = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
-        let tb = super::tensorboard::sink(path.parent().unwrap_or(Path::new("")))?;
         let mut log = CsvLog { path, columns: columns.to_vec(), out: BufWriter::new(file), rows: 0, bytes: 0, tb };
         let header = columns.join(",");
         writeln!(log.out, "{header}").and_then(|_| log.out.flush()).with_context(|| log.io_context())?;
@@ -106,6 +113,11 @@ impl CsvLog {
     /// them (rows written after that point, a half-written last row) is cut
     /// off. The header must be this schema's.
     pub fn resume(path: impl AsRef<Path>, columns: &[&'static str], bytes: u64) -> Result<Self> {
+        Self::resume_with(path, columns, bytes, None)
+    }
+
+    /// [`CsvLog::resume`] whose rows also go to the event file `tb`.
+    pub fn resume_with(path: impl AsRef<Path>, columns: &[&'static str], bytes: u64, tb: Option<Sink>) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         let header = columns.join(",");
         let (file, kept) = crate::base::durable::reopen_at_mark(&path, bytes, |kept| {
@@ -120,7 +132,6 @@ impl CsvLog {
             }
         })?;
         let rows = kept.iter().filter(|&&b| b == b'\n').count() as u64 - 1;
-        let tb = super::tensorboard::sink(path.parent().unwrap_or(Path::new("")))?;
         Ok(CsvLog { path, columns: columns.to_vec(), out: BufWriter::new(file), rows, bytes, tb })
     }
 

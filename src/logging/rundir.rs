@@ -4,7 +4,11 @@
 use anyhow::{Context, Result};
 use std::fs::{File, OpenOptions};
 use std::io::Write;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+use super::tensorboard::Board;
+use super::CsvLog;
 
 /// A run's folder and its text log.
 pub struct RunDir {
@@ -14,6 +18,8 @@ pub struct RunDir {
     /// Wall time of the run before this process resumed it (0 for a fresh run).
     pub resumed_after_s: f64,
     log: File,
+    /// The run's TensorBoard event file (none with `logging.tensorboard=false`).
+    board: Option<Board>,
 }
 
 /// Hydra's `override_dirname`: overrides sorted, joined by commas, with
@@ -64,7 +70,7 @@ impl RunDir {
             .append(true)
             .open(&log_path)
             .with_context(|| format!("cannot create {}", log_path.display()))?;
-        Ok(RunDir { path, resume: false, resumed_after_s: 0.0, log })
+        Ok(RunDir { path, resume: false, resumed_after_s: 0.0, log, board: None })
     }
 
     /// A file inside the run directory.
@@ -87,8 +93,52 @@ impl RunDir {
 
     /// A video this run wrote, named in its TensorBoard event file (a text
     /// summary `videos`: the path inside the run, at the last row's step).
-    pub fn note_video(&self, path: &Path) -> Result<()> {
-        super::tensorboard::note_file("videos", path)
+    pub fn note_video(&mut self, path: &Path) -> Result<()> {
+        match &mut self.board {
+            Some(b) => b.note_file("videos", path),
+            None => Ok(()),
+        }
+    }
+
+    /// Give the run a TensorBoard event file, which every CSV log it opens
+    /// writes to as well; `config_yaml` goes in first, as text.
+    pub fn enable_tensorboard(&mut self, config_yaml: &str) {
+        self.board = Some(Board::new(&self.path, config_yaml));
+    }
+
+    /// The run is over: its event file (if any) is flushed, fsynced and closed.
+    pub fn close_tensorboard(&mut self) -> Result<()> {
+        self.board.take().map_or(Ok(()), Board::close)
+    }
+
+    /// Create the CSV log `name` in the run, its rows going to the event file too.
+    pub fn csv(&mut self, name: &str, columns: &[&'static str]) -> Result<CsvLog> {
+        let tb = self.board.as_mut().map(Board::sink).transpose()?;
+        CsvLog::create_with(self.file(name), columns, tb)
+    }
+
+    /// Reopen the CSV log `name` cut back to `bytes` (a resume), the event
+    /// file first at the snapshot's `marks` (its name and length among them).
+    pub fn csv_resumed(
+        &mut self,
+        name: &str,
+        columns: &[&'static str],
+        bytes: u64,
+        marks: &BTreeMap<String, u64>,
+    ) -> Result<CsvLog> {
+        let tb = match &mut self.board {
+            Some(b) => {
+                b.resume(marks)?;
+                Some(b.sink()?)
+            }
+            None => None,
+        };
+        CsvLog::resume_with(self.file(name), columns, bytes, tb)
+    }
+
+    /// The event file's name and length after an fsync, for a snapshot's marks.
+    pub fn board_mark(&self) -> Result<Option<(String, u64)>> {
+        self.board.as_ref().map_or(Ok(None), Board::mark)
     }
 
     /// Print a line and append it to `log.txt`.

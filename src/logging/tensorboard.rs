@@ -37,11 +37,11 @@
 //! directory, and every [`super::CsvLog`] opened in it writes here.
 
 use anyhow::{bail, Context, Result};
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, Mutex};
 
 /// Logs (by file stem) whose TensorBoard step is their `step` column: every
 /// row of `pretrain.csv` is at frame 0.
@@ -435,108 +435,96 @@ pub fn read_dir(dir: &Path) -> Result<Vec<Event>> {
 /// A run directory's event file, shared by the CSV logs in it.
 pub type Sink = Arc<Mutex<EventFile>>;
 
-struct Slot {
+/// A run's TensorBoard output, owned by its [`super::RunDir`] (which hands the
+/// event file to each CSV log it opens): the resolved config goes in first as
+/// text; the file is started at the first log the run opens.
+pub struct Board {
+    dir: PathBuf,
     config_yaml: String,
     file: Option<Sink>,
 }
 
-fn runs() -> &'static Mutex<HashMap<PathBuf, Slot>> {
-    static RUNS: OnceLock<Mutex<HashMap<PathBuf, Slot>>> = OnceLock::new();
-    RUNS.get_or_init(|| Mutex::new(HashMap::new()))
-}
-
-/// Enable event files for the run in `dir`; its resolved config goes in as text.
-pub fn attach(dir: &Path, config_yaml: &str) {
-    runs()
-        .lock()
-        .expect("tensorboard registry")
-        .insert(dir.to_path_buf(), Slot { config_yaml: config_yaml.into(), file: None });
-}
-
-/// The run in `dir` is over: its event file is flushed, fsynced and closed.
-pub fn detach(dir: &Path) -> Result<()> {
-    let slot = runs().lock().expect("tensorboard registry").remove(dir);
-    if let Some(sink) = slot.and_then(|s| s.file) {
-        sink.lock().expect("event file").sync()?;
+impl Board {
+    /// Event files for the run in `dir`; its resolved config goes in as text.
+    pub fn new(dir: &Path, config_yaml: &str) -> Self {
+        Board { dir: dir.to_path_buf(), config_yaml: config_yaml.into(), file: None }
     }
-    Ok(())
-}
 
-/// Remove the event files in `dir` but `keep`: a run that starts over (its
-/// CSVs recreated) or continues one marked file leaves no older steps behind.
-fn remove_others(dir: &Path, keep: Option<&str>) -> Result<()> {
-    for f in event_files(dir).unwrap_or_default() {
-        if f.file_name().and_then(|n| n.to_str()) != keep {
-            std::fs::remove_file(&f).with_context(|| format!("cannot remove the old {}", f.display()))?;
+    /// The event file, started now if the run has none yet.
+    pub fn sink(&mut self) -> Result<Sink> {
+        match &self.file {
+            Some(s) => Ok(s.clone()),
+            None => self.start(None),
         }
     }
-    Ok(())
-}
 
-fn start(dir: &Path, slot: &mut Slot, resume_at: Option<(&str, u64)>) -> Result<Sink> {
-    remove_others(dir, resume_at.map(|(name, _)| name))?;
-    let file = match resume_at {
-        Some((name, len)) => EventFile::resume(&dir.join(name), len)?,
-        None => {
-            let mut f = EventFile::create(dir)?;
-            let indented: String = slot.config_yaml.lines().map(|l| format!("    {l}\n")).collect();
-            f.text(Some(0), "config", &indented)?;
-            f.flush()?;
-            f
+    /// Open the event file at a snapshot's marks (before the CSVs reopen):
+    /// the marked file cut back to its length, or a new file when the
+    /// snapshot marks none (taken with event files off, or before they existed).
+    pub fn resume(&mut self, marks: &BTreeMap<String, u64>) -> Result<()> {
+        if self.file.is_some() {
+            return Ok(());
         }
-    };
-    let sink = Arc::new(Mutex::new(file));
-    slot.file = Some(sink.clone());
-    Ok(sink)
-}
-
-/// The event file of the run in `dir`, started now if it has none yet; None
-/// when the run has no event files (`logging.tensorboard=false`, or not a run).
-pub fn sink(dir: &Path) -> Result<Option<Sink>> {
-    let mut runs = runs().lock().expect("tensorboard registry");
-    let Some(slot) = runs.get_mut(dir) else { return Ok(None) };
-    match &slot.file {
-        Some(s) => Ok(Some(s.clone())),
-        None => start(dir, slot, None).map(Some),
+        // A marked file the user deleted: start a new one (TensorBoard then shows the resumed part only).
+        let marked = marks.iter().find(|(k, _)| k.starts_with(PREFIX) && self.dir.join(k).is_file());
+        self.start(marked.map(|(k, &v)| (k.as_str(), v)))?;
+        Ok(())
     }
-}
 
-/// Open the run's event file at a snapshot's marks (before its CSVs reopen):
-/// the marked file cut back to its length, or a new file when the snapshot
-/// marks none (taken with event files off, or before they existed).
-pub fn resume(dir: &Path, marks: &BTreeMap<String, u64>) -> Result<()> {
-    let mut runs = runs().lock().expect("tensorboard registry");
-    let Some(slot) = runs.get_mut(dir) else { return Ok(()) };
-    if slot.file.is_some() {
-        return Ok(());
+    /// The event file's name and length after an fsync, for a snapshot's marks.
+    pub fn mark(&self) -> Result<Option<(String, u64)>> {
+        let Some(sink) = &self.file else { return Ok(None) };
+        let mut f = sink.lock().expect("event file");
+        f.sync()?;
+        Ok(Some((f.name(), f.bytes())))
     }
-    // A marked file the user deleted: start a new one (TensorBoard then shows the resumed part only).
-    let marked = marks.iter().find(|(k, _)| k.starts_with(PREFIX) && dir.join(k).is_file());
-    start(dir, slot, marked.map(|(k, &v)| (k.as_str(), v)))?;
-    Ok(())
-}
 
-/// The run's event file's name and length after an fsync, for a snapshot's marks.
-pub fn mark(dir: &Path) -> Result<Option<(String, u64)>> {
-    let file = runs().lock().expect("tensorboard registry").get(dir).and_then(|s| s.file.clone());
-    let Some(sink) = file else { return Ok(None) };
-    let mut f = sink.lock().expect("event file");
-    f.sync()?;
-    Ok(Some((f.name(), f.bytes())))
-}
+    /// A text summary `tag` naming `path` (a file inside the run, as a video
+    /// in `RUN/videos/`) relative to the run, at the last row's step.
+    pub fn note_file(&mut self, tag: &str, path: &Path) -> Result<()> {
+        let Ok(rel) = path.strip_prefix(&self.dir) else { return Ok(()) };
+        let rel = rel.display().to_string();
+        let sink = self.sink()?;
+        let mut f = sink.lock().expect("event file");
+        f.text(None, tag, &rel)?;
+        f.flush()
+    }
 
-/// A text summary in the event file of the run that holds `path` (a video in
-/// `RUN/videos/`): `tag` = its path relative to the run, at the last row's step.
-pub fn note_file(tag: &str, path: &Path) -> Result<()> {
-    let registered: Vec<PathBuf> = runs().lock().expect("tensorboard registry").keys().cloned().collect();
-    let Some(dir) = registered.into_iter().filter(|d| path.starts_with(d)).max_by_key(|d| d.as_os_str().len()) else {
-        return Ok(());
-    };
-    let Some(sink) = sink(&dir)? else { return Ok(()) };
-    let rel = path.strip_prefix(&dir).unwrap_or(path);
-    let mut f = sink.lock().expect("event file");
-    f.text(None, tag, &rel.display().to_string())?;
-    f.flush()
+    /// The run is over: its event file is flushed, fsynced and closed.
+    pub fn close(self) -> Result<()> {
+        if let Some(sink) = self.file {
+            sink.lock().expect("event file").sync()?;
+        }
+        Ok(())
+    }
+
+    /// Remove the event files in the run but `keep`: a run that starts over
+    /// (its CSVs recreated) or continues one marked file leaves no older steps behind.
+    fn remove_others(&self, keep: Option<&str>) -> Result<()> {
+        for f in event_files(&self.dir).unwrap_or_default() {
+            if f.file_name().and_then(|n| n.to_str()) != keep {
+                std::fs::remove_file(&f).with_context(|| format!("cannot remove the old {}", f.display()))?;
+            }
+        }
+        Ok(())
+    }
+
+    fn start(&mut self, resume_at: Option<(&str, u64)>) -> Result<Sink> {
+        self.remove_others(resume_at.map(|(name, _)| name))?;
+        let file = match resume_at {
+            Some((name, len)) => EventFile::resume(&self.dir.join(name), len)?,
+            None => {
+                let mut f = EventFile::create(&self.dir)?;
+                let indented: String = self.config_yaml.lines().map(|l| format!("    {l}\n")).collect();
+                f.text(Some(0), "config", &indented)?;
+                f.flush()?;
+                f
+            }
+        };
+        let sink = Arc::new(Mutex::new(file));
+        self.file = Some(sink.clone());
+        Ok(sink)
+    }
 }
 
 #[cfg(test)]

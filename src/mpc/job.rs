@@ -14,7 +14,7 @@
 use super::planner::Planner;
 use super::task::End;
 use super::MpcConfig;
-use crate::logging::{check_interrupt, Cell, CsvLog, Progress, RunDir};
+use crate::logging::{check_interrupt, Cell, Progress, RunDir};
 use crate::sim::render::Renderer;
 use crate::sim::video::VideoWriter;
 use crate::sim::Data;
@@ -44,7 +44,7 @@ pub fn run(cfg: &MpcConfig, run: &mut RunDir) -> Result<()> {
     columns.push("total");
     columns.extend(task.metric_names());
     columns.extend(["best_cost", "nominal_cost", "best", "failed", "planner_ms", "real_time_factor"]);
-    let mut log = CsvLog::create(run.file("mpc.csv"), &columns)?;
+    let mut log = run.csv("mpc.csv", &columns)?;
 
     let mut video = None;
     if cfg.save_video {
@@ -150,7 +150,7 @@ pub fn run(cfg: &MpcConfig, run: &mut RunDir) -> Result<()> {
     let plan_ms = plan_s / steps.max(1) as f64 * 1e3;
     cols.extend(["simulated_s", "wall_s", "real_time_factor", "planner_ms_mean", "threads"]);
     row.extend([sim.into(), wall.into(), rtf.into(), plan_ms.into(), r.planner.threads.into()]);
-    let mut eval = CsvLog::create(run.file("eval.csv"), &cols)?;
+    let mut eval = run.csv("eval.csv", &cols)?;
     eval.row(&row)?;
     let text: Vec<String> = summary.iter().map(|(k, v)| format!("{k} {}", show(v))).collect();
     run.say(&format!(

@@ -121,8 +121,8 @@ fn ppo_collection_keeps_each_episodes_last_observation() {
     let mut venv = VecEnv::new(vec![make(0), make(1)], Arc::new(Workers::new(2).unwrap()), 2).unwrap();
     let mut agent = Agent::new(&cfg.agent, cfg.seed).unwrap();
     let dir = crate::common::tmp("ppo");
-    std::fs::create_dir_all(&dir).unwrap();
-    let mut logs = HammerLogs::open::<PpoRow>(&dir, None, "ppo.csv").unwrap();
+    let mut run = hammerlab::logging::RunDir::create(dir.clone(), "").unwrap();
+    let mut logs = HammerLogs::open::<PpoRow>(&mut run, None, "ppo.csv").unwrap();
     let until = Until::frames(cfg.num_train_frames, cfg.env.action_repeat);
     // An odd count: env 0 takes the one step over (steps / 2 + 1, then steps / 2).
     let steps = 2 * (cfg.env.episode_length + 7) + 1;

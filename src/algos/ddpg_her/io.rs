@@ -252,7 +252,7 @@ pub(super) fn evaluate_epoch(
     cfg: &HerJobConfig,
     epoch: u64,
     model: &Arc<crate::sim::Model>,
-    run: &crate::logging::RunDir,
+    run: &mut crate::logging::RunDir,
 ) -> Result<EvalOutcome> {
     if !cfg.save_video {
         return evaluate(agent, env, cfg.num_eval_episodes, None);
