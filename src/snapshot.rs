@@ -8,7 +8,7 @@
 //! whole snapshot.
 //!
 //! What goes in is up to the parts: each implements [`Resumable`] in its own
-//! module (the agents, the replay buffer, the training env's episode tape, an
+//! module (the agents, the replay buffer, the training env's episode record, an
 //! RNG, a loop's counters), and a training loop lists its parts once, by key
 //! (`crate::harness::restore`, `save_snapshot`). Plain serde structs are resumable as they
 //! are ([`PlainState`]).

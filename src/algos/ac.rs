@@ -20,7 +20,7 @@ pub use io::{eval_checkpoint, render_checkpoint, AgentState, LearnerRow};
 
 use crate::buffers::replay::{Batch, ReplayBuffer, ReplayConfig};
 use crate::envs::hammer::{HammerEnv, ACT, OBS};
-use crate::envs::tape::TapedEnv;
+use crate::envs::recorded::RecordedEnv;
 use crate::harness::evaluate::mean_action;
 use crate::harness::{
     demos::{pretrain, Demos},
@@ -330,7 +330,7 @@ pub fn run(cfg: &OffPolicyConfig, run: &mut RunDir) -> Result<()> {
     let mut agent = Agent::new(&cfg.agent, cfg.seed)?;
     let mut demos = Demos::load(&cfg.demos)?;
     let (mut replay, mut demo_buf) = buffers(cfg, &demos)?;
-    let mut env = TapedEnv::new(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
+    let mut env = RecordedEnv::new(model.clone(), &cfg.env, derive(cfg.seed, "train_env", 0))?;
     let until = Until::frames(cfg.num_train_frames, cfg.env.action_repeat);
     let (eval_every, log_every) = (Every::new(cfg.eval_every_frames), Every::new(cfg.log_every_frames));
     let mut ls = LoopState::default();

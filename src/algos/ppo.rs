@@ -36,7 +36,7 @@ pub use io::{eval_checkpoint, eval_frames, render_checkpoint, std_profile, Agent
 
 use crate::buffers::rollout::{ppo_clip_loss, RolloutBatch, RolloutBuffer, RolloutStep};
 use crate::envs::hammer::{HammerEnv, ACT, OBS};
-use crate::envs::tape::TapedEnv;
+use crate::envs::recorded::RecordedEnv;
 use crate::envs::vec::{VecEnv, Workers};
 use crate::harness::demos::{pretrain, Demos};
 use crate::harness::episodes::Episodes;
@@ -284,7 +284,7 @@ pub fn run(cfg: &OnPolicyConfig, run: &mut RunDir) -> Result<()> {
     let eval_threads = Evaluator::threads(cfg.eval_workers, cfg.num_eval_episodes);
     let pool = Arc::new(Workers::new(cfg.env_threads.min(cfg.num_envs).max(eval_threads))?);
     let envs = (0..cfg.num_envs)
-        .map(|k| TapedEnv::new(model.clone(), &cfg.env, derive(cfg.seed, "train_env", k as u64)))
+        .map(|k| RecordedEnv::new(model.clone(), &cfg.env, derive(cfg.seed, "train_env", k as u64)))
         .collect::<Result<Vec<_>>>()?;
     let mut env = VecEnv::new(envs, pool.clone(), cfg.env_threads)?;
     let mut ls = LoopState::default();
@@ -370,7 +370,7 @@ fn pretrain_reference(
 #[allow(clippy::too_many_arguments)]
 fn iteration(
     agent: &mut Agent,
-    env: &mut VecEnv<TapedEnv>,
+    env: &mut VecEnv<RecordedEnv>,
     roll: &mut RolloutBuffer,
     steps: usize,
     cfg: &OnPolicyConfig,
@@ -462,7 +462,7 @@ pub fn fill(
 /// counting steps and writing `train.csv` rows in (time, env) order.
 pub fn collect(
     agent: &mut Agent,
-    env: &mut VecEnv<TapedEnv>,
+    env: &mut VecEnv<RecordedEnv>,
     steps: usize,
     ls: &mut LoopState,
     logs: &mut HammerLogs,

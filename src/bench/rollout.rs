@@ -16,7 +16,7 @@
 use crate::algos::ppo::{self, OnPolicyConfig, Segment};
 use crate::buffers::rollout::RolloutBuffer;
 use crate::envs::hammer::{HammerEnv, ACT, OBS};
-use crate::envs::tape::TapedEnv;
+use crate::envs::recorded::RecordedEnv;
 use crate::envs::vec::{VecEnv, Workers};
 use crate::harness::evaluate::{eval_seeds, evaluate, mean_action};
 use crate::sim::{Data, Model};
@@ -59,7 +59,7 @@ fn physics(model: &Arc<Model>, threads: usize, per_thread: usize) -> Result<f64>
 
 /// One collection of `steps` agent steps over `venv` (lockstep, as PPO's),
 /// returned as a filled rollout buffer, and the agent steps/s it took.
-fn collection(venv: &mut VecEnv<TapedEnv>, agent: &mut ppo::Agent, steps: usize) -> Result<(RolloutBuffer, f64)> {
+fn collection(venv: &mut VecEnv<RecordedEnv>, agent: &mut ppo::Agent, steps: usize) -> Result<(RolloutBuffer, f64)> {
     let n = venv.len();
     let t0 = Instant::now();
     let mut segments: Vec<Segment> = (0..n).map(|_| Segment { rows: Vec::new(), next_obs: Vec::new() }).collect();
@@ -82,7 +82,7 @@ fn collection(venv: &mut VecEnv<TapedEnv>, agent: &mut ppo::Agent, steps: usize)
 }
 
 /// The env alone on one thread: agent steps/s under a fixed action (resets included).
-fn env_only(env: &mut TapedEnv, steps: usize) -> Result<f64> {
+fn env_only(env: &mut RecordedEnv, steps: usize) -> Result<f64> {
     let t0 = Instant::now();
     for i in 0..steps {
         let a = if i % 20 < 10 { [0.5, -0.2, 0.3, 0.8] } else { [-0.4, 0.3, -0.3, -0.8] };
@@ -109,13 +109,13 @@ pub fn bench_rollout(cfg: &OnPolicyConfig, steps: usize) -> Result<String> {
     let mut venvs = Vec::new();
     for (n, threads) in cases {
         let envs = (0..n)
-            .map(|k| TapedEnv::new(model.clone(), env_cfg, crate::seeding::derive(7, "bench_env", k as u64)))
+            .map(|k| RecordedEnv::new(model.clone(), env_cfg, crate::seeding::derive(7, "bench_env", k as u64)))
             .collect::<Result<Vec<_>>>()?;
         venvs.push(VecEnv::new(envs, Arc::new(Workers::new(threads)?), threads)?);
     }
     let mj_steps = steps * per_agent_step as usize;
     let (mut floor1, mut floor_all, mut bare) = (Vec::new(), Vec::new(), Vec::new());
-    let mut lone = TapedEnv::new(model.clone(), env_cfg, 7)?;
+    let mut lone = RecordedEnv::new(model.clone(), env_cfg, 7)?;
     let mut rates: Vec<Vec<f64>> = vec![Vec::new(); cases.len()];
     let mut last_roll = None;
     for _ in 0..3 {

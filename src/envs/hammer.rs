@@ -221,7 +221,7 @@ impl HammerEnv {
     pub fn rng(&self) -> &ChaCha8Rng {
         &self.rng
     }
-    /// Replace the env's RNG (to replay a recorded episode, see [`crate::envs::tape::EpisodeTape`]).
+    /// Replace the env's RNG (to replay a recorded episode, see [`crate::envs::recorded::EpisodeRecord`]).
     pub fn set_rng(&mut self, rng: ChaCha8Rng) {
         self.rng = rng;
     }

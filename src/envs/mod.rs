@@ -5,5 +5,5 @@ pub mod gridworld;
 pub mod gridworlds;
 pub mod hammer;
 pub mod picture;
-pub mod tape;
+pub mod recorded;
 pub mod vec;

@@ -150,8 +150,8 @@ macro_rules! env_discrete {
     };
 }
 
-use crate::envs::{cartpole, fetch, gridworlds, hammer, tape};
-env_by_ref!(tape::TapedEnv, [f32; 4], hammer::StepOut, |o| o.done);
+use crate::envs::{cartpole, fetch, gridworlds, hammer, recorded};
+env_by_ref!(recorded::RecordedEnv, [f32; 4], hammer::StepOut, |o| o.done);
 env_by_ref!(hammer::HammerEnv, [f32; 4], hammer::StepOut, |o| o.done);
 env_by_ref!(fetch::FetchEnv, [f32; fetch::ACT_DIM], fetch::FetchStep, |o| o.truncated);
 env_discrete!(cartpole::CartPole, cartpole::Step);

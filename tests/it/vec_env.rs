@@ -113,11 +113,11 @@ fn fetch_envs_on_two_threads() {
 fn ppo_collection_keeps_each_episodes_last_observation() {
     use hammerlab::algos::ppo::{collect, Agent, LoopState, OnPolicyConfig, PpoRow};
     use hammerlab::envs::hammer::OBS;
-    use hammerlab::envs::tape::TapedEnv;
+    use hammerlab::envs::recorded::RecordedEnv;
     use hammerlab::harness::{logs::HammerLogs, schedule::Until, Clock};
     let cfg: OnPolicyConfig = compose(&cfgs_dir(), "on_policy", &["num_envs=2".to_string()]).unwrap().typed().unwrap();
     let model = HammerEnv::load_model(&cfg.env).unwrap();
-    let make = |k: u64| TapedEnv::new(model.clone(), &cfg.env, 40 + k).unwrap();
+    let make = |k: u64| RecordedEnv::new(model.clone(), &cfg.env, 40 + k).unwrap();
     let mut venv = VecEnv::new(vec![make(0), make(1)], Arc::new(Workers::new(2).unwrap()), 2).unwrap();
     let mut agent = Agent::new(&cfg.agent, cfg.seed).unwrap();
     let dir = crate::common::tmp("ppo");
