@@ -26,6 +26,8 @@ use std::path::Path;
 pub struct Job {
     /// The value of a config's `job:` key.
     pub name: &'static str,
+    /// The file that holds its loop (shown in `--help` beside the configs).
+    pub source: &'static str,
     /// Read the composed config into the job's typed struct and check it.
     pub validate: fn(&Composed) -> Result<(), ConfigError>,
     /// Run it (after `validate`) in a run directory.
@@ -122,6 +124,7 @@ fn seed_of(c: &Composed) -> Result<u64, ConfigError> {
 pub const JOBS: &[Job] = &[
     Job {
         name: "gridworld",
+        source: "src/algos/q_learning.rs",
         validate: check::<QLearningConfig>,
         filled: filled::<QLearningConfig>,
         // Runs take under a second: `resume=true` starts them over.
@@ -135,6 +138,7 @@ pub const JOBS: &[Job] = &[
     },
     Job {
         name: "policy_iteration",
+        source: "src/algos/policy_iteration.rs",
         validate: check::<PolicyIterationConfig>,
         filled: filled::<PolicyIterationConfig>,
         run: |c, run| policy_iteration::run(&c.typed()?, run),
@@ -147,6 +151,7 @@ pub const JOBS: &[Job] = &[
     },
     Job {
         name: "off_policy",
+        source: "src/algos/ac.rs",
         validate: check::<OffPolicyConfig>,
         filled: filled::<OffPolicyConfig>,
         run: |c, run| ac::run(&c.typed()?, run),
@@ -159,6 +164,7 @@ pub const JOBS: &[Job] = &[
     },
     Job {
         name: "on_policy",
+        source: "src/algos/ppo.rs",
         validate: check::<OnPolicyConfig>,
         filled: filled::<OnPolicyConfig>,
         run: |c, run| ppo::run(&c.typed()?, run),
@@ -171,6 +177,7 @@ pub const JOBS: &[Job] = &[
     },
     Job {
         name: "dqn",
+        source: "src/algos/dqn.rs",
         validate: check::<DqnConfig>,
         filled: filled::<DqnConfig>,
         run: |c, run| dqn::run(&c.typed()?, run),
@@ -183,6 +190,7 @@ pub const JOBS: &[Job] = &[
     },
     Job {
         name: "tabular",
+        source: "src/algos/tabular.rs",
         validate: check::<TabularConfig>,
         filled: filled::<TabularConfig>,
         run: |c, run| tabular::run(&c.typed()?, run),
@@ -195,6 +203,7 @@ pub const JOBS: &[Job] = &[
     },
     Job {
         name: "a2c",
+        source: "src/algos/a2c.rs",
         validate: check::<A2cConfig>,
         filled: filled::<A2cConfig>,
         run: |c, run| a2c::run(&c.typed()?, run),
@@ -210,6 +219,7 @@ pub const JOBS: &[Job] = &[
     },
     Job {
         name: "her",
+        source: "src/algos/ddpg_her.rs",
         validate: check::<HerJobConfig>,
         filled: filled::<HerJobConfig>,
         run: |c, run| ddpg_her::run(&c.typed()?, run),
@@ -222,6 +232,7 @@ pub const JOBS: &[Job] = &[
     },
     Job {
         name: "mpc",
+        source: "src/mpc/job.rs",
         validate: check::<MpcConfig>,
         filled: filled::<MpcConfig>,
         // Runs are seconds to minutes and deterministic: `resume=true` starts them over.

@@ -123,7 +123,7 @@ pub fn main() -> i32 {
     }
     let dir = config::cfgs_dir();
     let help = format!(
-        "Configs (--config NAME; in {}{}):\n{}\n\nExamples:\n  hammerlab --config gridworld scenario=2\n  hammerlab --config off_policy agent.num_critics=10 utd=5\n  hammerlab --config off_policy --print-config\n  hammerlab --config gridworld -m 'seed=range(1,4)' alpha=0.1,0.2 --jobs 2",
+        "Configs (--config NAME; in {}{}), the file of each one's job, and what it runs:\n{}\n\nExamples:\n  hammerlab --config gridworld scenario=2\n  hammerlab --config off_policy agent.num_critics=10 utd=5\n  hammerlab --config off_policy --print-config\n  hammerlab --config gridworld -m 'seed=range(1,4)' alpha=0.1,0.2 --jobs 2",
         dir.display(),
         config::shipped_note(&dir),
         config_table(&dir)
@@ -178,19 +178,21 @@ fn config_table(dir: &Path) -> String {
     let mut lines = Vec::new();
     let mut others = Vec::new();
     let width = names.iter().map(String::len).max().unwrap_or(0);
+    let job_of = |name: &str| config::compose(dir, name, &[]).ok().and_then(|c| jobs::of(&c).ok());
+    let src_width = names.iter().filter_map(|n| job_of(n)).map(|j| j.source.len()).max().unwrap_or(0);
     for name in &names {
-        let runnable = config::compose(dir, name, &[]).ok().is_some_and(|c| jobs::of(&c).is_ok());
-        if !runnable {
+        let Some(job) = job_of(name) else {
             others.push(name.as_str());
             continue;
-        }
+        };
         let about = ABOUT.iter().find(|(n, _)| n == name).map(|(_, a)| a.to_string()).unwrap_or_else(|| {
             let text = std::fs::read_to_string(config::locate(dir, format!("{name}.yaml"))).unwrap_or_default();
             let comment = text.lines().find_map(|l| l.strip_prefix('#')).map(|l| l.trim().to_string());
             let job = config::compose(dir, name, &[]).ok().and_then(|c| jobs::of(&c).ok()).map(|j| j.name);
             comment.unwrap_or_else(|| format!("(job {})", job.unwrap_or("?")))
         });
-        lines.push(format!("  {name:width$}  {about}"));
+        let source = job.source;
+        lines.push(format!("  {name:width$}  {source:src_width$}  {about}"));
     }
     if !others.is_empty() {
         lines.push(format!("  (not runs: {}; see `hammerlab demos`, `hammerlab render`)", others.join(", ")));

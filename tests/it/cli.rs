@@ -3,6 +3,7 @@
 
 use crate::common::{bin, tmp};
 
+use std::path::Path;
 use std::process::Command;
 
 fn stderr_of(args: &[&str]) -> (i32, String) {
@@ -89,7 +90,12 @@ fn help_lists_the_runnable_configs_with_their_purpose() {
     for name in ["gridworld", "policy_iteration", "on_policy", "dqn", "tabular", "a2c", "her", "her_report", "mpc"] {
         let l = line(name).unwrap_or_else(|| panic!("{name} not listed:\n{text}"));
         assert!(l.contains(" HW2") || l.contains("AI61009"), "{name}: no handout problem: {l}");
+        // The file of its job, beside it (config names and file names differ: off_policy → ac.rs).
+        let src = l.split_whitespace().nth(1).unwrap();
+        assert!(src.starts_with("src/") && src.ends_with(".rs"), "{name}: {l}");
+        assert!(Path::new(env!("CARGO_MANIFEST_DIR")).join(src).is_file(), "{name}: {src} is not a file");
     }
+    assert!(off.contains(" src/algos/ac.rs "), "{off}");
     // The subcommands' configs are not listed as runs.
     assert!(line("demos").is_none() && line("render").is_none(), "{text}");
     let (code, err) = stderr_of(&["--config", "render"]);
