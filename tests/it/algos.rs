@@ -265,6 +265,9 @@ fn off_policy_smoke_run_then_eval() {
     let (h, rows) = csv(&dir.join("learner.csv"));
     assert_eq!(h, ac::LearnerRow::COLUMNS);
     assert_eq!(rows.len(), 4);
+    // A row every log_every_frames, at that frame (agent steps: frames / action_repeat 2).
+    let at: Vec<(&str, &str)> = rows.iter().map(|r| (r[0].as_str(), r[1].as_str())).collect();
+    assert_eq!(at, [("50", "25"), ("100", "50"), ("150", "75"), ("200", "100")]);
     assert!(rows[3][5].parse::<f64>().is_ok(), "actor updates after warmup");
     assert!(rows[0][5].is_empty(), "no actor update before warmup");
     assert!(dir.join("checkpoint.safetensors").is_file());
