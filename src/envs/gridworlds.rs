@@ -292,6 +292,14 @@ impl GridEnv {
         }
     }
 
+    /// Observation length and action count (as [`GridEnvConfig::dims`]).
+    pub fn dims(&self) -> (usize, usize) {
+        match self {
+            GridEnv::Apple(w) => GridEnvConfig::GridworldApple(w.cfg.clone()).dims(),
+            GridEnv::Mines(w) => GridEnvConfig::GridworldMines(w.cfg.clone()).dims(),
+        }
+    }
+
     pub fn reset(&mut self) -> Vec<f32> {
         match self {
             GridEnv::Apple(e) => e.reset(),

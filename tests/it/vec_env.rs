@@ -148,3 +148,50 @@ fn ppo_collection_keeps_each_episodes_last_observation() {
     assert_eq!(ends, 2, "each env ended one episode inside the rollout");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Every env states its spaces, and what it does fits them: the observation's
+/// length (a goal env's goals beside it), the actions it takes and refuses.
+#[test]
+fn every_env_states_spaces_that_its_steps_fit() {
+    use hammerlab::envs::vec::{ActionSpace, Env, Spaces};
+    use hammerlab::envs::{cartpole, fetch, gridworlds, hammer};
+    let cfgs = cfgs_dir();
+    let typed = |name: &str, o: &[&str]| {
+        let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+        compose(&cfgs, name, &o).unwrap()
+    };
+    // The hammer: 39 numbers, 4 actions in [−1, 1].
+    let on: hammerlab::algos::ppo::OnPolicyConfig = typed("on_policy", &[]).typed().unwrap();
+    let mut h = hammer::HammerEnv::new(&on.env, 1).unwrap();
+    assert_eq!(h.spaces(), Spaces { obs_dim: 39, action: ActionSpace::unit_box(4), goal_dim: None });
+    assert_eq!(h.reset().unwrap().len(), h.spaces().obs_dim);
+    assert!(h.spaces().action.contains(&[1.0, -1.0, 0.0, 0.5]) && !h.spaces().action.contains(&[1.5, 0.0, 0.0, 0.0]));
+    // Fetch reach and push: their own observation lengths, 3-number goals.
+    for (task, obs_dim) in [("fetch_reach", 10), ("fetch_push", 25)] {
+        let her: hammerlab::algos::ddpg_her::HerJobConfig = typed("her", &[&format!("env={task}")]).typed().unwrap();
+        let mut f = fetch::FetchEnv::new(&her.env, 1).unwrap();
+        let sp = f.spaces();
+        assert_eq!((sp.obs_dim, sp.goal_dim, sp.action.dim(), sp.action.is_discrete()), (obs_dim, Some(3), 4, false));
+        let o = f.reset().unwrap();
+        assert_eq!((o.observation.len(), o.desired_goal.len()), (obs_dim, 3));
+        let s = f.step(&[0.1, -0.2, 0.3, 0.0]).unwrap();
+        assert_eq!(s.obs.observation.len(), obs_dim);
+    }
+    // Cart-pole: 4 numbers, actions 0 and 1; 2 is refused.
+    let a2c: hammerlab::algos::a2c::A2cConfig = typed("a2c", &[]).typed().unwrap();
+    let mut c = cartpole::CartPole::new(&a2c.env, 1);
+    assert_eq!(c.spaces(), Spaces { obs_dim: 4, action: ActionSpace::Discrete(2), goal_dim: None });
+    c.reset();
+    assert!(c.spaces().action.contains(&[1.0]) && !c.spaces().action.contains(&[2.0]));
+    assert!(c.step(2).is_err());
+    assert_eq!(c.step(1).unwrap().obs.len(), 4);
+    // The custom gridworlds: their planes flattened; 5 actions with the apple, 4 with the mines.
+    for (env, n) in [("gridworld_apple", 5), ("gridworld_mines", 4)] {
+        let dqn: hammerlab::algos::dqn::DqnConfig = typed("dqn", &[&format!("env={env}")]).typed().unwrap();
+        let mut g = gridworlds::GridEnv::new(&dqn.env, dqn.reward, dqn.gamma, 1);
+        let sp = g.spaces();
+        assert_eq!((sp.action.clone(), sp.goal_dim), (ActionSpace::Discrete(n), None));
+        assert_eq!(g.reset().len(), sp.obs_dim);
+        assert_eq!(g.step(n - 1).unwrap().obs.len(), sp.obs_dim);
+    }
+}
