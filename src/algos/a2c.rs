@@ -157,8 +157,10 @@ impl Agent {
     pub fn new(cfg: &A2cConfig) -> Result<Self> {
         let device = Device::Cpu;
         let mut init = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0));
-        let net = |out_dim| MlpConfig { in_dim: 4, hidden: vec![cfg.hidden_dim], out_dim, layer_norm: false };
-        let actor = Mlp::new(&net(2), &device, &mut init)?;
+        let spaces = crate::envs::cartpole::CartPoleConfig::spaces();
+        let net =
+            |out_dim| MlpConfig { in_dim: spaces.obs_dim, hidden: vec![cfg.hidden_dim], out_dim, layer_norm: false };
+        let actor = Mlp::new(&net(spaces.action.dim()), &device, &mut init)?;
         let critic = Mlp::new(&net(1), &device, &mut init)?;
         if cfg.a2c.init == Init::Torch {
             for m in [&actor, &critic] {

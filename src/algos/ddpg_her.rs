@@ -81,16 +81,17 @@ pub struct Agent {
 impl Agent {
     pub fn new(cfg: &HerJobConfig) -> Result<Self> {
         let device = Device::Cpu;
-        let od = cfg.obs_dim();
+        let spaces = cfg.env.spaces();
+        let (od, gd, ad) = (spaces.obs_dim, spaces.goal_dim.unwrap_or(0), spaces.action.dim());
         let mut init = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0));
         let actor_cfg = MlpConfig {
-            in_dim: od + GOAL_DIM,
+            in_dim: od + gd,
             hidden: cfg.actor_hidden.clone(),
-            out_dim: ACT_DIM,
+            out_dim: ad,
             layer_norm: cfg.actor_layer_norm,
         };
         let critic_cfg = MlpConfig {
-            in_dim: od + GOAL_DIM + ACT_DIM,
+            in_dim: od + gd + ad,
             hidden: cfg.critic_hidden.clone(),
             out_dim: 1,
             layer_norm: cfg.critic_layer_norm,

@@ -89,7 +89,8 @@ pub fn argmax_ties(q: &[f32], rng: &mut ChaCha8Rng) -> usize {
 impl Agent {
     pub fn new(cfg: &DqnConfig) -> Result<Self> {
         let device = Device::Cpu;
-        let (obs_dim, num_actions) = cfg.env.dims();
+        let spaces = cfg.env.spaces();
+        let (obs_dim, num_actions) = (spaces.obs_dim, spaces.action.dim());
         let mut init = ChaCha8Rng::seed_from_u64(derive(cfg.seed, "init", 0));
         let net =
             MlpConfig { in_dim: obs_dim, hidden: vec![cfg.hidden_dim; 2], out_dim: num_actions, layer_norm: false };

@@ -40,6 +40,12 @@ pub struct CartPoleConfig {
 }
 
 impl CartPoleConfig {
+    /// Cart-pole's spaces: 4 numbers (x, ẋ, θ, θ̇), actions 0 (push left) and 1 (push right).
+    pub fn spaces() -> crate::envs::spaces::Spaces {
+        use crate::envs::spaces::{ActionSpace, Spaces};
+        Spaces { obs_dim: 4, action: ActionSpace::Discrete(CartPole::NUM_ACTIONS), goal_dim: None }
+    }
+
     pub fn validate(&self) -> std::result::Result<(), crate::error::ConfigError> {
         crate::error::at_least("env.max_steps", self.max_steps as f64, 1)?;
         let ok = self.init_state.is_none_or(|s| s.iter().all(|v| v.is_finite()));

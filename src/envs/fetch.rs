@@ -95,6 +95,12 @@ pub struct FetchConfig {
 }
 
 impl FetchConfig {
+    /// The task's spaces: its observation, 3-number goals beside it, 4 actions in [−1, 1].
+    pub fn spaces(&self) -> crate::envs::spaces::Spaces {
+        use crate::envs::spaces::{ActionSpace, Spaces};
+        Spaces { obs_dim: self.name.obs_dim(), action: ActionSpace::unit_box(ACT_DIM), goal_dim: Some(GOAL_DIM) }
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         // Metres.
         crate::error::at_least("env.max_episode_steps", self.max_episode_steps as f64, 1)?;

@@ -147,6 +147,12 @@ impl GridEnvConfig {
         Ok(())
     }
 
+    /// The env's spaces: its planes flattened, one action per move (and `use`).
+    pub fn spaces(&self) -> crate::envs::spaces::Spaces {
+        let (obs_dim, n) = self.dims();
+        crate::envs::spaces::Spaces { obs_dim, action: crate::envs::spaces::ActionSpace::Discrete(n), goal_dim: None }
+    }
+
     /// Observation length and action count.
     pub fn dims(&self) -> (usize, usize) {
         let len = |planes: usize, n: usize, view: View| match view {

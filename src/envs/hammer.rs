@@ -57,6 +57,12 @@ impl Default for HammerConfig {
 }
 
 impl HammerConfig {
+    /// The hammer's spaces: 39 numbers (Meta-World's observation), 4 actions in [−1, 1].
+    pub fn spaces() -> crate::envs::spaces::Spaces {
+        use crate::envs::spaces::{ActionSpace, Spaces};
+        Spaces { obs_dim: OBS, action: ActionSpace::unit_box(ACT), goal_dim: None }
+    }
+
     /// Meta-World's own hammer setting: single steps, 500-step episodes,
     /// fixed hand start, no settling steps.
     pub fn metaworld() -> Self {

@@ -6,4 +6,5 @@ pub mod gridworlds;
 pub mod hammer;
 pub mod picture;
 pub mod recorded;
+pub mod spaces;
 pub mod vec;

@@ -16,59 +16,7 @@ use anyhow::{bail, Result};
 use std::sync::Arc;
 
 pub use crate::base::workers::Workers;
-
-/// What an env's observations and actions are: what an algorithm sizes its
-/// networks by.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Spaces {
-    /// The observation: a flat `f32` vector of this length (a goal env's
-    /// observation part, without its goals).
-    pub obs_dim: usize,
-    pub action: ActionSpace,
-    /// A goal env (Fetch): the length of the achieved and of the desired goal,
-    /// which come beside the observation.
-    pub goal_dim: Option<usize>,
-}
-
-/// An env's actions.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ActionSpace {
-    /// An index in `0..n`.
-    Discrete(usize),
-    /// A vector with each entry in `[low[i], high[i]]`.
-    Continuous { low: Vec<f32>, high: Vec<f32> },
-}
-
-impl ActionSpace {
-    /// `[-1, 1]` in each of `dim` entries (the hammer's and Fetch's actions).
-    pub fn unit_box(dim: usize) -> Self {
-        ActionSpace::Continuous { low: vec![-1.0; dim], high: vec![1.0; dim] }
-    }
-
-    /// The number of actions (discrete) or the action's length (continuous).
-    pub fn dim(&self) -> usize {
-        match self {
-            ActionSpace::Discrete(n) => *n,
-            ActionSpace::Continuous { low, .. } => low.len(),
-        }
-    }
-
-    pub fn is_discrete(&self) -> bool {
-        matches!(self, ActionSpace::Discrete(_))
-    }
-
-    /// Whether `action` (an index as one value, or a vector) is one of this space's.
-    pub fn contains(&self, action: &[f32]) -> bool {
-        match self {
-            ActionSpace::Discrete(n) => {
-                matches!(action, [a] if a.fract() == 0.0 && *a >= 0.0 && (*a as usize) < *n)
-            }
-            ActionSpace::Continuous { low, high } => {
-                action.len() == low.len() && action.iter().zip(low.iter().zip(high)).all(|(a, (l, h))| l <= a && a <= h)
-            }
-        }
-    }
-}
+pub use crate::envs::spaces::{ActionSpace, Spaces};
 
 /// An env as the vectorised workers step it.
 pub trait Env: Send {
@@ -167,7 +115,7 @@ fn env_key(key: &str, k: usize) -> String {
 /// `Env` for an env whose `reset()` returns a `Result` and whose `step` takes
 /// the action by reference; `$ends` tells an episode end from the outcome.
 macro_rules! env_by_ref {
-    ($env:ty, $act:ty, $out:ty, $ends:expr, $spaces:expr) => {
+    ($env:ty, $act:ty, $out:ty, $spaces:expr, $ends:expr) => {
         impl Env for $env {
             type Action = $act;
             type Out = $out;
@@ -214,21 +162,10 @@ macro_rules! env_discrete {
 }
 
 use crate::envs::{cartpole, fetch, gridworlds, hammer, recorded};
-fn hammer_spaces() -> Spaces {
-    Spaces { obs_dim: hammer::OBS, action: ActionSpace::unit_box(hammer::ACT), goal_dim: None }
-}
-env_by_ref!(recorded::RecordedEnv, [f32; 4], hammer::StepOut, |o| o.done, |_| hammer_spaces());
-env_by_ref!(hammer::HammerEnv, [f32; 4], hammer::StepOut, |o| o.done, |_| hammer_spaces());
-env_by_ref!(fetch::FetchEnv, [f32; fetch::ACT_DIM], fetch::FetchStep, |o| o.truncated, |e| Spaces {
-    obs_dim: e.task().obs_dim(),
-    action: ActionSpace::unit_box(fetch::ACT_DIM),
-    goal_dim: Some(fetch::GOAL_DIM),
-});
-env_discrete!(cartpole::CartPole, cartpole::Step, |_| Spaces {
-    obs_dim: 4,
-    action: ActionSpace::Discrete(cartpole::CartPole::NUM_ACTIONS),
-    goal_dim: None
-});
+env_by_ref!(recorded::RecordedEnv, [f32; 4], hammer::StepOut, |_| hammer::HammerConfig::spaces(), |o| o.done);
+env_by_ref!(hammer::HammerEnv, [f32; 4], hammer::StepOut, |_| hammer::HammerConfig::spaces(), |o| o.done);
+env_by_ref!(fetch::FetchEnv, [f32; fetch::ACT_DIM], fetch::FetchStep, |e| e.config().spaces(), |o| o.truncated);
+env_discrete!(cartpole::CartPole, cartpole::Step, |_| cartpole::CartPoleConfig::spaces());
 env_discrete!(gridworlds::GridEnv, gridworlds::GridStep, |e| {
     let (obs_dim, n) = e.dims();
     Spaces { obs_dim, action: ActionSpace::Discrete(n), goal_dim: None }

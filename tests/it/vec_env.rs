@@ -149,7 +149,8 @@ fn ppo_collection_keeps_each_episodes_last_observation() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Every env states its spaces, and what it does fits them: the observation's
+/// Every env states its spaces (as its config does: the DQN, A2C and HER
+/// networks are sized by them), and what it does fits them: the observation's
 /// length (a goal env's goals beside it), the actions it takes and refuses.
 #[test]
 fn every_env_states_spaces_that_its_steps_fit() {
@@ -164,6 +165,7 @@ fn every_env_states_spaces_that_its_steps_fit() {
     let on: hammerlab::algos::ppo::OnPolicyConfig = typed("on_policy", &[]).typed().unwrap();
     let mut h = hammer::HammerEnv::new(&on.env, 1).unwrap();
     assert_eq!(h.spaces(), Spaces { obs_dim: 39, action: ActionSpace::unit_box(4), goal_dim: None });
+    assert_eq!(h.spaces(), hammer::HammerConfig::spaces());
     assert_eq!(h.reset().unwrap().len(), h.spaces().obs_dim);
     assert!(h.spaces().action.contains(&[1.0, -1.0, 0.0, 0.5]) && !h.spaces().action.contains(&[1.5, 0.0, 0.0, 0.0]));
     // Fetch reach and push: their own observation lengths, 3-number goals.
@@ -171,6 +173,7 @@ fn every_env_states_spaces_that_its_steps_fit() {
         let her: hammerlab::algos::ddpg_her::HerJobConfig = typed("her", &[&format!("env={task}")]).typed().unwrap();
         let mut f = fetch::FetchEnv::new(&her.env, 1).unwrap();
         let sp = f.spaces();
+        assert_eq!(sp, her.env.spaces(), "the env's config states the env's spaces");
         assert_eq!((sp.obs_dim, sp.goal_dim, sp.action.dim(), sp.action.is_discrete()), (obs_dim, Some(3), 4, false));
         let o = f.reset().unwrap();
         assert_eq!((o.observation.len(), o.desired_goal.len()), (obs_dim, 3));
@@ -181,6 +184,7 @@ fn every_env_states_spaces_that_its_steps_fit() {
     let a2c: hammerlab::algos::a2c::A2cConfig = typed("a2c", &[]).typed().unwrap();
     let mut c = cartpole::CartPole::new(&a2c.env, 1);
     assert_eq!(c.spaces(), Spaces { obs_dim: 4, action: ActionSpace::Discrete(2), goal_dim: None });
+    assert_eq!(c.spaces(), cartpole::CartPoleConfig::spaces());
     c.reset();
     assert!(c.spaces().action.contains(&[1.0]) && !c.spaces().action.contains(&[2.0]));
     assert!(c.step(2).is_err());
@@ -190,6 +194,7 @@ fn every_env_states_spaces_that_its_steps_fit() {
         let dqn: hammerlab::algos::dqn::DqnConfig = typed("dqn", &[&format!("env={env}")]).typed().unwrap();
         let mut g = gridworlds::GridEnv::new(&dqn.env, dqn.reward, dqn.gamma, 1);
         let sp = g.spaces();
+        assert_eq!(sp, dqn.env.spaces(), "the env's config states the env's spaces");
         assert_eq!((sp.action.clone(), sp.goal_dim), (ActionSpace::Discrete(n), None));
         assert_eq!(g.reset().len(), sp.obs_dim);
         assert_eq!(g.step(n - 1).unwrap().obs.len(), sp.obs_dim);
