@@ -1,7 +1,7 @@
 //! BC + off-policy actor-critic on the hammer task (CS224R HW2 2026 P3,
 //! the handout's Problem 3 and the course's starter code), read top to bottom:
-//! config, agent (act / bc / update_critic / update_actor), then the training
-//! loop.
+//! the agent (act / bc / update_critic / update_actor), then the training loop
+//! (the config is `ac/config.rs`; CSV rows, checkpoint, resume state `ac/io.rs`).
 //!
 //! - Actor: obs → 256 → 256 → 4, tanh mean, TruncatedNormal with fixed σ.
 //! - N critics on concat(obs, act) with LayerNorm; EMA targets (τ).

@@ -1,7 +1,8 @@
 //! DDPG + hindsight experience replay on the Fetch tasks (`hammerlab --config
 //! her`), with OpenAI baselines' HER defaults (`baselines/her/experiment/config.py`;
-//! Andrychowicz et al. 2017), read top to bottom:
-//! config, agent, loop.
+//! Andrychowicz et al. 2017), read top to bottom: the agent and its update,
+//! exploration, the loop (the config is `ddpg_her/config.rs`; CSV rows,
+//! checkpoint, resume state and evaluation `ddpg_her/io.rs`).
 //!
 //! - Inputs: observation and goal, each clipped to ±`clip_obs`, normalised by
 //!   running statistics ([`Normalizer`]) and clipped to ±`norm_clip`.

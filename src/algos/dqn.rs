@@ -1,5 +1,6 @@
 //! DQN on the CSCI699 Problem 3 gridworlds (`env=gridworld_apple|gridworld_mines`,
-//! `reward=sparse|shaped`), read top to bottom: config, agent, loop.
+//! `reward=sparse|shaped`), read top to bottom: agent, replay, loop (the config
+//! is `dqn/config.rs`; CSV rows and the greedy evaluation `dqn/io.rs`).
 //!
 //! - Input: the env's one-hot planes, flattened; an MLP (two hidden ReLU
 //!   layers) gives Q(s, ·) for every action.

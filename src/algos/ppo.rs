@@ -26,6 +26,8 @@
 //! estimate log π_ref(a) of any sampled gripper action is hugely negative
 //! (the estimate reaches 10²–10⁸), which wrecks standard-cadence PPO. `agent.min_std=1e-5`
 //! is the course's actor.
+//!
+//! The config is `ppo/config.rs`; `ppo.csv`'s row, checkpoint, resume state, evaluation `ppo/io.rs`.
 
 mod config;
 mod io;
@@ -261,13 +263,6 @@ pub struct LoopState {
     /// Seconds spent collecting rollouts, and the agent steps collected.
     collect_time: f64,
     collected: u64,
-}
-
-impl LoopState {
-    /// Agent steps taken so far (over every env).
-    pub fn step(&self) -> u64 {
-        self.step
-    }
 }
 
 impl PlainState for LoopState {}

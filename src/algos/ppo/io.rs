@@ -209,3 +209,10 @@ pub(super) fn mean_std(x: &[f32]) -> (f64, f64) {
     let var = x.iter().map(|&v| (v as f64 - m).powi(2)).sum::<f64>() / n;
     (m, var.sqrt())
 }
+
+impl super::LoopState {
+    /// Agent steps taken so far (over every env).
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+}
