@@ -214,3 +214,25 @@ fn rollout_buffer_gae_spans_episodes_and_minibatches_cover_it() {
         })
         .is_err());
 }
+
+/// With several action numbers and an observation of another length, each
+/// window and each sampled row pairs o_t with a_t (rows sliced at t·dim).
+#[test]
+fn windows_and_samples_pair_each_observation_with_its_own_action() {
+    let mut rb = ReplayBuffer::new(ReplayConfig { obs_dim: 2, act_dim: 3, capacity: 100, nstep: 1, gamma: 0.9, seed: 4 });
+    let t = 6;
+    let obs: Vec<[f32; 2]> = (0..=t).map(|i| [i as f32, 100.0 + i as f32]).collect();
+    let act: Vec<[f32; 3]> = (0..t).map(|i| [10.0 * i as f32, 10.0 * i as f32 + 1.0, 10.0 * i as f32 + 2.0]).collect();
+    rb.add_episode(&obs, &act, &vec![0.0; t], &vec![1.0; t]).unwrap();
+    for i in 0..t {
+        let w = rb.window(0, i);
+        assert_eq!((w.obs, w.act), (obs[i].to_vec(), act[i].to_vec()), "window {i}");
+        assert_eq!(w.next_obs, obs[i + 1].to_vec());
+    }
+    let b = rb.sample(64, &Device::Cpu).unwrap();
+    let (o, a) = (b.obs.to_vec2::<f32>().unwrap(), b.act.to_vec2::<f32>().unwrap());
+    for (o, a) in o.iter().zip(&a) {
+        let i = o[0] as usize;
+        assert_eq!((o.as_slice(), a.as_slice()), (&obs[i][..], &act[i][..]), "a sampled row");
+    }
+}

@@ -180,6 +180,12 @@ fn a_short_run_writes_its_csvs_and_its_checkpoint_evaluates() {
     assert_eq!(eval.lines().count(), 3, "{eval}");
     let train = std::fs::read_to_string(dir.join("train.csv")).unwrap();
     assert_eq!(train.lines().count(), 1 + 2 * 2 * 2, "2 epochs × 2 cycles × 2 episodes");
+    // Each row at its episode's end: frame = step = 50 per episode, the episode count, the epoch.
+    for (k, row) in train.lines().skip(1).enumerate() {
+        let f: Vec<&str> = row.split(',').collect();
+        let (step, episode, epoch) = (50 * (k + 1), k + 1, k / 4);
+        assert_eq!(f[..4], [step.to_string(), step.to_string(), episode.to_string(), epoch.to_string()], "{row}");
+    }
     let learner = std::fs::read_to_string(dir.join("learner.csv")).unwrap();
     assert!(learner.lines().nth(1).unwrap().starts_with("200,200,1,10,"), "{learner}");
     for epoch in [1, 2] {
