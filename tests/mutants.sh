@@ -62,7 +62,7 @@ group() {
       TESTS=(mpc::) ;;
     nets) FILES=(src/nets/optim.rs src/nets/dist.rs)
       RE='adam_elem|clip_grad_norm|grad_norm|TruncatedNormal::|straight_through|kl_normal'
-      TESTS=(dist:: agents::adam fused::) ;;
+      TESTS=(dist:: agents::adam agents::clip_grad_norm fused::) ;;
     *) die "unknown group '$1' (groups: $ALL)" ;;
   esac
 }

@@ -288,26 +288,6 @@ pub fn clip_grad_norm(grads: &GradStore, vars: &[Var], max_norm: f64) -> Result<
     Ok((norm, (max_norm / (norm + 1e-6)).min(1.0)))
 }
 
-#[cfg(test)]
-mod tests {
-    use candle_core::{Device, Tensor, Var};
-
-    #[test]
-    fn clip_grad_norm_scales_finite_and_refuses_non_finite_gradients() {
-        let v = Var::new(&[1f32, 2.0], &Device::Cpu).unwrap();
-        let grads = |g: [f32; 2]| {
-            (v.as_tensor() * Tensor::new(&g, &Device::Cpu).unwrap()).unwrap().sum_all().unwrap().backward().unwrap()
-        };
-        let (norm, scale) = super::clip_grad_norm(&grads([3.0, 4.0]), &[v.clone()], 1.0).unwrap();
-        assert!((norm - 5.0).abs() < 1e-6 && (scale - 1.0 / (5.0 + 1e-6)).abs() < 1e-9, "{norm} {scale}");
-        assert_eq!(super::clip_grad_norm(&grads([0.3, 0.4]), &[v.clone()], 1.0).unwrap().1, 1.0);
-        for bad in [f32::NAN, f32::INFINITY] {
-            let err = super::clip_grad_norm(&grads([bad, 1.0]), &[v.clone()], 1.0).unwrap_err().to_string();
-            assert!(err.contains("grad_norm is") && err.contains("diverged"), "{err}");
-        }
-    }
-}
-
 /// Gradients of several losses summed per parameter (a course cadence: one
 /// optimiser step per epoch over the minibatches' gradients). [`GradSum::total`]
 /// gives them back as one [`GradStore`], the gradients of the surrogate

@@ -377,3 +377,24 @@ fn learned_std_bounds_course_clamp_and_soft_sigmoid() {
         other => panic!("learned σ expected, got {other:?}"),
     }
 }
+
+/// Clipping scales a finite gradient to `max_norm` (PyTorch's
+/// `clip_grad_norm_`: `max_norm / (norm + 1e-6)`, at most 1) and refuses a
+/// NaN or infinite one with an error that names it.
+#[test]
+fn clip_grad_norm_scales_finite_and_refuses_non_finite_gradients() {
+    let v = Var::new(&[1f32, 2.0], &Device::Cpu).unwrap();
+    let grads = |g: [f32; 2]| {
+        (v.as_tensor() * Tensor::new(&g, &Device::Cpu).unwrap()).unwrap().sum_all().unwrap().backward().unwrap()
+    };
+    let (norm, scale) = hammerlab::nets::clip_grad_norm(&grads([3.0, 4.0]), &[v.clone()], 1.0).unwrap();
+    assert!((norm - 5.0).abs() < 1e-6 && (scale - 1.0 / (5.0 + 1e-6)).abs() < 1e-9, "{norm} {scale}");
+    let (norm, scale) = hammerlab::nets::clip_grad_norm(&grads([3.0, 4.0]), &[v.clone()], 10.0).unwrap();
+    assert!((norm - 5.0).abs() < 1e-6 && scale == 1.0, "{norm} {scale}");
+    assert!((hammerlab::nets::grad_norm(&grads([0.3, 0.4]), &[v.clone()]).unwrap() - 0.5).abs() < 1e-6);
+    assert_eq!(hammerlab::nets::clip_grad_norm(&grads([0.3, 0.4]), &[v.clone()], 1.0).unwrap().1, 1.0);
+    for bad in [f32::NAN, f32::INFINITY] {
+        let err = hammerlab::nets::clip_grad_norm(&grads([bad, 1.0]), &[v.clone()], 1.0).unwrap_err().to_string();
+        assert!(err.contains("grad_norm is") && err.contains("diverged"), "{err}");
+    }
+}
