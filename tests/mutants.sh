@@ -52,7 +52,7 @@ group() {
       RE='compute_gae|normalize_advantages|ppo_clip_loss'
       TESTS=(buffers:: agents:: learning::) ;;
     ac) FILES=(src/algos/ac.rs src/nets/ensemble.rs)
-      RE='Agent::td_target|Agent::critic_update|Agent::actor_update|action_grad|Members::|in learn$'
+      RE='Agent::td_target|Agent::update_critic|Agent::update_actor|action_grad|q_ascent|Members::|in learn$'
       TESTS=(agents:: algos:: learning::) ;;
     replay) FILES=(src/buffers/replay.rs)
       RE='ReplayBuffer::nstep|ReplayBuffer::sample|ReplayBuffer::window'

@@ -33,14 +33,14 @@ use crate::harness::{
 };
 use crate::logging::{check_interrupt, Progress, RunDir};
 use crate::nets::{
-    ensemble::{action_grad, Members},
+    ensemble::{self, Members},
     join,
     tape::Tape,
-    Actor, ActorConfig, Adam, AdamConfig, Checkpoint, CriticConfig, CriticEnsemble, Grad, Params,
+    Actor, ActorConfig, Adam, AdamConfig, Backward, Checkpoint, CriticConfig, CriticEnsemble, Grad, Params,
 };
 use crate::{seeding::derive, snapshot::PlainState, snapshot::Resumable};
 use anyhow::{bail, Result};
-use candle_core::{Device, Tensor, Var, D};
+use candle_core::{Device, Tensor, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -57,6 +57,8 @@ pub struct Agent {
     /// Scratch of the critic and actor updates' hand-differentiated passes,
     /// one per learner thread.
     tapes: Vec<Tape>,
+    /// The tapes (training) or the graph reference (tests): [`Agent::set_backward`].
+    backward: Backward,
     cfg: AgentConfig,
     rng: ChaCha8Rng,
     device: Device,
@@ -98,7 +100,8 @@ impl Agent {
             (0..cfg.num_critics).map(|i| Adam::new(critics.member_vars(i), AdamConfig::new(cfg.lr))).collect();
         let rng = ChaCha8Rng::seed_from_u64(derive(seed, "agent", 0));
         let tapes = vec![Tape::default(), Tape::default()];
-        Ok(Agent { actor, critics, targets, actor_opt, critic_opts, tapes, cfg: cfg.clone(), rng, device })
+        let backward = Backward::Taped;
+        Ok(Agent { actor, critics, targets, actor_opt, critic_opts, tapes, backward, cfg: cfg.clone(), rng, device })
     }
 
     /// An action for one observation: the mean (eval) or a sample (no clip).
@@ -137,20 +140,9 @@ impl Agent {
 
     /// One critic update on `batch`, then the EMA of the targets. Each member's
     /// gradient comes from a hand-differentiated pass (`Mlp::forward_taped`,
-    /// `backward_taped`) into reused buffers: bitwise the result of
-    /// [`Agent::update_critic_autograd`] (tested), without candle's graph.
+    /// `backward_taped`) into reused buffers, without candle's graph (bitwise
+    /// the graph's: [`Backward::Graph`] runs the reference, for the tests).
     pub fn update_critic(&mut self, batch: &Batch) -> Result<CriticMetrics> {
-        self.critic_update(batch, true)
-    }
-
-    /// The same update through candle's autograd: Σ_i MSE(Q_i, y) as one graph
-    /// and one `backward()` (per half of the ensemble with two threads). The
-    /// reference [`Agent::update_critic`] is tested against.
-    pub fn update_critic_autograd(&mut self, batch: &Batch) -> Result<CriticMetrics> {
-        self.critic_update(batch, false)
-    }
-
-    fn critic_update(&mut self, batch: &Batch, taped: bool) -> Result<CriticMetrics> {
         let (n, tau) = (self.critics.len(), self.cfg.critic_target_tau);
         let split = self.cfg.learner_threads > 1;
         let TdTarget { y, min_q: target_q, pair: [i, j], .. } = self.td_target(batch)?;
@@ -166,14 +158,8 @@ impl Agent {
         };
         // Members lo..lo+k: MSE(Q_i, y), each member's Adam step and EMA.
         // Members are independent given y, so halves can run on two threads.
-        let data = &data;
-        let update = move |lo: usize, opts: &mut [Adam], tape: &mut Tape| {
-            if taped {
-                data.update_taped(lo, opts, tape)
-            } else {
-                data.update_graph(lo, opts)
-            }
-        };
+        let (data, taped) = (&data, self.backward == Backward::Taped);
+        let update = move |lo: usize, opts: &mut [Adam], tape: &mut Tape| data.update(lo, opts, taped.then_some(tape));
         let (loss, qsum) = if split && n > 1 {
             let (first, second) = self.critic_opts.split_at_mut(n / 2);
             let (t1, t2) = self.tapes.split_at_mut(1);
@@ -195,85 +181,23 @@ impl Agent {
     }
 
     /// One actor update: maximise the ensemble's mean Q of a ~ π(s) (policy
-    /// step only). ∂loss/∂a through the frozen critics comes from their
-    /// hand-differentiated passes (`Want::Input`), then the actor's backward
-    /// from Σ a ⊙ sg(∂loss/∂a): bitwise [`Agent::update_actor_autograd`] (tested).
+    /// step only), through the frozen critics' taped passes
+    /// ([`crate::nets::ensemble::q_ascent`]; with two learner threads, the
+    /// members' halves on one each).
     pub fn update_actor(&mut self, obs: &Tensor) -> Result<f64> {
-        self.actor_update(obs, true)
-    }
-
-    /// The same update with the critics inside candle's graph (the reference).
-    pub fn update_actor_autograd(&mut self, obs: &Tensor) -> Result<f64> {
-        self.actor_update(obs, false)
-    }
-
-    fn actor_update(&mut self, obs: &Tensor, taped: bool) -> Result<f64> {
         let a = self.actor.dist(obs, Some(self.cfg.stddev))?.sample(Some(self.cfg.stddev_clip), &mut self.rng)?;
-        let n = self.critics.len();
-        let bsz = obs.dim(0)?;
-        if self.cfg.learner_threads < 2 || n < 2 {
-            let loss = if taped {
-                // loss = −mean over [N, B] of Q: each Q's gradient is (0 − 1)·(1/NB) + 0.
-                let dq = (0.0f32 - 1.0) * (1.0 / (n * bsz) as f64) as f32 + 0.0;
-                let xs = CriticEnsemble::input(obs, &a.detach())?.flatten_all()?.to_vec1::<f32>()?;
-                let (g, qs) = action_grad(&self.critics, &xs, bsz, 0..n, dq, &mut self.tapes[0])?;
-                let loss = Tensor::stack(&qs, 0)?.mean_all()?.neg()?;
-                let value = finite(&loss, "actor_loss")?;
-                self.actor_opt.step(&(&a * g)?.sum_all()?.backward()?)?;
-                return Ok(value);
-            } else {
-                let all: Vec<usize> = (0..n).collect();
-                self.critics.forward_members(obs, &a, &all, Grad::Frozen)?.mean_all()?.neg()?
-            };
-            let value = finite(&loss, "actor_loss")?;
-            self.actor_opt.step(&loss.backward()?)?;
-            return Ok(value);
-        }
-        // Two-stage backprop so the critics can run on two threads: first
-        // G = ∂loss/∂a through the frozen critics (halves in parallel), then
-        // the actor's gradient from the surrogate Σ a ⊙ sg(G).
-        let a_leaf = Var::from_tensor(&a.detach())?;
-        let x = CriticEnsemble::input(obs, a_leaf.as_tensor())?;
-        let xs = x.flatten_all()?.to_vec1::<f32>()?;
-        let (critics, x, a_leaf, xs) = (&self.critics, &x, &a_leaf, &xs);
-        // Σ_{m in half} Σ_b Q_m and its gradient with respect to a.
-        let half = move |lo: usize, hi: usize, tape: &mut Tape| -> candle_core::Result<(f32, Tensor)> {
-            let mut total: Option<Tensor> = None;
-            let g = if taped {
-                let (g, qs) = action_grad(critics, xs, bsz, lo..hi, 1.0, tape)?;
-                for q in qs {
-                    let q = q.sum_all()?;
-                    total = Some(match total {
-                        None => q,
-                        Some(t) => (t + q)?,
-                    });
-                }
-                g
-            } else {
-                for m in lo..hi {
-                    let q = critics.forward_member(m, x, Grad::Frozen)?.sum_all()?;
-                    total = Some(match total {
-                        None => q,
-                        Some(t) => (t + q)?,
-                    });
-                }
-                let g = total.as_ref().expect("non-empty half").backward()?;
-                g.get(a_leaf.as_tensor()).expect("the gradient reaches the action").clone()
-            };
-            Ok((total.expect("non-empty half").to_scalar::<f32>()?, g))
-        };
-        let (t1, t2) = self.tapes.split_at_mut(1);
-        let (r1, r2) = join(|| half(0, n / 2, &mut t1[0]), || half(n / 2, n, &mut t2[0]));
-        let ((s1, g1), (s2, g2)) = (r1?, r2?);
-        let scale = -1.0 / (n * bsz) as f64;
-        let g = ((g1 + g2)? * scale)?;
-        let surrogate = (&a * g)?.sum_all()?;
-        self.actor_opt.step(&surrogate.backward()?)?;
-        let value = (s1 + s2) as f64 * scale;
-        if !value.is_finite() {
-            bail!("actor_loss is {value}: training diverged (NaN/inf in a loss)");
-        }
-        Ok(value)
+        let split = self.cfg.learner_threads >= 2 && self.critics.len() >= 2;
+        let tapes = (self.backward == Backward::Taped).then_some(&mut self.tapes[..]);
+        let (loss, grads) = ensemble::q_ascent(&self.critics, obs, &a, split, tapes)?;
+        let Some(grads) = grads else { bail!("actor_loss is {loss}: training diverged (NaN/inf in a loss)") };
+        self.actor_opt.step(&grads)?;
+        Ok(loss)
+    }
+
+    /// Which backward pass the updates take: the tapes (every run) or the
+    /// graph reference of `nets::reference` (the tests).
+    pub fn set_backward(&mut self, backward: Backward) {
+        self.backward = backward;
     }
 
     pub fn device(&self) -> &Device {

@@ -33,7 +33,7 @@ use crate::logging::{check_interrupt, CsvLog, Progress, Row, RunDir};
 use crate::nets::mlp::{Mlp, MlpConfig};
 use crate::nets::normalizer::Normalizer;
 use crate::nets::tape::Tape;
-use crate::nets::{ddpg, soft_update, Adam, AdamConfig, Grad};
+use crate::nets::{ddpg, soft_update, Adam, AdamConfig, Backward, Grad};
 use crate::seeding::derive;
 use crate::snapshot::{CsvMarks, PlainState, Resumable};
 use anyhow::{bail, Result};
@@ -77,6 +77,8 @@ pub struct Agent {
     /// The critic's hand-differentiated passes: one for its loss, one for the
     /// actor's (the two run at once with `learner_threads: 2`).
     tapes: Vec<Tape>,
+    /// The tapes (training) or the graph reference (tests): [`Agent::set_backward`].
+    backward: Backward,
 }
 
 impl Agent {
@@ -120,6 +122,7 @@ impl Agent {
             threads: cfg.learner_threads,
             device,
             tapes: vec![Tape::default(), Tape::default()],
+            backward: Backward::Taped,
         })
     }
 
@@ -177,20 +180,21 @@ impl Agent {
     /// computed on the two threads of [`crate::nets::join`] (the critic's with
     /// its target on one, the actor's on the other); then both optimisers step.
     /// The critic's passes (its loss, and ∂Q/∂a inside the actor's) are the
-    /// hand-differentiated ones of `nets::tape`: bitwise the gradients of
-    /// [`Agent::update_autograd`] (tested), without candle's graph.
+    /// hand-differentiated ones of `nets::tape`, without candle's graph
+    /// (bitwise the graph's: [`Backward::Graph`] runs the reference, for the tests).
     pub fn update(&mut self, b: &HerBatch) -> Result<UpdateInfo> {
         let mut tapes = std::mem::take(&mut self.tapes);
         // (Empty only if an earlier update panicked with them out.)
         tapes.resize_with(2, Tape::default);
-        let out = self.update_on(b, Some(&mut tapes));
+        let out = self.update_on(b, (self.backward == Backward::Taped).then_some(&mut tapes));
         self.tapes = tapes;
         out
     }
 
-    /// The same update with both losses as candle graphs and `backward()`.
-    pub fn update_autograd(&mut self, b: &HerBatch) -> Result<UpdateInfo> {
-        self.update_on(b, None)
+    /// Which backward pass the updates take: the tapes (every run) or the
+    /// graph reference of `nets::reference` (the tests).
+    pub fn set_backward(&mut self, backward: Backward) {
+        self.backward = backward;
     }
 
     fn update_on(&mut self, b: &HerBatch, tapes: Option<&mut Vec<Tape>>) -> Result<UpdateInfo> {

@@ -1,14 +1,14 @@
 //! The two losses of a deterministic actor-critic (DDPG; the `her` job's learner)
-//! as named operations, each computed on candle's graph or on the critic's
-//! hand-differentiated [`Tape`] (bitwise the same gradients: the tests compare
-//! them). The critic is an [`Mlp`] on `[x, u]`.
+//! as named operations, each computed on the critic's hand-differentiated
+//! [`Tape`], or without one on candle's graph ([`super::reference`], bitwise
+//! the same gradients: the tests compare them). The critic is an [`Mlp`] on `[x, u]`.
 
 use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor};
 
 use super::mlp::Mlp;
 use super::tape::{Tape, Want};
-use super::{Adam, Grad};
+use super::Adam;
 
 /// Where the critic's gradients of one update are.
 pub enum CriticGrads {
@@ -30,7 +30,8 @@ impl CriticGrads {
 }
 
 /// The critic's regression mean (Q(x, u) − y)²: (Q `[n, 1]`, the loss, its
-/// gradients unless the loss is NaN/inf). `y` is a constant.
+/// gradients unless the loss is NaN/inf). `y` is a constant. Without a tape:
+/// the reference on the graph.
 pub fn q_regression(
     critic: &Mlp,
     x: &Tensor,
@@ -58,17 +59,15 @@ pub fn q_regression(
             Ok((q, v, grads))
         }
         None => {
-            let q = critic.forward(&Tensor::cat(&[x, u], 1)?, Grad::Track)?;
-            let loss = (&q - y)?.sqr()?.mean_all()?;
-            let v = loss.to_scalar::<f32>()?;
-            let grads = v.is_finite().then(|| loss.backward()).transpose()?.map(CriticGrads::Graph);
-            Ok((q, v, grads))
+            let (q, v, grads) = super::reference::q_regression(critic, x, u, y)?;
+            Ok((q, v, grads.map(CriticGrads::Graph)))
         }
     }
 }
 
 /// The actor's loss −mean Q(x, π) + `penalty` through the frozen critic, π the
 /// actor's output (tracked), and the actor's gradients unless the loss is NaN/inf.
+/// Without a tape: the reference on the graph.
 pub fn q_ascent(
     critic: &Mlp,
     x: &Tensor,
@@ -95,11 +94,6 @@ pub fn q_ascent(
             let g = Tensor::from_vec(g, (n, act), x.device())?;
             Ok((v, Some(((pi * g)?.sum_all()? + penalty)?.backward()?)))
         }
-        None => {
-            let q_pi = critic.forward(&Tensor::cat(&[x, pi], 1)?, Grad::Frozen)?;
-            let loss = ((q_pi.mean_all()? * -1.0)? + penalty)?;
-            let v = loss.to_scalar::<f32>()?;
-            Ok((v, v.is_finite().then(|| loss.backward()).transpose()?))
-        }
+        None => super::reference::q_ascent(critic, x, pi, penalty),
     }
 }

@@ -29,6 +29,7 @@ pub mod linear;
 pub mod mlp;
 pub mod normalizer;
 pub mod optim;
+pub mod reference;
 pub mod tape;
 
 pub use actor::{Actor, ActorConfig, StdBounds, StdMode};
@@ -37,6 +38,7 @@ pub use dist::{Std, TruncatedNormal};
 pub use ema::{hard_update, soft_update};
 pub use linear::Grad;
 pub use optim::{clip_grad_norm, grad_norm, Adam, AdamConfig, GradSum};
+pub use reference::Backward;
 
 use std::collections::HashMap;
 use std::path::Path;

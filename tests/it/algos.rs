@@ -375,13 +375,14 @@ fn taped_critic_and_actor_updates_are_bitwise_the_autograd_ones() {
         let cfg = ac::AgentConfig { hidden_dim: hidden, learner_threads: threads, ..ac_cfg(n) };
         let mut taped = ac::Agent::new(&cfg, 21).unwrap();
         let mut graph = ac::Agent::new(&cfg, 21).unwrap();
+        graph.set_backward(hammerlab::nets::Backward::Graph);
         for (k, &bsz) in batches.iter().enumerate() {
             let b = batch(bsz, 200 + k as u64);
-            let (m1, m2) = (taped.update_critic(&b).unwrap(), graph.update_critic_autograd(&b).unwrap());
+            let (m1, m2) = (taped.update_critic(&b).unwrap(), graph.update_critic(&b).unwrap());
             assert_eq!(m1.pair, m2.pair);
             assert_eq!(m1.critic_loss.to_bits(), m2.critic_loss.to_bits(), "loss at update {k}");
             assert_eq!(m1.critic_q_mean.to_bits(), m2.critic_q_mean.to_bits());
-            let (l1, l2) = (taped.update_actor(&b.obs).unwrap(), graph.update_actor_autograd(&b.obs).unwrap());
+            let (l1, l2) = (taped.update_actor(&b.obs).unwrap(), graph.update_actor(&b.obs).unwrap());
             assert_eq!(l1.to_bits(), l2.to_bits(), "actor loss at update {k}: {l1} vs {l2}");
         }
         let fresh = ac::Agent::new(&cfg, 21).unwrap();

@@ -297,13 +297,14 @@ fn taped_critic_passes_are_bitwise_the_autograd_update() {
     {
         let cfg = her_cfg(&[&format!("learner_threads={threads}"), extra]);
         let (mut taped, mut graph) = (Agent::new(&cfg).unwrap(), Agent::new(&cfg).unwrap());
+        graph.set_backward(hammerlab::nets::Backward::Graph);
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let before = bits_of(&[&taped.actor, &taped.critic]);
         for step in 0..4 {
             let b = random_batch(n, cfg.obs_dim(), &mut rng);
             taped.update_normalizers(&b);
             graph.update_normalizers(&b);
-            let (i, j) = (taped.update(&b).unwrap(), graph.update_autograd(&b).unwrap());
+            let (i, j) = (taped.update(&b).unwrap(), graph.update(&b).unwrap());
             let f = |u: &hammerlab::algos::ddpg_her::UpdateInfo| {
                 [u.critic_loss, u.actor_loss, u.q_mean, u.target_mean, u.clipped].map(f64::to_bits)
             };

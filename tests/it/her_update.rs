@@ -58,13 +58,16 @@ fn one_update_climbs_q_and_descends_the_critic_loss() {
         for l2 in ["0.0", "1.0"] {
             let cfg = her_cfg(&["actor_lr=0.0001", "critic_lr=0.0001", &format!("action_l2={l2}")]);
             let mut agent = Agent::new(&cfg).unwrap();
+            if autograd {
+                agent.set_backward(hammerlab::nets::Backward::Graph);
+            }
             let mut rng = ChaCha8Rng::seed_from_u64(21);
             let b = random_batch(256, cfg.obs_dim(), &mut rng);
             agent.update_normalizers(&b);
             let (critic0, actor0) = (agent.critic.deep_clone().unwrap(), agent.actor.deep_clone().unwrap());
             let (q0, p0, c0) =
                 (q_of_pi(&agent, &critic0, &actor0, &b), pi_sq(&agent, &actor0, &b), critic_loss(&agent, &critic0, &b));
-            let info = if autograd { agent.update_autograd(&b) } else { agent.update(&b) }.unwrap();
+            let info = agent.update(&b).unwrap();
             let what = format!("autograd {autograd}, action_l2 {l2}");
             let l2: f64 = l2.parse().unwrap();
             let (q1, p1) = (q_of_pi(&agent, &critic0, &agent.actor, &b), pi_sq(&agent, &agent.actor, &b));
@@ -76,7 +79,12 @@ fn one_update_climbs_q_and_descends_the_critic_loss() {
             let c1 = critic_loss(&agent, &agent.critic, &b);
             assert!(c1 < c0 * (1.0 - 1e-4), "{what}: the critic step moved its loss from {c0} to {c1}");
             // The reported losses are the pre-update ones.
-            assert!((info.actor_loss - (-q0 + l2 * p0)).abs() < 1e-5, "{what}: {} vs {}", info.actor_loss, -q0 + l2 * p0);
+            assert!(
+                (info.actor_loss - (-q0 + l2 * p0)).abs() < 1e-5,
+                "{what}: {} vs {}",
+                info.actor_loss,
+                -q0 + l2 * p0
+            );
             assert!((info.critic_loss - c0).abs() < 1e-5 * c0.max(1.0), "{what}: {} vs {c0}", info.critic_loss);
         }
     }
@@ -99,7 +107,10 @@ fn a_target_update_moves_one_minus_polyak_of_the_way() {
             agent.update_normalizers(&b);
             agent.update(&b).unwrap();
         }
-        let pairs = [(params(&agent.actor), params(&agent.actor_target)), (params(&agent.critic), params(&agent.critic_target))];
+        let pairs = [
+            (params(&agent.actor), params(&agent.actor_target)),
+            (params(&agent.critic), params(&agent.critic_target)),
+        ];
         agent.update_targets().unwrap();
         let after = [params(&agent.actor_target), params(&agent.critic_target)];
         let mut moved = 0;
