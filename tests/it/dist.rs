@@ -52,6 +52,59 @@ fn samples_are_clamped_and_noise_is_clipped() {
     assert!(s.iter().any(|&v| (v.abs() - 0.3).abs() < 1e-6), "clip should bind at σ = 2");
 }
 
+/// A sample is μ + clip(σ·ε, ±c) for the seeded standard Normal draws ε
+/// (then the box clamp): the same numbers, element by element, for a fixed σ
+/// and a per-dimension σ tensor; and over many draws its mean is μ and its
+/// spread σ (a sample that scaled ε wrongly, dropped the clip's lower bound or
+/// subtracted the noise would fail one of these).
+#[test]
+fn a_sample_is_the_mean_plus_the_clipped_scaled_seeded_noise() {
+    use hammerlab::nets::dist::standard_normal;
+    let dev = Device::Cpu;
+    let mu = [0.1f32, -0.4, 0.3, 0.0];
+    let sig = [0.2f32, 0.05, 0.15, 0.3];
+    let mean = Tensor::new(&[mu], &dev).unwrap().repeat((256, 1)).unwrap();
+    for (clip, tensor_std) in [(None, false), (Some(0.25), false), (None, true), (Some(0.25), true)] {
+        let std = if tensor_std { Std::Tensor(Tensor::new(&[sig], &dev).unwrap()) } else { Std::Fixed(0.2) };
+        let d = TruncatedNormal::new(mean.clone(), std);
+        let s: Vec<f32> = d
+            .sample(clip, &mut rand_chacha::ChaCha8Rng::seed_from_u64(5))
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let eps: Vec<f32> =
+            standard_normal(&[256, 4], &dev, &mut rng).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        let mut clipped = 0;
+        for (k, (&v, &e)) in s.iter().zip(&eps).enumerate() {
+            let sd = if tensor_std { sig[k % 4] } else { 0.2 };
+            let mut noise = e * sd;
+            if let Some(c) = clip {
+                clipped += usize::from(noise.abs() > c as f32);
+                noise = noise.clamp(-c as f32, c as f32);
+            }
+            let want = (mu[k % 4] + noise).clamp((-1.0f64 + 1e-6) as f32, (1.0f64 - 1e-6) as f32);
+            assert!((v - want).abs() < 1e-6, "clip {clip:?}, tensor σ {tensor_std}, element {k}: {v} vs {want}");
+        }
+        if clip.is_some() {
+            assert!(clipped > 10, "the clip binds on both sides at σ ≥ 0.2 (clipped {clipped})");
+        }
+    }
+    // Mean and spread over many draws, per dimension.
+    let n = 20_000;
+    let mean = Tensor::new(&[mu], &dev).unwrap().repeat((n, 1)).unwrap();
+    let d = TruncatedNormal::new(mean, Std::Tensor(Tensor::new(&[sig], &dev).unwrap()));
+    let s = d.sample(None, &mut rand_chacha::ChaCha8Rng::seed_from_u64(6)).unwrap().to_vec2::<f32>().unwrap();
+    for j in 0..4 {
+        let m = s.iter().map(|r| r[j] as f64).sum::<f64>() / n as f64;
+        let sd = (s.iter().map(|r| (r[j] as f64 - m).powi(2)).sum::<f64>() / n as f64).sqrt();
+        assert!((m - mu[j] as f64).abs() < 4.0 * sig[j] as f64 / (n as f64).sqrt(), "dim {j}: mean {m}");
+        assert!((sd / sig[j] as f64 - 1.0).abs() < 0.05, "dim {j}: spread {sd} for σ {}", sig[j]);
+    }
+}
+
 #[test]
 fn sample_gradient_is_straight_through() {
     let dev = Device::Cpu;
