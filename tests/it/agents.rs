@@ -146,6 +146,21 @@ fn adam_first_steps_match_pytorch() {
     assert!((got - want).abs() < 1e-5, "{got} vs {want}");
 }
 
+/// `weight_decay` adds wd·θ to the gradient before the moments
+/// (`torch.optim.Adam`'s L2 penalty, not AdamW's decoupled decay): with a zero
+/// loss gradient the first step moves θ by lr·sign(wd·θ), toward 0.
+#[test]
+fn adam_weight_decay_adds_the_l2_penalty_to_the_gradient() {
+    let dev = Device::Cpu;
+    let p = Var::new(&[1.0f32, -2.0], &dev).unwrap();
+    let mut opt = Adam::new(vec![p.clone()], AdamConfig { weight_decay: 0.5, ..AdamConfig::new(0.1) });
+    let zero = Tensor::zeros(2, candle_core::DType::F32, &dev).unwrap();
+    let loss = (p.as_tensor() * zero).unwrap().sum_all().unwrap();
+    opt.step(&loss.backward().unwrap()).unwrap();
+    let v = values(p.as_tensor());
+    assert!((v[0] - 0.9).abs() < 1e-6 && (v[1] + 1.9).abs() < 1e-6, "{v:?}");
+}
+
 fn batch(seed: u64) -> Batch {
     Batch {
         obs: randn((256, 39), seed),
