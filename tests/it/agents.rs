@@ -161,6 +161,28 @@ fn adam_weight_decay_adds_the_l2_penalty_to_the_gradient() {
     assert!((v[0] - 0.9).abs() < 1e-6 && (v[1] + 1.9).abs() < 1e-6, "{v:?}");
 }
 
+/// `step_scaled(grads, s)` is a step on the gradients times s (the clip factor
+/// of `clip_grad_norm`): two steps with factors 1 and 0.1 land where plain
+/// steps on gradients 1·g and 0.1·g land (one factor alone would not show it:
+/// Adam's m̂/√v̂ cancels a constant scale).
+#[test]
+fn adam_step_scaled_multiplies_the_gradient() {
+    let dev = Device::Cpu;
+    let (p, q) = (Var::new(&[0.5f32, -1.0], &dev).unwrap(), Var::new(&[0.5f32, -1.0], &dev).unwrap());
+    let (mut a, mut b) =
+        (Adam::new(vec![p.clone()], AdamConfig::new(0.1)), Adam::new(vec![q.clone()], AdamConfig::new(0.1)));
+    let g = Tensor::new(&[2.0f32, -3.0], &dev).unwrap();
+    for s in [1.0f64, 0.1] {
+        let gp = (p.as_tensor() * &g).unwrap().sum_all().unwrap().backward().unwrap();
+        a.step_scaled(&[&gp], s).unwrap();
+        let gq = (q.as_tensor() * (&g * s).unwrap()).unwrap().sum_all().unwrap().backward().unwrap();
+        b.step(&gq).unwrap();
+    }
+    let (vp, vq) = (values(p.as_tensor()), values(q.as_tensor()));
+    assert!(vp.iter().zip(&vq).all(|(x, y)| (x - y).abs() < 1e-6), "{vp:?} vs {vq:?}");
+    assert!(vp.iter().zip([0.5f32, -1.0]).all(|(x, y)| (x - y).abs() > 0.1), "the steps moved θ: {vp:?}");
+}
+
 fn batch(seed: u64) -> Batch {
     Batch {
         obs: randn((256, 39), seed),
