@@ -144,6 +144,13 @@ fn adam_first_steps_match_pytorch() {
     let want = -1.0 - step2;
     let got = values(q.as_tensor())[0] as f64;
     assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+    // A gradient of eps's size (1e-8): the first step is lr·g/(|g| + eps) = lr/2.
+    let r = Var::new(&[0.0f32], &dev).unwrap();
+    let mut opt = Adam::new(vec![r.clone()], AdamConfig::new(0.1));
+    let loss = (r.as_tensor() * Tensor::new(&[1e-8f32], &dev).unwrap()).unwrap().sum_all().unwrap();
+    opt.step(&loss.backward().unwrap()).unwrap();
+    let got = values(r.as_tensor())[0];
+    assert!((got + 0.05).abs() < 1e-4, "a step of lr/2 at |g| = eps: {got}");
 }
 
 /// `weight_decay` adds wd·θ to the gradient before the moments
