@@ -30,7 +30,15 @@ impl Members<'_> {
     /// its Adam step and its target's EMA; (Σ losses, Σ mean Q). Without a
     /// tape: the reference on the graph ([`super::reference::members_update`]).
     pub fn update(&self, lo: usize, opts: &mut [Adam], tape: Option<&mut Tape>) -> candle_core::Result<(f64, f64)> {
-        let Some(tape) = tape else { return super::reference::members_update(self, lo, opts) };
+        let Some(tape) = tape else {
+            return super::reference::members_update(
+                (self.critics, self.targets),
+                (self.x, self.y),
+                self.tau,
+                lo,
+                opts,
+            );
+        };
         let bsz = self.ys.len();
         // ∂/∂q of mean (q − y)² as candle's backward forms it: the mean's
         // gradient 1·(1/B) + 0, times (q − y), times 2, plus 0.

@@ -13,7 +13,6 @@
 use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, Var};
 
-use super::ensemble::Members;
 use super::mlp::Mlp;
 use super::{soft_update, Adam, CriticEnsemble, Grad};
 
@@ -47,14 +46,20 @@ pub fn q_ascent(critic: &Mlp, x: &Tensor, pi: &Tensor, penalty: &Tensor) -> Resu
 }
 
 /// Members lo..lo+opts.len() of a critic update through one graph: Σ of their
-/// MSE(Q_m, y), one `backward()`, each member's Adam step and EMA.
-/// (Σ losses, Σ mean Q).
-pub fn members_update(m: &Members, lo: usize, opts: &mut [Adam]) -> Result<(f64, f64)> {
+/// MSE(Q_m(x), y), one `backward()`, each member's Adam step and its target's
+/// EMA by `tau`. (Σ losses, Σ mean Q).
+pub fn members_update(
+    (critics, targets): (&CriticEnsemble, &CriticEnsemble),
+    (x, y): (&Tensor, &Tensor),
+    tau: f64,
+    lo: usize,
+    opts: &mut [Adam],
+) -> Result<(f64, f64)> {
     let (mut total, mut qsum): (Option<Tensor>, f64) = (None, 0.0);
     for k in lo..lo + opts.len() {
-        let q = m.critics.forward_member(k, m.x, Grad::Track)?;
+        let q = critics.forward_member(k, x, Grad::Track)?;
         qsum += q.mean_all()?.to_scalar::<f32>()? as f64;
-        let l = (q - m.y)?.sqr()?.mean_all()?;
+        let l = (q - y)?.sqr()?.mean_all()?;
         total = Some(match total {
             None => l,
             Some(t) => (t + l)?,
@@ -64,7 +69,7 @@ pub fn members_update(m: &Members, lo: usize, opts: &mut [Adam]) -> Result<(f64,
     let grads = total.backward()?;
     for (k, opt) in opts.iter_mut().enumerate() {
         opt.step(&grads)?;
-        soft_update(&m.critics.member_vars(lo + k), &m.targets.member_vars(lo + k), m.tau)?;
+        soft_update(&critics.member_vars(lo + k), &targets.member_vars(lo + k), tau)?;
     }
     Ok((total.to_scalar::<f32>()? as f64, qsum))
 }
