@@ -253,6 +253,32 @@ fn evaluation_uses_the_deterministic_actor() {
     assert_eq!(got, want, "evaluate vs Agent::act by hand");
     let noisy = by_hand(&agent, &mut FetchEnv::new(&cfg.env, 77).unwrap(), 3, Some(&mut rng));
     assert_ne!(noisy[3].to_bits(), want[3], "exploring episodes end where the deterministic ones do");
+    // The same with goals that count as reached further away, so that some
+    // episodes succeed at the end and some only on the way: the success
+    // rates then have something to count.
+    let (mut mixed, mut on_the_way) = (false, false);
+    for threshold in ["0.15", "0.2"] {
+        let cfg = her_cfg(&["seed=3", &format!("env.distance_threshold={threshold}")]);
+        let mut env = FetchEnv::new(&cfg.env, 77).unwrap();
+        let out = evaluate(&agent, &mut env, 8, None).unwrap();
+        let got = [out.success, out.any_success, out.reward, out.final_distance];
+        let want = by_hand(&agent, &mut FetchEnv::new(&cfg.env, 77).unwrap(), 8, None);
+        assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "threshold {threshold}: {got:?} vs {want:?}");
+        mixed |= got[0] > 0.0 && got[0] < 1.0;
+        on_the_way |= got[1] > got[0];
+    }
+    assert!(
+        mixed && on_the_way,
+        "no threshold gave a mix of successes ({mixed}) or one on the way only ({on_the_way})"
+    );
+    // A filmed evaluation films its first episode only: the reset and each step.
+    let mut frames = 0;
+    let mut film = |_: &mut FetchEnv| -> anyhow::Result<()> {
+        frames += 1;
+        Ok(())
+    };
+    evaluate(&agent, &mut FetchEnv::new(&cfg.env, 77).unwrap(), 3, Some(&mut film)).unwrap();
+    assert_eq!(frames, 1 + cfg.env.max_episode_steps, "frames of a filmed evaluation");
 }
 
 /// `update_every: step`: one update per env step once the buffer holds more
