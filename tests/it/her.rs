@@ -50,6 +50,8 @@ fn future_relabels_with_a_later_step_of_the_same_episode() {
     let s = b.sample(n, &her, None, &mut rng, reward);
     let mut relabelled = 0;
     let mut offsets = vec![0usize; T + 1];
+    // by_t[t][src]: how often step t was relabelled with the achieved goal of step src.
+    let mut by_t = vec![vec![0usize; T + 1]; T];
     for i in 0..n {
         let (ep, t) = (s.episode[i], s.t[i]);
         // The transition itself is step t of episode ep.
@@ -64,6 +66,7 @@ fn future_relabels_with_a_later_step_of_the_same_episode() {
                 assert!(src > t && src <= T, "future step {src} for t = {t}");
                 assert_eq!(goal[1], src as f32);
                 offsets[src - t] += 1;
+                by_t[t][src] += 1;
                 // The reward is recomputed: 0 exactly when the goal is the next achieved goal.
                 assert_eq!(s.reward[i], if src == t + 1 { 0.0 } else { -1.0 });
             }
@@ -78,6 +81,16 @@ fn future_relabels_with_a_later_step_of_the_same_episode() {
     // Offsets 1..T all occur; 1 most often (every t can reach t + 1, only t = 0 reaches T).
     assert!(offsets[1..].iter().all(|&c| c > 0), "{offsets:?}");
     assert!(offsets[1] > offsets[T] * 5, "{offsets:?}");
+    // For each t the future step is uniform over t + 1..=T (baselines'
+    // t + 1 + ⌊U·(T − t)⌋): each of the T − t steps gets its share.
+    for (t, counts) in by_t.iter().enumerate() {
+        let total: usize = counts.iter().sum();
+        for (src, &c) in counts.iter().enumerate().skip(t + 1) {
+            let share = c as f64 / total as f64;
+            let want = 1.0 / (T - t) as f64;
+            assert!((share - want).abs() < 0.05, "t = {t}: step {src} drawn {share:.3} of the time, uniform {want:.3}");
+        }
+    }
 }
 
 #[test]
@@ -335,9 +348,15 @@ fn the_target_is_the_reward_plus_the_discounted_target_q() {
     let obs: Vec<f32> = (0..n * cfg.obs_dim()).map(|i| ((i % 7) as f32 - 3.0) * 0.4).collect();
     let goals: Vec<f32> = (0..n * 3).map(|i| ((i % 5) as f32 - 2.0) * 0.3).collect();
     let x2 = agent.inputs(&obs, &goals).unwrap();
-    let r = candle_core::Tensor::from_slice(&[-1.0f32, 0.0, -1.0, 0.0, -1.0], (n, 1), &candle_core::Device::Cpu).unwrap();
+    let r =
+        candle_core::Tensor::from_slice(&[-1.0f32, 0.0, -1.0, 0.0, -1.0], (n, 1), &candle_core::Device::Cpu).unwrap();
     let a2 = Agent::pi(&agent.actor_target, &x2, Grad::Frozen).unwrap();
-    let q2 = Agent::q(&agent.critic_target, &x2, &a2, Grad::Frozen).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    let q2 = Agent::q(&agent.critic_target, &x2, &a2, Grad::Frozen)
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1::<f32>()
+        .unwrap();
     assert!(q2.iter().any(|q| q.abs() > 1e-3), "the check needs a target Q away from 0: {q2:?}");
     let (y, _) = agent.td_target(&x2, &r).unwrap();
     let y = y.flatten_all().unwrap().to_vec1::<f32>().unwrap();
