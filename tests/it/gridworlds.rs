@@ -116,6 +116,39 @@ fn the_apple_is_cut_then_carried_then_placed() {
     assert!(s.terminated && !s.truncated && s.reward == 1.0, "placed: done, rewarded");
 }
 
+/// Actions 0–3 move one cell (x − 1, x + 1, y − 1, y + 1); at a wall the
+/// agent stays, on all four sides.
+#[test]
+fn moves_are_one_cell_and_the_walls_stop_them() {
+    let mut env = GridEnv::new(&apple(100), RewardMode::Sparse, 0.99, 0);
+    env.reset();
+    let agent = |env: &GridEnv| match env {
+        GridEnv::Apple(w) => w.agent,
+        _ => unreachable!(),
+    };
+    let put = |env: &mut GridEnv, p: (usize, usize)| {
+        let GridEnv::Apple(w) = env else { unreachable!() };
+        // The apple and the plate out of the way of the moves below.
+        (w.agent, w.apple, w.plate) = (p, (4, 4), (1, 4));
+    };
+    for (from, action, to) in [
+        ((2, 2), 0, (1, 2)),
+        ((2, 2), 1, (3, 2)),
+        ((2, 2), 2, (2, 1)),
+        ((2, 2), 3, (2, 3)),
+        ((0, 0), 0, (0, 0)),
+        ((0, 0), 2, (0, 0)),
+        ((5, 5), 1, (5, 5)),
+        ((5, 5), 3, (5, 5)),
+        ((5, 0), 1, (5, 0)),
+        ((0, 5), 3, (0, 5)),
+    ] {
+        put(&mut env, from);
+        env.step(action).unwrap();
+        assert_eq!(agent(&env), to, "action {action} from {from:?}");
+    }
+}
+
 #[test]
 fn the_time_limit_truncates() {
     let mut env = GridEnv::new(&apple(7), RewardMode::Sparse, 0.99, 0);
@@ -416,7 +449,14 @@ fn mines_shaping_telescopes_with_gamma_below_one_and_its_penalties() {
 fn the_tabular_table_reevaluates_to_the_final_evaluation() {
     let dir = tmp("tabular-ckpt");
     let out = bin()
-        .args(["--config", "tabular", "reward=shaped", "num_train_steps=30000", "eval_every=10000", "num_eval_episodes=10"])
+        .args([
+            "--config",
+            "tabular",
+            "reward=shaped",
+            "num_train_steps=30000",
+            "eval_every=10000",
+            "num_eval_episodes=10",
+        ])
         .arg(format!("run_dir={}", dir.display()))
         .output()
         .unwrap();
