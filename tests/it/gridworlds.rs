@@ -66,33 +66,24 @@ fn mines_count_and_do_not_end_the_episode() {
 /// the last allowed step terminates it without truncating.
 #[test]
 fn the_mines_time_limit_truncates_and_the_goal_on_the_last_step_terminates() {
-    let place = |env: &mut GridEnv| {
+    // An 8 × 8 mines world of `max_steps`, the agent at (0, 0), the goal 4 cells right.
+    let placed = |max_steps: usize| {
+        let shaping = no_mine_shaping();
+        let cfg = GridEnvConfig::GridworldMines(MinesConfig { size: 8, max_steps, view: View::Egocentric, shaping });
+        let mut env = GridEnv::new(&cfg, RewardMode::Sparse, 0.99, 3);
         env.reset();
-        let GridEnv::Mines(w) = env else { unreachable!() };
+        let GridEnv::Mines(w) = &mut env else { unreachable!() };
         (w.agent, w.goal, w.mines) = ((0, 0), (4, 0), vec![(7, 7)]);
+        env
     };
-    let cfg = GridEnvConfig::GridworldMines(MinesConfig {
-        size: 8,
-        max_steps: 5,
-        view: View::Egocentric,
-        shaping: no_mine_shaping(),
-    });
-    let mut env = GridEnv::new(&cfg, RewardMode::Sparse, 0.99, 3);
-    place(&mut env);
+    let mut env = placed(5);
     for k in 1..=5 {
         let s = env.step(if k % 2 == 1 { 1 } else { 0 }).unwrap();
         assert_eq!(env.t(), k, "one step counted per step");
         assert_eq!((s.terminated, s.truncated), (false, k == 5), "step {k}");
     }
     assert!(env.step(0).is_err(), "no step after the time limit");
-    let cfg = GridEnvConfig::GridworldMines(MinesConfig {
-        size: 8,
-        max_steps: 4,
-        view: View::Egocentric,
-        shaping: no_mine_shaping(),
-    });
-    let mut env = GridEnv::new(&cfg, RewardMode::Sparse, 0.99, 3);
-    place(&mut env);
+    let mut env = placed(4);
     let outs: Vec<_> = (0..4).map(|_| env.step(1).unwrap()).collect();
     assert!(outs[..3].iter().all(|s| !s.terminated && !s.truncated));
     assert!(outs[3].terminated && !outs[3].truncated, "the goal on the last step");
