@@ -178,18 +178,18 @@ fn config_table(dir: &Path) -> String {
     let mut lines = Vec::new();
     let mut others = Vec::new();
     let width = names.iter().map(String::len).max().unwrap_or(0);
-    let job_of = |name: &str| config::compose(dir, name, &[]).ok().and_then(|c| jobs::of(&c).ok());
-    let src_width = names.iter().filter_map(|n| job_of(n)).map(|j| j.source.len()).max().unwrap_or(0);
-    for name in &names {
-        let Some(job) = job_of(name) else {
+    // Each config's job (none: not a run), composed once.
+    let of: Vec<_> = names.iter().map(|n| config::compose(dir, n, &[]).ok().and_then(|c| jobs::of(&c).ok())).collect();
+    let src_width = of.iter().flatten().map(|j| j.source.len()).max().unwrap_or(0);
+    for (name, job) in names.iter().zip(&of) {
+        let Some(job) = job else {
             others.push(name.as_str());
             continue;
         };
         let about = ABOUT.iter().find(|(n, _)| n == name).map(|(_, a)| a.to_string()).unwrap_or_else(|| {
             let text = std::fs::read_to_string(config::locate(dir, format!("{name}.yaml"))).unwrap_or_default();
             let comment = text.lines().find_map(|l| l.strip_prefix('#')).map(|l| l.trim().to_string());
-            let job = config::compose(dir, name, &[]).ok().and_then(|c| jobs::of(&c).ok()).map(|j| j.name);
-            comment.unwrap_or_else(|| format!("(job {})", job.unwrap_or("?")))
+            comment.unwrap_or_else(|| format!("(job {})", job.name))
         });
         let source = job.source;
         lines.push(format!("  {name:width$}  {source:src_width$}  {about}"));

@@ -298,11 +298,11 @@ impl GridEnv {
         }
     }
 
-    /// Observation length and action count (as [`GridEnvConfig::dims`]).
-    pub fn dims(&self) -> (usize, usize) {
+    /// The env's spaces: its config's ([`GridEnvConfig::spaces`]).
+    pub fn spaces(&self) -> crate::envs::spaces::Spaces {
         match self {
-            GridEnv::Apple(w) => GridEnvConfig::GridworldApple(w.cfg.clone()).dims(),
-            GridEnv::Mines(w) => GridEnvConfig::GridworldMines(w.cfg.clone()).dims(),
+            GridEnv::Apple(w) => GridEnvConfig::GridworldApple(w.cfg.clone()).spaces(),
+            GridEnv::Mines(w) => GridEnvConfig::GridworldMines(w.cfg.clone()).spaces(),
         }
     }
 

@@ -166,10 +166,7 @@ env_by_ref!(recorded::RecordedEnv, [f32; 4], hammer::StepOut, |_| hammer::Hammer
 env_by_ref!(hammer::HammerEnv, [f32; 4], hammer::StepOut, |_| hammer::HammerConfig::spaces(), |o| o.done);
 env_by_ref!(fetch::FetchEnv, [f32; fetch::ACT_DIM], fetch::FetchStep, |e| e.config().spaces(), |o| o.truncated);
 env_discrete!(cartpole::CartPole, cartpole::Step, |_| cartpole::CartPoleConfig::spaces());
-env_discrete!(gridworlds::GridEnv, gridworlds::GridStep, |e| {
-    let (obs_dim, n) = e.dims();
-    Spaces { obs_dim, action: ActionSpace::Discrete(n), goal_dim: None }
-});
+env_discrete!(gridworlds::GridEnv, gridworlds::GridStep, gridworlds::GridEnv::spaces);
 
 #[cfg(test)]
 mod tests {

@@ -55,10 +55,7 @@ impl Members<'_> {
             let q = Tensor::from_slice(q, (bsz, 1), self.x.device())?;
             qsum += q.mean_all()?.to_scalar::<f32>()? as f64;
             let l = (q - self.y)?.sqr()?.mean_all()?;
-            total = Some(match total {
-                None => l,
-                Some(t) => (t + l)?,
-            });
+            super::add_to(&mut total, l)?;
             member.backward_taped(&self.xs, &dq, tape, Want::Params)?;
             opt.step_slices_ema(&tape.grads, &self.targets.member_vars(lo + k), self.tau)?;
         }
@@ -132,10 +129,7 @@ pub fn q_ascent(
         let mut total: Option<Tensor> = None;
         for q in qs {
             let q = q.sum_all()?;
-            total = Some(match total {
-                None => q,
-                Some(t) => (t + q)?,
-            });
+            super::add_to(&mut total, q)?;
         }
         Ok((total.expect("non-empty half").to_scalar::<f32>()?, g))
     };

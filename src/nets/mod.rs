@@ -45,6 +45,16 @@ use std::path::Path;
 
 use candle_core::{bail, CpuStorage, Device, Result, Storage, Tensor, Var};
 
+/// Adds `x` to the running sum `total` (`x` itself when nothing is summed
+/// yet): the losses of several members or terms, added in order.
+pub fn add_to(total: &mut Option<Tensor>, x: Tensor) -> Result<()> {
+    *total = Some(match total.take() {
+        None => x,
+        Some(t) => (t + x)?,
+    });
+    Ok(())
+}
+
 /// A network's parameters, in a fixed order, with names used only for checkpoints.
 pub trait Params {
     fn named_vars(&self) -> Vec<(String, Var)>;

@@ -321,10 +321,7 @@ impl<'a> GradSum<'a> {
         for (g, var) in self.acc.iter().zip(self.vars) {
             if let Some(g) = g {
                 let term = (var.as_tensor() * g.detach())?.sum_all()?;
-                total = Some(match total {
-                    Some(t) => (t + term)?,
-                    None => term,
-                });
+                super::add_to(&mut total, term)?;
             }
         }
         total.map(|t| t.backward()).transpose()

@@ -60,10 +60,7 @@ pub fn members_update(
         let q = critics.forward_member(k, x, Grad::Track)?;
         qsum += q.mean_all()?.to_scalar::<f32>()? as f64;
         let l = (q - y)?.sqr()?.mean_all()?;
-        total = Some(match total {
-            None => l,
-            Some(t) => (t + l)?,
-        });
+        super::add_to(&mut total, l)?;
     }
     let Some(total) = total else { return Ok((0.0, 0.0)) };
     let grads = total.backward()?;
@@ -98,10 +95,7 @@ pub fn ensemble_q_ascent(
         let mut total: Option<Tensor> = None;
         for m in lo..hi {
             let q = critics.forward_member(m, &x, Grad::Frozen)?.sum_all()?;
-            total = Some(match total {
-                None => q,
-                Some(t) => (t + q)?,
-            });
+            super::add_to(&mut total, q)?;
         }
         let total = total.expect("non-empty half");
         let g = total.backward()?;
