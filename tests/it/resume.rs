@@ -743,3 +743,47 @@ fn a_finished_run_that_kept_its_snapshot_continues_to_a_larger_length() {
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&short);
 }
+
+/// A run started by a test dies with the thread that started it (`common::bin`
+/// sets the parent-death signal): a test killed from outside, as cargo-mutants
+/// does on a timeout, leaves no run behind, even one stuck where it never
+/// looks at its Ctrl-C flag. The run here stalls at frame 300 until killed;
+/// the thread that spawned it returns without waiting.
+#[test]
+fn a_run_dies_with_the_test_thread_that_started_it() {
+    let dir = tmp("orphan");
+    let mut child = std::thread::spawn(move || {
+        let mut child = bin()
+            .args(["--config", "her", "seed=7", "n_epochs=3", "n_cycles=2", "batches_per_cycle=3"])
+            .args(["batch_size=16", "actor_hidden=[8]", "critic_hidden=[8]", "num_eval_episodes=1"])
+            .arg(format!("run_dir={}", dir.display()))
+            .env("HAMMERLAB_STALL_AT_FRAME", "300")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut err = BufReader::new(child.stderr.take().unwrap());
+        let mut line = String::new();
+        while !line.contains("HAMMERLAB_STALL_AT_FRAME") {
+            line.clear();
+            assert!(err.read_line(&mut line).unwrap() > 0, "the run ended before frame 300");
+        }
+        child
+    })
+    .join()
+    .unwrap();
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if t0.elapsed() > Duration::from_secs(20) {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            panic!("the run outlived the thread that started it by 20 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(status.signal(), Some(9), "{status}");
+}
