@@ -13,14 +13,18 @@
 //! The ratio planner / bare is the planner's overhead over its physics,
 //! reported as the median of the per-step ratios (robust to other load on
 //! the machine, which hits both halves of a step alike) and of the totals. The
+//! bare rollouts also run on the planner's threads, twice: taken one at a time
+//! (as the planner shares them out: this machine's ceiling for them) and in
+//! fixed blocks, whose per-thread busy times tell the blocks' imbalance from
+//! the slowdown of each rollout while both cores run. The
 //! real-time factor is simulated time over wall time of the job's loop
 //! (planning steps plus the system's own steps), with 1 thread and with
 //! `threads` from the config.
 
-use crate::mpc::planner::Planner;
+use crate::config;
+use crate::mpc::planner::{claim_each, Planner, Shared};
 use crate::mpc::spline::Spline;
 use crate::mpc::MpcConfig;
-use crate::config;
 use crate::sim::Data;
 use anyhow::Result;
 use std::fmt::Write;
@@ -41,6 +45,17 @@ fn controls(c: &Spline, t0: f64, dt: f64, steps: usize, lo: &[f64], hi: &[f64]) 
         t += dt;
     }
     out
+}
+
+/// One bare rollout: `seq`'s controls (`nu` a step) for `steps` `mj_step`s
+/// from `start` on `w`.
+fn bare_rollout(w: &mut Data, start: &Data, seq: &[f64], steps: usize, nu: usize) -> Result<()> {
+    w.copy_state_from(start);
+    for k in 0..steps {
+        w.ctrl_mut().copy_from_slice(&seq[k * nu..(k + 1) * nu]);
+        w.step()?;
+    }
+    Ok(())
 }
 
 /// One task's figures over `plans` planning steps.
@@ -65,7 +80,7 @@ fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> 
     let threads = r.planner.threads.max(1);
     let mut side_by_side =
         (0..threads).map(|_| Ok((Data::new(&model)?, Data::new(&model)?))).collect::<Result<Vec<_>>>()?;
-    let mut t_bare_multi = 0.0;
+    let (mut t_bare_multi, mut t_blocks, mut t_busy_max, mut t_busy_sum) = (0.0, 0.0, 0.0, 0.0);
     let nu = model.nu();
     for i in 0..plans {
         task.prepare(&mut data);
@@ -109,31 +124,39 @@ fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> 
         for (start, _) in side_by_side.iter_mut() {
             start.copy_state_from(&data);
         }
+        // Fixed blocks, each thread's busy time kept: the blocks' imbalance and
+        // the slowdown of one rollout when both cores run.
         let block = seqs.len().div_ceil(threads);
         let s = Instant::now();
-        std::thread::scope(|scope| -> Result<()> {
+        let busy = std::thread::scope(|scope| -> Result<Vec<f64>> {
             let handles: Vec<_> = side_by_side
                 .iter_mut()
                 .zip(seqs.chunks(block))
                 .map(|((start, w), chunk)| {
-                    scope.spawn(move || -> Result<()> {
+                    scope.spawn(move || -> Result<f64> {
+                        let t0 = Instant::now();
                         for seq in chunk {
-                            w.copy_state_from(start);
-                            for k in 0..steps {
-                                w.ctrl_mut().copy_from_slice(&seq[k * nu..(k + 1) * nu]);
-                                w.step()?;
-                            }
+                            bare_rollout(w, start, seq, steps, nu)?;
                         }
-                        Ok(())
+                        Ok(t0.elapsed().as_secs_f64())
                     })
                 })
                 .collect();
-            for h in handles {
-                h.join().map_err(|_| anyhow::anyhow!("a bare rollout thread panicked"))??;
-            }
-            Ok(())
+            handles
+                .into_iter()
+                .map(|h| h.join().map_err(|_| anyhow::anyhow!("a bare rollout thread panicked"))?)
+                .collect()
         })?;
+        t_blocks += s.elapsed().as_secs_f64();
+        t_busy_max += busy.iter().cloned().fold(0.0, f64::max);
+        t_busy_sum += busy.iter().sum::<f64>();
+        // Claimed one at a time, as the planner does.
+        let start = &Shared(&data);
+        let s = Instant::now();
+        let mut workers: Vec<&mut Data> = side_by_side.iter_mut().map(|(_, w)| w).collect();
+        let done = claim_each(&mut workers, seqs.len(), |w, i| bare_rollout(w, start.get(), &seqs[i], steps, nu));
         t_bare_multi += s.elapsed().as_secs_f64();
+        done.into_iter().try_for_each(|(_, r)| r)?;
         let s = Instant::now();
         for _ in 0..substeps {
             planner.action(data.time(), &mut u);
@@ -179,9 +202,18 @@ fn bench_task(cfg: &MpcConfig, plans: usize, report: &mut String) -> Result<()> 
     )?;
     writeln!(
         report,
-        "    bare mj_steps of the rollouts on {threads} threads side by side: speed-up {:.2}× over one thread (this machine's ceiling for them); the planner reaches {:.2} of it",
+        "    bare mj_steps of the rollouts on {threads} threads side by side, taken one at a time: speed-up {:.2}× over one thread (this machine's ceiling for them); the planner reaches {:.2} of it",
         t_bare / t_bare_multi,
         t_bare_multi / t_multi
+    )?;
+    writeln!(
+        report,
+        "    the same in fixed blocks of {}: speed-up {:.2}×; the slower block's busy time is {:.3} of the wall time and {:.3} of the mean block's (imbalance); both blocks' busy time is {:.3} of one thread's (slowdown per rollout with both cores busy)",
+        r.planner.samples.div_ceil(threads),
+        t_bare / t_blocks,
+        t_busy_max / t_blocks,
+        t_busy_max / (t_busy_sum / threads as f64),
+        t_busy_sum / t_bare
     )?;
     let (rtf_planner, rtf_bare) = (sim / (t_multi + t_system), sim / (t_bare_multi + t_system));
     writeln!(

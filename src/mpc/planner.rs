@@ -21,8 +21,8 @@
 //! is the sum over the T states divided by T. So the start state counts, its
 //! control included.
 //!
-//! Candidates are split into contiguous blocks over `threads` scoped threads,
-//! each with its own persistent `Data`. A rollout depends only on the start
+//! Candidates are shared out over `threads` scoped threads, each with its own
+//! persistent `Data`, a thread taking the next candidate when it is free. A rollout depends only on the start
 //! state and its knots, so the chosen knots are bit-identical for any number
 //! of threads with the same seed.
 
@@ -175,7 +175,6 @@ impl Planner {
     pub fn choose(&mut self, state: &Data, task: &dyn Task, cands: Vec<Spline>) -> Result<PlanStats> {
         let mut costs = vec![f64::INFINITY; cands.len()];
         let threads = self.workers.len().min(cands.len()).max(1);
-        let block = cands.len().div_ceil(threads);
         let (lo, hi, states) = (&self.lo[..], &self.hi[..], self.states);
         if threads == 1 {
             for (c, cost) in cands.iter().zip(costs.iter_mut()) {
@@ -183,15 +182,13 @@ impl Planner {
             }
         } else {
             let state = &Shared(state);
-            std::thread::scope(|s| {
-                for ((w, cs), out) in self.workers.iter_mut().zip(cands.chunks(block)).zip(costs.chunks_mut(block)) {
-                    s.spawn(move || {
-                        for (c, cost) in cs.iter().zip(out.iter_mut()) {
-                            *cost = rollout(w, state.0, c, states, task, lo, hi);
-                        }
-                    });
-                }
+            let cands = &cands[..];
+            let done = claim_each(&mut self.workers[..threads], cands.len(), |w, i| {
+                rollout(w, state.get(), &cands[i], states, task, lo, hi)
             });
+            for (i, cost) in done {
+                costs[i] = cost;
+            }
         }
         let mut best = 0;
         for (i, &c) in costs.iter().enumerate() {
@@ -214,14 +211,53 @@ impl Planner {
     }
 }
 
+/// `f(worker, i)` for every `i` in `0..n`, on one scoped thread per worker:
+/// each thread takes the next unclaimed `i` when it is free (rollouts differ
+/// in cost with their contacts, so fixed blocks leave one thread idle while
+/// the other finishes). Returns every `(i, f(…, i))`, in no fixed order.
+pub fn claim_each<W: Send, T: Send>(
+    workers: &mut [W],
+    n: usize,
+    f: impl Fn(&mut W, usize) -> T + Sync,
+) -> Vec<(usize, T)> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let next = AtomicUsize::new(0);
+    let (next, f) = (&next, &f);
+    std::thread::scope(|s| {
+        let handles: Vec<_> = workers
+            .iter_mut()
+            .map(|w| {
+                s.spawn(move || {
+                    let mut out = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= n {
+                            return out;
+                        }
+                        out.push((i, f(w, i)));
+                    }
+                })
+            })
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().expect("a rollout thread panicked")).collect()
+    })
+}
+
 /// The start state, read by every rollout thread at once.
-struct Shared<'a>(&'a Data);
+pub(crate) struct Shared<'a>(pub(crate) &'a Data);
 
 // SAFETY: `Data` is not `Sync` because it wraps a raw `mjData*`; its `&self`
 // methods and `mj_copyData`'s source argument only read that memory, and no
 // thread writes to the start state while the rollouts of a planning step run
 // (it is borrowed immutably for the whole `thread::scope`).
 unsafe impl Sync for Shared<'_> {}
+
+impl<'a> Shared<'a> {
+    /// The state (a method, so that a closure captures the `Shared`, not the `&Data`).
+    pub(crate) fn get(&self) -> &'a Data {
+        self.0
+    }
+}
 
 /// Knot times of a plan made at `t`: P knots over the horizon (one knot at `t` when P = 1).
 fn knot_times(cfg: &PlannerConfig, t: f64) -> Vec<f64> {
