@@ -251,6 +251,7 @@ fn off_policy_smoke_run_then_eval() {
             "log_every_frames=50",
             "agent.num_critics=3",
             "utd=2",
+            "bc_freq=1",
         ])
         .arg(format!("run_dir={}", dir.display()))
         .output()
@@ -270,6 +271,14 @@ fn off_policy_smoke_run_then_eval() {
     assert_eq!(at, [("50", "25"), ("100", "50"), ("150", "75"), ("200", "100")]);
     assert!(rows[3][5].parse::<f64>().is_ok(), "actor updates after warmup");
     assert!(rows[0][5].is_empty(), "no actor update before warmup");
+    // bc_freq 1: a BC step beside every actor update (the rows after frame 100,
+    // the warmup), none before.
+    let has = |name: &str| -> Vec<bool> {
+        let c = h.iter().position(|c| c == name).unwrap();
+        rows.iter().map(|r| r[c].parse::<f64>().is_ok_and(f64::is_finite)).collect()
+    };
+    assert_eq!(has("actor_loss"), [false, false, true, true], "actor_loss per row");
+    assert_eq!(has("bc_loss"), has("actor_loss"), "bc_loss per row");
     assert!(dir.join("checkpoint.safetensors").is_file());
     let out = bin().args(["eval", dir.to_str().unwrap(), "num_eval_episodes=2"]).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
