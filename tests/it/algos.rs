@@ -434,7 +434,7 @@ fn two_learner_threads_match_one() {
 #[test]
 fn ctrl_c_stops_with_130_and_valid_rows() {
     let dir = tmp("sigint");
-    let child = bin()
+    let mut child = bin()
         .args([
             "--config",
             "off_policy",
@@ -452,6 +452,11 @@ fn ctrl_c_stops_with_130_and_valid_rows() {
     // Wait until training has written a few episodes, then interrupt.
     let t0 = std::time::Instant::now();
     while csv_rows(&dir.join("train.csv")) < 3 {
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            panic!("the run ended ({status}) before 3 training rows:\n{err}");
+        }
         assert!(t0.elapsed().as_secs() < 120, "no training rows after 120 s");
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
