@@ -490,6 +490,9 @@ fn rerunning_a_sweep_resumes_its_stopped_job() {
             .unwrap_or_default()
     };
     while !job_stderr().contains("HAMMERLAB_STALL_AT_FRAME") {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the sweep ended ({status}) before its job reached frame 650:\n{}", job_stderr());
+        }
         assert!(t0.elapsed() < Duration::from_secs(300), "the job did not reach frame 650");
         std::thread::sleep(Duration::from_millis(50));
     }
