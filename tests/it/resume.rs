@@ -23,6 +23,20 @@ fn run_ok(args: &[String]) -> String {
     text
 }
 
+/// `cmd` started with `HAMMERLAB_STALL_AT_FRAME=frame` and its stderr piped,
+/// once it says it stopped there (the stderr read up to that line).
+fn stalled(cmd: &mut Command, frame: u64) -> std::process::Child {
+    let mut child = cmd.env("HAMMERLAB_STALL_AT_FRAME", frame.to_string()).stderr(Stdio::piped()).spawn().unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("HAMMERLAB_STALL_AT_FRAME") {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "the run ended before frame {frame}");
+    }
+    child.stderr = Some(err.into_inner());
+    child
+}
+
 /// Start a run that stops at `frame`, wait until it says so, SIGKILL it.
 fn run_and_kill(args: &[String], frame: u64) {
     let mut child = bin()
@@ -319,13 +333,7 @@ fn her_killed_and_resumed_matches_uninterrupted() {
     // Epochs of 2 cycles × 2 episodes × 50 steps = 200 steps; snapshots after
     // epochs 1 and 2. Killed after the episode ending at step 500 (mid-epoch 3):
     // its train.csv rows are redone from the snapshot at step 400.
-    check_resume(
-        "her",
-        &[&["n_epochs=4"], SMALL_HER].concat(),
-        500,
-        400,
-        &["train.csv", "eval.csv", "learner.csv"],
-    );
+    check_resume("her", &[&["n_epochs=4"], SMALL_HER].concat(), 500, 400, &["train.csv", "eval.csv", "learner.csv"]);
 }
 
 #[test]
@@ -344,19 +352,7 @@ fn ctrl_c_names_the_snapshot_and_hammerlab_resume_continues_the_run() {
     let whole = tmp("ctrlc-whole");
     run_ok(&args(&whole));
     let cut = tmp("ctrlc-cut");
-    let mut child = bin()
-        .args(args(&cut))
-        .env("HAMMERLAB_STALL_AT_FRAME", "300")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut err = BufReader::new(child.stderr.take().unwrap());
-    let mut line = String::new();
-    while !line.contains("HAMMERLAB_STALL_AT_FRAME") {
-        line.clear();
-        assert!(err.read_line(&mut line).unwrap() > 0, "the run ended before frame 300");
-    }
+    let child = stalled(bin().args(args(&cut)).stdout(Stdio::piped()), 300);
     let int = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(int.success());
     let out = child.wait_with_output().unwrap();
@@ -756,22 +752,12 @@ fn a_finished_run_that_kept_its_snapshot_continues_to_a_larger_length() {
 fn a_run_dies_with_the_test_thread_that_started_it() {
     let dir = tmp("orphan");
     let mut child = std::thread::spawn(move || {
-        let mut child = bin()
-            .args(["--config", "her", "seed=7", "n_epochs=3", "n_cycles=2", "batches_per_cycle=3"])
+        let mut cmd = bin();
+        cmd.args(["--config", "her", "seed=7", "n_epochs=3", "n_cycles=2", "batches_per_cycle=3"])
             .args(["batch_size=16", "actor_hidden=[8]", "critic_hidden=[8]", "num_eval_episodes=1"])
             .arg(format!("run_dir={}", dir.display()))
-            .env("HAMMERLAB_STALL_AT_FRAME", "300")
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let mut err = BufReader::new(child.stderr.take().unwrap());
-        let mut line = String::new();
-        while !line.contains("HAMMERLAB_STALL_AT_FRAME") {
-            line.clear();
-            assert!(err.read_line(&mut line).unwrap() > 0, "the run ended before frame 300");
-        }
-        child
+            .stdout(Stdio::null());
+        stalled(&mut cmd, 300)
     })
     .join()
     .unwrap();
