@@ -5,6 +5,7 @@
 
 use candle_core::{Device, Tensor, D};
 use hammerlab::algos::{ac, ppo};
+use hammerlab::buffers::rollout::{RolloutBuffer, RolloutStep};
 use hammerlab::buffers::{Batch, RolloutBatch};
 use hammerlab::config::compose;
 use hammerlab::nets::{CriticEnsemble, Grad, Params};
@@ -204,8 +205,12 @@ fn course_cadence_steps_once_on_the_summed_gradient() {
     let batches: Vec<RolloutBatch> = (0..3).map(|_| rollout_batch(&mut agent, 32, &mut rng)).collect();
     // The gradient of the sum of the minibatch losses, computed here.
     let mut total: Option<Tensor> = None;
+    let mut metrics = [0.0f64; 4];
     for b in &batches {
-        let (l, _) = agent.minibatch_loss(b, &cfg.agent).unwrap();
+        let (l, m) = agent.minibatch_loss(b, &cfg.agent).unwrap();
+        for (s, v) in metrics.iter_mut().zip([m.policy_loss, m.value_loss, m.entropy, m.reverse_kl]) {
+            *s += v;
+        }
         total = Some(match total {
             None => l,
             Some(t) => (t + l).unwrap(),
@@ -221,6 +226,11 @@ fn course_cadence_steps_once_on_the_summed_gradient() {
     agent.epoch_step(&batches, &cfg, &mut sums).unwrap();
     let step = first_step_direction(&before, &param_values(&agent), cfg.agent.lr);
     assert_eq!((sums.count, sums.steps), (3, 1), "three minibatches, one optimiser step");
+    // Every minibatch is scored before the one step: the sums are those of the losses above.
+    let got = [sums.m.policy_loss, sums.m.value_loss, sums.m.entropy, sums.m.reverse_kl];
+    for (g, w) in got.iter().zip(metrics) {
+        assert!((g - w).abs() <= 1e-6 * (1.0 + w.abs()), "metric sums {got:?}, by hand {metrics:?}");
+    }
     // Clipping comes after the sum: the norm logged is the summed gradient's.
     assert!((sums.m.grad_norm - norm).abs() < 1e-3 * norm, "grad_norm {} vs ‖Σg‖ {norm}", sums.m.grad_norm);
     let mut checked = 0;
@@ -238,4 +248,71 @@ fn course_cadence_steps_once_on_the_summed_gradient() {
     let mut sums = ppo::Sums::default();
     agent.epoch_step(&batches, &cfg, &mut sums).unwrap();
     assert_eq!((sums.count, sums.steps), (3, 3));
+}
+
+/// A rollout of `n` steps from the agent's own policy (random observations,
+/// rewards and values; one episode end in the middle), GAE done and the
+/// advantages normalised, as `update` gets it.
+fn rollout(agent: &mut ppo::Agent, n: usize, rng: &mut ChaCha8Rng) -> RolloutBuffer {
+    let b = rollout_batch(agent, n, rng);
+    let (obs, act, logp) = (vals(&b.obs), vals(&b.act), vals(&b.log_prob));
+    let mut roll = RolloutBuffer::new(39, 4, n);
+    for k in 0..n {
+        roll.push(RolloutStep {
+            obs: &obs[k * 39..(k + 1) * 39],
+            act: &act[k * 4..(k + 1) * 4],
+            log_prob: logp[k],
+            rew: rng.gen_range(0.0..1.0),
+            value: rng.gen_range(-1.0..1.0),
+            next_value: rng.gen_range(-1.0..1.0),
+            terminal: false,
+            episode_end: k == n / 2,
+        })
+        .unwrap();
+    }
+    roll.finish(0.99, 0.95);
+    roll.normalize_advantages();
+    roll
+}
+
+/// `Agent::update` runs `ppo_epochs` epochs of minibatches and returns the
+/// means of their metrics, `grad_norm` the mean over its optimiser steps. At
+/// the course cadence an epoch scores all its minibatches before its one step
+/// on their summed gradient, so an epoch of two half-rollout minibatches
+/// scores and steps as an epoch of the whole rollout twice does, whatever the
+/// shuffle: the reference here (up to the rounding of the sums).
+#[test]
+fn ppo_update_returns_the_means_over_its_minibatches_and_steps() {
+    for epochs in [1, 2] {
+        let cfg = ppo_config(&["rollout_length=64", "batch_size=32", &format!("agent.ppo_epochs={epochs}")]);
+        let (mut agent, mut twin) = (ppo_agent(&cfg), ppo_agent(&cfg));
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let roll = rollout(&mut agent, 64, &mut rng);
+        let whole = || roll.minibatches(64, &mut ChaCha8Rng::seed_from_u64(0), &Device::Cpu).unwrap().remove(0);
+        let mut sums = ppo::Sums::default();
+        for _ in 0..epochs {
+            twin.epoch_step(&[whole(), whole()], &cfg, &mut sums).unwrap();
+        }
+        assert_eq!((sums.count, sums.steps), (2 * epochs, epochs));
+        let n = sums.count as f64;
+        let want = [
+            sums.m.policy_loss / n,
+            sums.m.value_loss / n,
+            sums.m.entropy / n,
+            sums.m.reverse_kl / n,
+            sums.m.grad_norm / epochs as f64,
+        ];
+
+        let before = param_values(&agent);
+        let m = agent.update(&roll, &cfg).unwrap();
+        assert_ne!(param_values(&agent), before, "the update moves the networks");
+        let got = [m.policy_loss, m.value_loss, m.entropy, m.reverse_kl, m.grad_norm];
+        for (g, w) in got.iter().zip(want) {
+            assert!(
+                (g - w).abs() <= 1e-3 * (1.0 + w.abs()),
+                "epochs {epochs}: update's {got:?}, the whole rollout's {want:?}"
+            );
+        }
+        assert!(want[4] > 1.0, "a norm whose mean and its remainder differ ({})", want[4]);
+    }
 }
