@@ -8,7 +8,7 @@ use hammerlab::algos::{ac, ppo};
 use hammerlab::buffers::rollout::{RolloutBuffer, RolloutStep};
 use hammerlab::buffers::{Batch, RolloutBatch};
 use hammerlab::config::compose;
-use hammerlab::nets::{CriticEnsemble, Grad, Params};
+use hammerlab::nets::{clip_grad_norm, CriticEnsemble, Grad, Params};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
@@ -242,12 +242,19 @@ fn course_cadence_steps_once_on_the_summed_gradient() {
     }
     assert!(checked > 1000, "{checked} parameters checked");
 
-    // Standard cadence: one step per minibatch.
+    // Standard cadence: one step per minibatch; the norm logged sums each step's.
     let cfg = ppo_config(&["ppo.step_per_minibatch=true"]);
-    let mut agent = ppo_agent(&cfg);
+    let (mut agent, mut twin) = (ppo_agent(&cfg), ppo_agent(&cfg));
+    let mut want = 0.0;
+    for b in &batches {
+        let grads = twin.minibatch_loss(b, &cfg.agent).unwrap().0.backward().unwrap();
+        want += clip_grad_norm(&grads, twin.params(), cfg.agent.max_grad_norm).unwrap().0;
+        twin.epoch_step(std::slice::from_ref(b), &cfg, &mut ppo::Sums::default()).unwrap();
+    }
     let mut sums = ppo::Sums::default();
     agent.epoch_step(&batches, &cfg, &mut sums).unwrap();
     assert_eq!((sums.count, sums.steps), (3, 3));
+    assert!((sums.m.grad_norm - want).abs() < 1e-4 * want, "grad_norm {} vs Σ‖g_k‖ {want}", sums.m.grad_norm);
 }
 
 /// A rollout of `n` steps from the agent's own policy (random observations,
