@@ -22,9 +22,9 @@
 //! control included.
 //!
 //! Candidates are shared out over `threads` scoped threads, each with its own
-//! persistent `Data`, a thread taking the next candidate when it is free. A rollout depends only on the start
-//! state and its knots, so the chosen knots are bit-identical for any number
-//! of threads with the same seed.
+//! persistent `Data`, a thread taking the next candidate when it is free. A
+//! rollout depends only on the start state and its knots, so the chosen knots
+//! are bit-identical for any number of threads with the same seed.
 
 use super::spline::{Interpolation, Spline};
 use super::task::Task;
