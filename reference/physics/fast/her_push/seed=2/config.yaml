@@ -38,5 +38,5 @@ clip_obs: 200.0
 norm_clip: 5.0
 norm_eps: 0.01
 num_eval_episodes: 10
-learner_threads: 1
+learner_threads: 2
 save_video: false
