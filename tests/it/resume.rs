@@ -23,29 +23,11 @@ fn run_ok(args: &[String]) -> String {
     text
 }
 
-/// `cmd` started with `HAMMERLAB_STALL_AT_FRAME=frame` and its stderr piped,
-/// once it says it stopped there (the stderr read up to that line).
+/// `cmd` started with `HAMMERLAB_STALL_AT_FRAME=frame`, once it says it
+/// stopped there (its stderr is read, to the end, by a thread of its own);
+/// fails with what it wrote if it ends first, or after 300 s.
 fn stalled(cmd: &mut Command, frame: u64) -> std::process::Child {
     let mut child = cmd.env("HAMMERLAB_STALL_AT_FRAME", frame.to_string()).stderr(Stdio::piped()).spawn().unwrap();
-    let mut err = BufReader::new(child.stderr.take().unwrap());
-    let mut line = String::new();
-    while !line.contains("HAMMERLAB_STALL_AT_FRAME") {
-        line.clear();
-        assert!(err.read_line(&mut line).unwrap() > 0, "the run ended before frame {frame}");
-    }
-    child.stderr = Some(err.into_inner());
-    child
-}
-
-/// Start a run that stops at `frame`, wait until it says so, SIGKILL it.
-fn run_and_kill(args: &[String], frame: u64) {
-    let mut child = bin()
-        .args(args)
-        .env("HAMMERLAB_STALL_AT_FRAME", frame.to_string())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
     let stderr = child.stderr.take().unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
@@ -57,7 +39,7 @@ fn run_and_kill(args: &[String], frame: u64) {
     let mut seen = Vec::new();
     loop {
         match rx.recv_timeout(Duration::from_millis(100)) {
-            Ok(l) if l.contains("HAMMERLAB_STALL_AT_FRAME") => break,
+            Ok(l) if l.contains("HAMMERLAB_STALL_AT_FRAME") => return child,
             Ok(l) => seen.push(l),
             Err(_) => {
                 if let Some(status) = child.try_wait().unwrap() {
@@ -67,6 +49,11 @@ fn run_and_kill(args: &[String], frame: u64) {
             }
         }
     }
+}
+
+/// Start a run that stops at `frame`, wait until it says so, SIGKILL it.
+fn run_and_kill(args: &[String], frame: u64) {
+    let mut child = stalled(bin().args(args).stdout(Stdio::null()), frame);
     // SIGKILL: no handler, no flush, no clean-up.
     child.kill().unwrap();
     child.wait().unwrap();
